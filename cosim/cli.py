@@ -1,0 +1,46 @@
+"""The `cogmech` command line: one subcommand per module, imported only when used.
+
+Each subcommand module has ``add_arguments(parser)`` and ``run(args) -> int``. The
+``build`` subcommand lives in ``fmu_build`` (the exporter); importing it here, at the
+application's edge, keeps ``cosim``'s library code free of ``fmu_build``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+SUBCOMMANDS = {
+    "build": ("fmu_build.command", "build a structure's FMU (DOLFINx -> modal ROM -> FMI 2.0 CS)"),
+    "inspect": ("cosim.inspect_command", "list a foreign FMU's variables and capabilities"),
+    "run": ("cosim.run_command", "run an experiment file"),
+    "sweep": ("cosim.sweep_command", "run an experiment over seeds and agent variants on Dask"),
+    "report": ("cosim.report_command", "figures and tables from a results directory"),
+    "demo": ("cosim.demo_command", "the main job: build the FMUs and run the Pinball-beam case"),
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="cogmech", description="cognitive mechanical systems on FMI 2.0")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    modules = {}
+    for name, (module_name, summary) in SUBCOMMANDS.items():
+        sub = commands.add_parser(name, help=summary, description=summary)
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as error:
+            if error.name != module_name:
+                raise
+            sub.set_defaults(unavailable=module_name)
+            continue
+        module.add_arguments(sub)
+        modules[name] = module
+    args = parser.parse_args(argv)
+    if args.command not in modules:
+        parser.error(f"'{args.command}' is not available in this version ({getattr(args, 'unavailable', '?')} missing)")
+    return int(modules[args.command].run(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
