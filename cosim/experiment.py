@@ -1,0 +1,239 @@
+"""The experiment file (TOML): its schema, validated on load, and its resolved copy.
+
+Every section is documented with an example in ``docs/experiment.md``. Errors name the
+file, the key (``action[0].levels``) and what is expected. Names of FMU variables are
+checked later, against the FMUs themselves (``cosim.bindings``).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Any, Union, get_args
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from cosim.toml_writer import dumps as toml_dumps
+
+Scalar = Union[bool, int, float]  # bool first: TOML true must stay a bool
+
+
+class ExperimentError(ValueError):
+    """An experiment file that cannot be run as written; the message says where and why."""
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", populate_by_name=True)
+
+
+class FMUEntry(_Section):
+    """``[[fmu]]``: one FMU instance (per seed)."""
+
+    path: str  # relative to the experiment file
+    instance: str = Field(default="", pattern=r"^[A-Za-z_][A-Za-z0-9_\-]*$|^$")
+    parameters: dict[str, Scalar] = Field(default_factory=dict)  # set before initialization
+
+
+class Connection(_Section):
+    """``[[connection]]``: an output feeding an input, ``"instance.variable"`` on both sides."""
+
+    source: str = Field(alias="from")
+    to: str
+
+
+class ContextSection(_Section):
+    """``[context]``: the hidden context, a Markov chain over named input assignments."""
+
+    values: dict[str, dict[str, Scalar]]  # context name -> {input: value}; order = index
+    switching_probability: float = Field(ge=0.0, le=1.0)  # per interaction, to any other context
+    initial: str = ""  # context at the first interaction; default: the first one
+
+    @model_validator(mode="after")
+    def _initial_is_a_context(self) -> ContextSection:
+        if not self.values:
+            raise ValueError("needs at least one context under [context.values]")
+        if not self.initial:
+            self.initial = next(iter(self.values))
+        elif self.initial not in self.values:
+            raise ValueError(f"initial = {self.initial!r} is not one of the contexts {list(self.values)}")
+        return self
+
+
+class ActionEntry(_Section):
+    """``[[action]]``: one action factor, an FMU input and the values of its levels."""
+
+    name: str
+    input: str
+    levels: list[Scalar] = Field(min_length=1)
+
+
+class SensorEntry(_Section):
+    """``[[sensor]]``: an FMU output recorded in every window."""
+
+    output: str
+    name: str = ""  # default: the output's name
+    noise: float = Field(default=0.05, ge=0.0)  # std relative to the channel's RMS over the window
+
+    @model_validator(mode="after")
+    def _default_name(self) -> SensorEntry:
+        if not self.name:
+            self.name = self.output
+        return self
+
+
+class WindowSection(_Section):
+    """``[window]``: communication step (s) and samples per window ``N_l``."""
+
+    step: float | None = Field(default=None, gt=0.0)  # default: the FMU's DefaultExperiment stepSize
+    samples: int = Field(default=10, ge=1)
+
+
+class ScheduleSection(BaseModel):
+    """``[schedule]``: interaction counts; other keys (e.g. model reduction) go to the policy."""
+
+    model_config = ConfigDict(extra="allow")
+    prelearning: int = Field(default=1000, ge=0)
+    active: int = Field(default=1000, ge=0)
+
+
+class ResultsSection(_Section):
+    """``[results]``: how the run directory is written."""
+
+    flush_seconds: float = Field(default=2.0, gt=0.0)  # step-log flush interval, s of wall time
+    snapshot_every: int = Field(default=0, ge=0)  # active interactions between snapshots; 0: at the end
+    windows: bool = True  # store each noisy window in the step log
+
+
+class Experiment(_Section):
+    fmu: list[FMUEntry] = Field(min_length=1)
+    connection: list[Connection] = Field(default_factory=list)
+    context: ContextSection | None = None
+    action: list[ActionEntry] = Field(min_length=1)
+    sensor: list[SensorEntry] = Field(min_length=1)
+    window: WindowSection = Field(default_factory=WindowSection)
+    schedule: ScheduleSection = Field(default_factory=ScheduleSection)
+    results: ResultsSection = Field(default_factory=ResultsSection)
+    policy: str = "random"  # default decision maker; `cogmech run --policy` overrides it
+    encoder: dict[str, Any] = Field(default_factory=dict)
+    agent: dict[str, Any] = Field(default_factory=dict)
+    metric: dict[str, Any] = Field(default_factory=dict)
+
+    @field_validator("fmu")
+    @classmethod
+    def _instances_are_unique(cls, entries: list[FMUEntry]) -> list[FMUEntry]:
+        for i, entry in enumerate(entries):
+            if not entry.instance:
+                entry.instance = Path(entry.path).stem if len(entries) == 1 else ""
+            if not entry.instance:
+                raise ValueError(f"fmu[{i}] needs an instance name when there are several FMUs")
+        names = [entry.instance for entry in entries]
+        duplicates = sorted({name for name in names if names.count(name) > 1})
+        if duplicates:
+            raise ValueError(f"instance names must be unique, repeated: {duplicates}")
+        return entries
+
+    @model_validator(mode="after")
+    def _names_are_unique(self) -> Experiment:
+        for section, names in (("action", [a.name for a in self.action]), ("sensor", [s.name for s in self.sensor])):
+            repeated = sorted({n for n in names if names.count(n) > 1})
+            if repeated:
+                raise ValueError(f"[[{section}]] names must be unique, repeated: {repeated}")
+        return self
+
+    @property
+    def context_names(self) -> tuple[str, ...]:
+        return tuple(self.context.values) if self.context else ("none",)
+
+    def policy_settings(self) -> dict[str, Any]:
+        """The sections passed through to the policy (``PolicySpec.settings``)."""
+        return {
+            "encoder": dict(self.encoder),
+            "agent": dict(self.agent),
+            "schedule": self.schedule.model_dump(),
+            "metric": dict(self.metric),
+        }
+
+
+def load_experiment(path: str | Path) -> tuple[Experiment, Path]:
+    """Parse and validate the experiment file; FMU paths become absolute.
+
+    Returns the experiment and the file's directory.
+    """
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ExperimentError(f"{path}: no such experiment file") from None
+    except tomllib.TOMLDecodeError as error:
+        raise ExperimentError(f"{path}: not valid TOML ({error})") from None
+    experiment = parse_experiment(raw, str(path))
+    for entry in experiment.fmu:
+        fmu_path = Path(entry.path)
+        if not fmu_path.is_absolute():
+            fmu_path = (path.parent / fmu_path).resolve()
+        entry.path = str(fmu_path)
+    return experiment, path.parent
+
+
+def parse_experiment(raw: dict[str, Any], source: str) -> Experiment:
+    try:
+        return Experiment.model_validate(raw)
+    except ValidationError as error:
+        raise ExperimentError(_describe(error, source)) from None
+
+
+def _describe(error: ValidationError, source: str) -> str:
+    lines = [f"{source}: {error.error_count()} problem(s) in the experiment file:"]
+    for problem in error.errors():
+        key = _key(problem["loc"])
+        message = problem["msg"].removeprefix("Value error, ")
+        if problem["type"] == "extra_forbidden":
+            allowed = _allowed_keys(problem["loc"][:-1])
+            message = f"unknown key; expected one of: {', '.join(allowed)}" if allowed else "unknown key"
+        elif problem["type"] == "missing":
+            message = "missing; this key is required"
+        elif "input" in problem and not isinstance(problem["input"], dict):
+            message += f" (got {problem['input']!r})"
+        lines.append(f"  {key or '(top level)'}: {message}")
+    return "\n".join(lines)
+
+
+def _key(loc: tuple) -> str:
+    key = ""
+    for part in loc:
+        if isinstance(part, int):
+            key += f"[{part}]"
+        elif part in ("bool", "int", "float"):  # pydantic's union branch names, not keys
+            continue
+        else:
+            key += f".{part}" if key else str(part)
+    return key
+
+
+def _allowed_keys(loc: tuple) -> list[str]:
+    model: Any = Experiment
+    for part in loc:
+        if isinstance(part, int) or not (isinstance(model, type) and issubclass(model, BaseModel)):
+            continue
+        if part not in model.model_fields:
+            return []
+        model = _inner_model(model.model_fields[part].annotation)
+    if isinstance(model, type) and issubclass(model, BaseModel):
+        return [field.alias or name for name, field in model.model_fields.items()]
+    return []
+
+
+def _inner_model(annotation: Any) -> Any:
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    for argument in get_args(annotation):
+        found = _inner_model(argument)
+        if found is not None:
+            return found
+    return None
+
+
+def resolved_document(experiment: Experiment) -> str:
+    """The experiment as TOML with every default filled in and absolute FMU paths."""
+    document = experiment.model_dump(by_alias=True, exclude_none=True)
+    return toml_dumps(document)

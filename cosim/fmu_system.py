@@ -1,0 +1,143 @@
+"""The FMU instances of one seed, connected output -> input and stepped together.
+
+Coupling is Jacobi with a fixed communication step ``h``: over ``[t, t + h]`` every
+instance sees, on its connected inputs, the outputs the others had at ``t``; then all
+step, then the outputs at ``t + h`` are passed on. A sample is the sensor outputs at the
+end of a communication step, so a window of ``N_l`` samples is ``N_l`` steps.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+
+import numpy as np
+
+from cosim.bindings import Assignment, Bindings, VariableRef
+from cosim.fmu_instance import FMUCallError, FMUInstance
+
+
+class FMUSystem:
+    def __init__(self, bindings: Bindings, label: str):
+        """``label`` (e.g. ``seed3``) tells instances of different seeds apart in FMU logs."""
+        self.bindings = bindings
+        self.label = label
+        self.instances = {
+            fmu.instance: FMUInstance(fmu.path, f"{fmu.instance}.{label}", fmu.description) for fmu in bindings.fmus
+        }
+        self.steps = 0
+        self._sensor_reads = _ReadPlan([s.output for s in bindings.sensors])
+        self._connection_reads = _ReadPlan([source for source, _ in bindings.connections])
+        self._connection_targets = [target for _, target in bindings.connections]
+        self._sensor_names = [s.output.qualified for s in bindings.sensors]
+
+    @property
+    def time(self) -> float:
+        return self.steps * self.bindings.step
+
+    @property
+    def fmu_seconds(self) -> float:
+        return sum(instance.fmu_seconds for instance in self.instances.values())
+
+    def start(self, assignments: list[Assignment]) -> None:
+        """Instantiate and initialize every instance with its parameters and the first inputs."""
+        for fmu in self.bindings.fmus:
+            instance = self.instances[fmu.instance]
+            instance.instantiate()
+            instance.setupExperiment(start_time=0.0)
+            own = [a for a in list(fmu.parameters) + list(assignments) if a[0].instance == fmu.instance]
+            _set(instance, own)
+            instance.enterInitializationMode()
+            instance.exitInitializationMode()
+        self._pass_connections()
+
+    def set(self, assignments: list[Assignment]) -> None:
+        by_instance: dict[str, list[Assignment]] = defaultdict(list)
+        for assignment in assignments:
+            by_instance[assignment[0].instance].append(assignment)
+        for name, own in by_instance.items():
+            _set(self.instances[name], own)
+
+    def record_window(self, assignments: list[Assignment]) -> np.ndarray:
+        """Apply ``assignments``, advance one window; the clean sensor samples ``(N_l, N_s)``."""
+        self.set(assignments)
+        samples = np.empty((self.bindings.samples, len(self.bindings.sensors)))
+        for k in range(self.bindings.samples):
+            self.step()
+            samples[k] = self._sensor_reads.read(self.instances)
+            if not np.all(np.isfinite(samples[k])):
+                self._raise_not_finite(samples[k])
+        return samples
+
+    def step(self) -> None:
+        t, h = self.time, self.bindings.step
+        for instance in self.instances.values():
+            instance.doStep(t, h)
+        self.steps += 1
+        self._pass_connections()
+
+    def _pass_connections(self) -> None:
+        if not self._connection_targets:
+            return
+        values = self._connection_reads.read(self.instances)
+        self.set([(target, _typed(target, v)) for target, v in zip(self._connection_targets, values)])
+
+    def _raise_not_finite(self, row: np.ndarray) -> None:
+        index = int(np.flatnonzero(~np.isfinite(row))[0])
+        ref = self.bindings.sensors[index].output
+        instance = self.instances[ref.instance]
+        raise FMUCallError(
+            instance.path, instance.instance_name, "fmi2GetReal", self.time, "a non-finite output",
+            list(instance.log), f"{ref.name} = {row[index]}",
+        )
+
+    def close(self) -> None:
+        """Terminate and free every instance; after a failure the FMU may refuse, which is fine."""
+        for instance in self.instances.values():
+            if not instance.instantiated:
+                continue
+            try:
+                instance.terminate()
+            except FMUCallError:
+                pass
+            try:
+                instance.freeInstance()
+            except FMUCallError:
+                pass
+
+
+class _ReadPlan:
+    """Reads a fixed list of variables with one FMI call per (instance, type)."""
+
+    def __init__(self, refs: list[VariableRef]):
+        self.size = len(refs)
+        groups: dict[tuple[str, str], list[tuple[int, int]]] = defaultdict(list)
+        for position, ref in enumerate(refs):
+            groups[(ref.instance, ref.type)].append((position, ref.value_reference))
+        self.groups = [
+            (instance, kind, [p for p, _ in members], [vr for _, vr in members])
+            for (instance, kind), members in groups.items()
+        ]
+
+    def read(self, instances: dict[str, FMUInstance]) -> np.ndarray:
+        values = np.empty(self.size)
+        for instance_name, kind, positions, vrs in self.groups:
+            instance = instances[instance_name]
+            getter = {"Real": instance.getReal, "Integer": instance.getInteger, "Boolean": instance.getBoolean}[kind]
+            values[positions] = getter(vrs)
+        return values
+
+
+def _set(instance: FMUInstance, assignments: list[Assignment]) -> None:
+    for kind, setter in (("Real", instance.setReal), ("Integer", instance.setInteger), ("Boolean", instance.setBoolean)):
+        chosen = [(ref.value_reference, value) for ref, value in assignments if ref.type == kind]
+        if chosen:
+            setter([vr for vr, _ in chosen], [value for _, value in chosen])
+
+
+def _typed(ref: VariableRef, value: float):
+    if ref.type == "Real":
+        return float(value)
+    if ref.type == "Integer":
+        return int(round(value)) if math.isfinite(value) else 0
+    return bool(value)

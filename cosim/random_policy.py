@@ -1,0 +1,42 @@
+"""A policy that picks every action level uniformly at random: the baseline that needs no agent.
+
+It follows ``cosim.policy.Policy``. Each seed draws from its own stream, spawned from
+``SeedSequence(seed, spawn_key=(POLICY_KEY,))``, so a seed's actions do not depend on the
+batch it runs in.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cosim.policy import PolicySpec, Report
+
+POLICY_KEY = 0x72616E  # "ran"
+
+
+class RandomPolicy:
+    def __init__(self, spec: PolicySpec, seeds: list[int]):
+        self.spec = spec
+        self.n_levels = np.array([factor.n_levels for factor in spec.action_factors])
+        self.rngs = [np.random.default_rng(np.random.SeedSequence(s, spawn_key=(POLICY_KEY,))) for s in seeds]
+        self.interactions = 0
+
+    def _draw(self) -> np.ndarray:
+        return np.stack([rng.integers(0, self.n_levels) for rng in self.rngs]).astype(np.int64)
+
+    def initial_actions(self) -> np.ndarray:
+        return self._draw()
+
+    def prelearn(self, windows: np.ndarray, actions: np.ndarray) -> None:
+        expected = (len(self.rngs),) + self.spec.window_shape
+        if windows.shape[1:] != expected:
+            raise ValueError(f"pre-learning windows have shape {windows.shape[1:]} per interaction, expected {expected}")
+
+    def act(self, windows: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, Report]:
+        self.interactions += 1
+        # the window's mean squared amplitude E(U) = ||U||_F^2 / (N_l N_s), a cheap per-step record
+        signal_energy = np.mean(np.square(windows), axis=(1, 2))
+        return self._draw(), {"signal_energy": signal_energy}
+
+    def snapshot(self) -> dict[str, np.ndarray]:
+        return {}

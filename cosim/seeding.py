@@ -1,0 +1,33 @@
+"""One integer seed per run, and the independent random streams the master derives from it.
+
+The master's streams are spawned from ``SeedSequence(seed, spawn_key=(MASTER_KEY,))``:
+a branch of the seed's tree that a policy seeding itself with ``default_rng(seed)`` or
+``SeedSequence(seed).spawn(n)`` never reaches, so the policy's randomness and the
+master's stay independent while both follow from the one seed. Each seed has its own
+streams, so a seed's run does not depend on the batch it is in.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+MASTER_KEY = 0x636F73  # "cos"
+STREAMS = ("context", "noise", "prelearning_actions")
+
+
+@dataclass(frozen=True)
+class SeedStreams:
+    seed: int
+    context: np.random.Generator  # the hidden context's Markov chain
+    noise: np.random.Generator  # sensor noise
+    prelearning_actions: np.random.Generator  # the master's random actions before active operation
+
+    @classmethod
+    def from_seed(cls, seed: int) -> SeedStreams:
+        if seed < 0:
+            raise ValueError(f"seed {seed} is negative; seeds are integers >= 0")
+        root = np.random.SeedSequence(seed, spawn_key=(MASTER_KEY,))
+        children = root.spawn(len(STREAMS))
+        return cls(seed, *(np.random.default_rng(child) for child in children))

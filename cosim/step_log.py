@@ -1,0 +1,65 @@
+"""The run's step log: append-only Parquet, one row per seed per interaction.
+
+Rows are buffered and written as numbered part files under ``steps/`` at least every
+``flush_seconds`` of wall time and at the end. A part is written under a temporary
+name and renamed, so a run killed at any moment leaves only whole parts behind.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+PART_PATTERN = "part-{:06d}.parquet"
+
+
+class StepLog:
+    def __init__(self, directory: Path, flush_seconds: float = 2.0):
+        self.directory = Path(directory)
+        self.directory.mkdir(parents=True, exist_ok=True)
+        self.flush_seconds = flush_seconds
+        self.rows: list[dict[str, Any]] = []
+        self.parts = 0
+        self.rows_written = 0
+        self.seconds = 0.0  # wall time spent writing, s
+        self._last_flush = time.monotonic()
+
+    def append(self, row: dict[str, Any]) -> None:
+        self.rows.append({key: _plain(value) for key, value in row.items()})
+
+    def maybe_flush(self) -> None:
+        if time.monotonic() - self._last_flush >= self.flush_seconds:
+            self.flush()
+
+    def flush(self) -> None:
+        self._last_flush = time.monotonic()
+        if not self.rows:
+            return
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        start = time.perf_counter()
+        table = pa.Table.from_pylist(self.rows)
+        final = self.directory / PART_PATTERN.format(self.parts)
+        partial = final.with_suffix(".tmp")
+        pq.write_table(table, partial)
+        os.replace(partial, final)
+        self.parts += 1
+        self.rows_written += len(self.rows)
+        self.rows = []
+        self.seconds += time.perf_counter() - start
+
+    def close(self) -> None:
+        self.flush()
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.item() if value.ndim == 0 else value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value

@@ -1,0 +1,30 @@
+"""Session fixtures for the foreign FMUs; test files import the ones they use."""
+
+from __future__ import annotations
+
+import pytest
+
+from foreign.build import build_drain_tank, build_thermal_mass
+
+
+@pytest.fixture(scope="session")
+def foreign_fmu_dir(tmp_path_factory):
+    # getbasetemp() is shared by the whole session, so every test file reuses one build
+    directory = tmp_path_factory.getbasetemp() / "foreign_fmus"
+    directory.mkdir(exist_ok=True)
+    return directory
+
+
+@pytest.fixture(scope="session")
+def drain_tank_fmu(foreign_fmu_dir):
+    return build_drain_tank(foreign_fmu_dir)
+
+
+@pytest.fixture(scope="session")
+def drain_tank_once_fmu(foreign_fmu_dir):
+    return build_drain_tank(foreign_fmu_dir, only_once_per_process=True)
+
+
+@pytest.fixture(scope="session")
+def thermal_mass_fmu(foreign_fmu_dir):
+    return build_thermal_mass(foreign_fmu_dir)
