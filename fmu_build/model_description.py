@@ -1,0 +1,122 @@
+"""modelDescription.xml of a cogmech FMU (FMI 2.0 Co-Simulation).
+
+The capabilities declared here are the ones the runtime implements: FMU state get/set
+and serialization, variable communication step size; no directional derivatives, no
+input interpolation, no asynchronous steps.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+from fmu_build.codegen import ModelData
+
+# SI base-unit exponents of the units the models use; other units are declared by name.
+_BASE_UNITS = {
+    "m": {"m": 1},
+    "kg": {"kg": 1},
+    "s": {"s": 1},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "Pa": {"kg": 1, "m": -1, "s": -2},
+    "Hz": {"s": -1},
+    "1/s": {"s": -1},
+    "m/s2": {"m": 1, "s": -2},
+    "kg/m3": {"kg": 1, "m": -3},
+    "1": {},
+}
+
+LOG_CATEGORIES = {
+    "logStatusError": "errors: wrong call sequences, values out of range, invalid steps (always logged)",
+    "logCalls": "a trace of the FMI calls (when logging is on)",
+}
+
+
+def _number(value: float) -> str:
+    return repr(int(value)) if float(value).is_integer() and abs(value) < 1e15 else repr(float(value))
+
+
+def model_description(
+    data: ModelData,
+    description: str,
+    source_files: tuple[str, ...],
+    default_experiment: dict[str, float],
+    generation_tool: str = "cogmech",
+) -> str:
+    root = ET.Element(
+        "fmiModelDescription",
+        {
+            "fmiVersion": "2.0",
+            "modelName": data.model_identifier,
+            "guid": data.guid,
+            "description": description,
+            "generationTool": generation_tool,
+            "variableNamingConvention": "flat",
+            "numberOfEventIndicators": "0",
+        },
+    )
+    cs = ET.SubElement(
+        root,
+        "CoSimulation",
+        {
+            "modelIdentifier": data.model_identifier,
+            "needsExecutionTool": "false",
+            "canHandleVariableCommunicationStepSize": "true",
+            "canInterpolateInputs": "false",
+            "maxOutputDerivativeOrder": "0",
+            "canRunAsynchronuously": "false",  # the standard's spelling
+            "canBeInstantiatedOnlyOncePerProcess": "false",
+            "canNotUseMemoryManagementFunctions": "false",
+            "canGetAndSetFMUstate": "true",
+            "canSerializeFMUstate": "true",
+            "providesDirectionalDerivative": "false",
+        },
+    )
+    files = ET.SubElement(cs, "SourceFiles")
+    for name in source_files:
+        ET.SubElement(files, "File", {"name": name})
+
+    units = ET.SubElement(root, "UnitDefinitions")
+    for name in sorted({v.unit for v in data.variables if v.unit is not None}):
+        unit = ET.SubElement(units, "Unit", {"name": name})
+        if name in _BASE_UNITS:
+            ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in _BASE_UNITS[name].items()})
+
+    categories = ET.SubElement(root, "LogCategories")
+    for name, text in LOG_CATEGORIES.items():
+        ET.SubElement(categories, "Category", {"name": name, "description": text})
+
+    ET.SubElement(root, "DefaultExperiment", {k: _number(v) for k, v in default_experiment.items()})
+
+    variables = ET.SubElement(root, "ModelVariables")
+    outputs = []
+    for vr, v in enumerate(data.variables):
+        attributes = {
+            "name": v.name,
+            "valueReference": str(vr),
+            "description": v.description,
+            "causality": v.causality,
+            "variability": v.variability,
+        }
+        if v.causality == "output":
+            attributes["initial"] = "calculated"
+            outputs.append(vr + 1)  # ModelStructure indices count from 1
+        scalar = ET.SubElement(variables, "ScalarVariable", attributes)
+        typed = {}
+        if v.unit is not None and v.type == "Real":
+            typed["unit"] = v.unit
+        if v.start is not None:
+            typed["start"] = repr(int(v.start)) if v.type == "Integer" else repr(float(v.start))
+        for bound in ("min", "max"):
+            value = getattr(v, bound)
+            if value is not None:
+                typed[bound] = repr(int(value)) if v.type == "Integer" else repr(float(value))
+        ET.SubElement(scalar, v.type, typed)
+
+    structure = ET.SubElement(root, "ModelStructure")
+    for section in ("Outputs", "InitialUnknowns"):
+        element = ET.SubElement(structure, section)
+        for index in outputs:
+            ET.SubElement(element, "Unknown", {"index": str(index)})
+
+    ET.indent(root, space="  ")
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"

@@ -1,0 +1,90 @@
+"""Packaging a ROM as an FMU: generated data + shared runtime -> gcc -> zip.
+
+The archive holds ``modelDescription.xml``, ``sources/`` (the runtime and the model's
+data, listed in ``<SourceFiles>`` so that any importer can rebuild the binary, e.g.
+``fmpy compile``) and ``binaries/linux64/<modelIdentifier>.so``.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import tempfile
+import zipfile
+from pathlib import Path
+
+from fmu_build.codegen import MODEL_DATA_FILE, ModelData, generate_model_data
+from fmu_build.model_description import model_description
+from fmu_build.rom import NewmarkModalROM, StaticModalROM
+from fmu_build.variables import default_experiment
+
+RUNTIME_DIR = Path(__file__).parent / "runtime"
+RUNTIME_SOURCES = ("fmi2_api.c", "fmu_state.c", "static_modal.c", "newmark_modal.c")
+RUNTIME_HEADERS = ("cogmech_fmi2.h", "cogmech_model.h")
+# ISO C99 (no GNU extensions: no floating-point contraction), symbols hidden but the FMI API.
+GCC_FLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra")
+PLATFORM = "linux64"
+
+
+def source_files() -> tuple[str, ...]:
+    """The C files compiled into every FMU, in <SourceFiles> order."""
+    return (*RUNTIME_SOURCES, MODEL_DATA_FILE)
+
+
+def build_fmu(
+    rom: StaticModalROM | NewmarkModalROM,
+    model_identifier: str,
+    out_dir: str | Path,
+    description: str = "",
+    compiler: str = "gcc",
+) -> Path:
+    """Write ``out_dir/<model_identifier>.fmu`` for ``rom`` and return its path.
+
+    The archive is written next to its final name and renamed into place, so a reader
+    never sees a half-written FMU.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    data = generate_model_data(rom, model_identifier)
+    with tempfile.TemporaryDirectory(prefix=f"{model_identifier}-") as work:
+        tree = Path(work) / "fmu"
+        write_tree(data, rom, tree, description)
+        compile_binary(tree / "sources", tree / "binaries" / PLATFORM / f"{model_identifier}.so", compiler)
+        target = out_dir / f"{model_identifier}.fmu"
+        partial = out_dir / f".{model_identifier}.fmu.{os.getpid()}.partial"
+        _zip_tree(tree, partial)
+        os.replace(partial, target)
+    return target
+
+
+def write_tree(data: ModelData, rom, tree: Path, description: str) -> None:
+    """The unzipped FMU without its binary: modelDescription.xml and sources/."""
+    sources = tree / "sources"
+    sources.mkdir(parents=True)
+    for name in (*RUNTIME_SOURCES, *RUNTIME_HEADERS):
+        shutil.copyfile(RUNTIME_DIR / name, sources / name)
+    (sources / MODEL_DATA_FILE).write_text(data.source)
+    xml = model_description(data, description, source_files(), default_experiment(rom))
+    (tree / "modelDescription.xml").write_text(xml, encoding="utf-8")
+
+
+def compile_binary(sources: Path, library: Path, compiler: str = "gcc") -> None:
+    """gcc the runtime and the model data in ``sources`` into the shared ``library``."""
+    library.parent.mkdir(parents=True, exist_ok=True)
+    command = [compiler, *GCC_FLAGS, "-I", str(sources), *(str(sources / f) for f in source_files()),
+               "-o", str(library), "-lm"]
+    result = subprocess.run(command, capture_output=True, text=True)
+    if result.returncode != 0:
+        raise RuntimeError(
+            f"compiling {library.name} failed ({' '.join(command)}):\n{result.stderr.strip()}"
+        )
+    if result.stderr.strip():
+        raise RuntimeError(f"compiling {library.name} gave warnings, which the runtime must not:\n{result.stderr}")
+
+
+def _zip_tree(tree: Path, archive: Path) -> None:
+    with zipfile.ZipFile(archive, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for path in sorted(tree.rglob("*")):
+            if path.is_file():
+                zf.write(path, path.relative_to(tree).as_posix())

@@ -1,0 +1,89 @@
+/* Static modal kernel: a linear structure under a uniformly distributed patch load.
+ *
+ * Reproduces StaticModalROM.response (fmu_build/rom.py): the modal load is the exact
+ * integral of the piecewise-linear modal load density over the patch,
+ *     P_i = (F / L) * (A_i(x + L/2) - A_i(x - L/2)),  F = mass * gravity,
+ * with A_i the antiderivative, q_i = P_i / omega2_i, and the sensors read y = Y q. A
+ * static response scales as 1/E: with a Young's modulus E other than the ROM's E_0 the
+ * outputs are multiplied by E_0 / E. The response has no time dependence; doStep only
+ * advances time. */
+#include "cogmech_model.h"
+
+size_t cm_static_modal_state_length(const cm_static_modal *model) {
+    (void)model;
+    return 0; /* the outputs are a function of the inputs alone */
+}
+
+size_t cm_static_modal_workspace_length(const cm_static_modal *model) {
+    /* cumulative trapezoid integrals of the density, (S, n, K), then the modal load (n) */
+    return (size_t)model->n_supports * model->n_modes * model->n_breakpoints + model->n_modes;
+}
+
+void cm_static_modal_prepare(cm_instance *instance) {
+    const cm_static_modal *model = instance->model->static_modal;
+    const int K = model->n_breakpoints, rows = model->n_supports * model->n_modes;
+    const double *xs = model->load_breakpoints;
+    int row, k;
+    for (row = 0; row < rows; row++) {
+        const double *ys = model->modal_load_density + (size_t)row * K;
+        double *cumulative = instance->workspace + (size_t)row * K;
+        cumulative[0] = 0.0;
+        for (k = 1; k < K; k++) cumulative[k] = cumulative[k - 1] + 0.5 * (xs[k] - xs[k - 1]) * (ys[k] + ys[k - 1]);
+    }
+}
+
+/* The interval k with xs[k] <= x < xs[k+1], clipped to the first and last ones. */
+static int interval(const double *xs, int K, double x) {
+    int lo = 0, hi = K - 1; /* invariant: xs[lo] <= x < xs[hi], when x is inside */
+    if (x < xs[0]) return 0;
+    if (x >= xs[K - 1]) return K - 2;
+    while (hi - lo > 1) {
+        int mid = lo + (hi - lo) / 2;
+        if (xs[mid] <= x) lo = mid;
+        else hi = mid;
+    }
+    return lo;
+}
+
+static double antiderivative(const double *xs, const double *ys, const double *cumulative, int K, double x) {
+    int k = interval(xs, K, x);
+    double s = x - xs[k];
+    double slope = (ys[k + 1] - ys[k]) / (xs[k + 1] - xs[k]);
+    return cumulative[k] + ys[k] * s + 0.5 * slope * s * s;
+}
+
+fmi2Status cm_static_modal_refresh(cm_instance *instance) {
+    const cm_static_modal *model = instance->model->static_modal;
+    const int n = model->n_modes, m = model->n_outputs, K = model->n_breakpoints;
+    const int support = instance->integers[model->slot_support];
+    const double position = instance->reals[model->slot_mass_position];
+    const double force = instance->reals[model->slot_mass] * model->gravity;
+    const double young_modulus = instance->reals[model->slot_young_modulus];
+    const double half = model->patch_length / 2;
+    double *modal_load = instance->workspace + (size_t)model->n_supports * n * K;
+    int i, j;
+    /* the variable table's ranges guarantee these; a corrupted FMU state would not */
+    if (support < 0 || support >= model->n_supports)
+        return cm_fail(instance, "support %d is not one of 0..%d", support, model->n_supports - 1);
+    if (!(young_modulus > 0.0)) return cm_fail(instance, "young_modulus %g Pa must be positive", young_modulus);
+    for (i = 0; i < n; i++) {
+        size_t row = (size_t)support * n + i;
+        const double *ys = model->modal_load_density + row * K;
+        const double *cumulative = instance->workspace + row * K;
+        double integral = antiderivative(model->load_breakpoints, ys, cumulative, K, position + half) -
+                          antiderivative(model->load_breakpoints, ys, cumulative, K, position - half);
+        modal_load[i] = force / model->patch_length * integral / model->omega2[row];
+    }
+    for (j = 0; j < m; j++) {
+        const double *y_row = model->output_matrix + ((size_t)support * m + j) * n;
+        double y = 0.0;
+        for (i = 0; i < n; i++) y += y_row[i] * modal_load[i];
+        instance->reals[model->slot_first_output + j] = y * (model->reference_young_modulus / young_modulus);
+    }
+    return fmi2OK;
+}
+
+fmi2Status cm_static_modal_do_step(cm_instance *instance, double step) {
+    instance->header->time += step;
+    return cm_static_modal_refresh(instance);
+}

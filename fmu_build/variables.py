@@ -1,0 +1,183 @@
+"""The FMU interface of each ROM kind: its model variables, with units, ranges and meaning.
+
+This is what an importing tool sees (modelDescription.xml) and what the C runtime's
+variable table holds (codegen.py). A variable's value reference is its index in the
+tuple returned by ``fmu_variables``; ``role`` names the kernel slot a variable fills.
+
+Inputs and tunable parameters are honoured exactly by the kernels; material and geometry
+constants the ROM was built with are declared ``constant`` (documentation for the
+importer, not settable): changing them would need a new ROM.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from fmu_build.rom import GRAVITY, NewmarkModalROM, StaticModalROM
+
+# Values of DESIGN.md, used when a ROM's metadata does not name its own.
+ALUMINIUM = {"young_modulus": 70e9, "poisson_ratio": 0.33, "density": 2700.0}
+BEAM_GEOMETRY = {"length": 1.0, "width": 0.04, "thickness": 0.01}
+FRAME_GEOMETRY = {"column_height": 1.0, "span": 1.0, "section_width": 0.04, "section_depth": 0.04, "patch_length": 0.25}
+
+SUPPORT_MEANINGS = {
+    "left_clamped": "clamped at x = 0, free at the right end",
+    "doubly_clamped": "clamped at both ends",
+    "right_clamped": "clamped at the right end, free at x = 0",
+}
+LOAD_MEANINGS = {
+    "q_L": "horizontal, at the top of the left column",
+    "q_D": "vertical, at the beam midspan",
+    "q_R": "horizontal, at the top of the right column",
+}
+
+
+@dataclass(frozen=True)
+class ModelVariable:
+    """One FMI 2.0 ScalarVariable."""
+
+    name: str
+    type: str  # "Real" or "Integer"
+    causality: str  # "parameter", "input", "output" or "local"
+    variability: str  # "constant", "fixed", "tunable", "discrete" or "continuous"
+    description: str
+    unit: str | None = None
+    start: float | None = None  # None for calculated outputs
+    min: float | None = None
+    max: float | None = None
+    role: str | None = None  # kernel slot: "mass_position", "k_c", "output", ...
+
+
+def fmu_variables(rom: StaticModalROM | NewmarkModalROM) -> tuple[ModelVariable, ...]:
+    if isinstance(rom, StaticModalROM):
+        return _beam_variables(rom)
+    if isinstance(rom, NewmarkModalROM):
+        return _frame_variables(rom)
+    raise TypeError(f"no FMU interface for a {type(rom).__name__}; expected StaticModalROM or NewmarkModalROM")
+
+
+def default_experiment(rom: StaticModalROM | NewmarkModalROM) -> dict[str, float]:
+    """DefaultExperiment: one 1 s window; the frame sampled at 100 Hz, the beam at 10 samples."""
+    step = 0.01 if isinstance(rom, NewmarkModalROM) else 0.1
+    return {"startTime": 0.0, "stopTime": 1.0, "stepSize": step}
+
+
+def reference_young_modulus(rom: StaticModalROM | NewmarkModalROM) -> float:
+    """Young's modulus (Pa) the ROM was built with."""
+    return float(_material(rom)["young_modulus"])
+
+
+def _material(rom) -> dict[str, float]:
+    metadata = rom.metadata or {}
+    return {key: float(metadata.get(key, value)) for key, value in ALUMINIUM.items()}
+
+
+def _geometry(rom, defaults: dict[str, float]) -> dict[str, float]:
+    metadata = rom.metadata or {}
+    return {key: float(metadata.get(key, value)) for key, value in defaults.items()}
+
+
+def _outputs(rom) -> list[ModelVariable]:
+    return [
+        ModelVariable(c.name, "Real", "output", "continuous", c.description, unit=c.unit, role="output")
+        for c in rom.outputs
+    ]
+
+
+def _constant(name: str, value: float, unit: str, description: str) -> ModelVariable:
+    return ModelVariable(name, "Real", "local", "constant", description, unit=unit, start=value)
+
+
+def _beam_variables(rom: StaticModalROM) -> tuple[ModelVariable, ...]:
+    lo, hi = rom.position_range
+    material, geometry = _material(rom), _geometry(rom, BEAM_GEOMETRY)
+    supports = ", ".join(
+        f"{k} {name}" + (f" ({SUPPORT_MEANINGS[name]})" if name in SUPPORT_MEANINGS else "")
+        for k, name in enumerate(rom.supports)
+    )
+    E0 = material["young_modulus"]
+    return (
+        ModelVariable(
+            "mass_position", "Real", "input", "continuous",
+            f"centre of the load patch along the span, from the left end, in [{lo}, {hi}] m",
+            unit="m", start=round((lo + hi) / 2, 12), min=lo, max=hi, role="mass_position",
+        ),
+        ModelVariable(
+            "support", "Integer", "input", "discrete", f"support condition: {supports}",
+            start=0, min=0, max=len(rom.supports) - 1, role="support",
+        ),
+        ModelVariable(
+            "mass", "Real", "parameter", "tunable",
+            f"load mass; the patch carries the force mass * gravity spread uniformly over "
+            f"{rom.patch_length} m of the span",
+            unit="kg", start=rom.mass, min=0.0, role="mass",
+        ),
+        ModelVariable(
+            "young_modulus", "Real", "parameter", "tunable",
+            "Young's modulus; the static response scales exactly as 1/young_modulus",
+            unit="Pa", start=E0, min=E0 * 1e-3, max=E0 * 1e3, role="young_modulus",
+        ),
+        *_outputs(rom),
+        _constant("gravity", GRAVITY, "m/s2", "gravitational acceleration converting the load mass to a force"),
+        _constant("patch_length", rom.patch_length, "m", "extent of the load patch along the span"),
+        _constant("poisson_ratio", material["poisson_ratio"], "1", "Poisson's ratio the ROM was built with"),
+        _constant("density", material["density"], "kg/m3", "density the ROM was built with (no effect on a static response)"),
+        _constant("length", geometry["length"], "m", "beam span"),
+        _constant("width", geometry["width"], "m", "beam width"),
+        _constant("thickness", geometry["thickness"], "m", "beam thickness"),
+    )
+
+
+def _frame_variables(rom: NewmarkModalROM) -> tuple[ModelVariable, ...]:
+    lo, hi = rom.stiffness_range
+    material, geometry = _material(rom), _geometry(rom, FRAME_GEOMETRY)
+    damping_ratio = float((rom.metadata or {}).get("damping_ratio", 0.05))
+    loads = [
+        ModelVariable(
+            name, "Real", "input", "continuous",
+            f"amplitude of the harmonic patch load {LOAD_MEANINGS.get(name, name)}; "
+            f"the force is {name} * sin(2 pi load_frequency t)",
+            unit="N", start=0.0, role="load",
+        )
+        for name in rom.loads
+    ]
+    return (
+        ModelVariable(
+            "k_c", "Real", "input", "continuous", f"column stiffness multiplier, in [{lo}, {hi}]",
+            unit="1", start=1.0, min=lo, max=hi, role="k_c",
+        ),
+        ModelVariable(
+            "k_b", "Real", "input", "continuous", f"beam stiffness multiplier, in [{lo}, {hi}]",
+            unit="1", start=1.0, min=lo, max=hi, role="k_b",
+        ),
+        *loads,
+        ModelVariable(
+            "load_frequency", "Real", "parameter", "fixed", "frequency of the harmonic loads",
+            unit="Hz", start=rom.load_frequency, min=0.0, role="load_frequency",
+        ),
+        ModelVariable(
+            "rayleigh_alpha", "Real", "parameter", "fixed",
+            f"mass-proportional Rayleigh damping coefficient (calibrated for {damping_ratio} of critical "
+            "damping in the first two modes of the nominal frame)",
+            unit="1/s", start=rom.rayleigh_alpha, min=0.0, role="rayleigh_alpha",
+        ),
+        ModelVariable(
+            "rayleigh_beta", "Real", "parameter", "fixed", "stiffness-proportional Rayleigh damping coefficient",
+            unit="s", start=rom.rayleigh_beta, min=0.0, role="rayleigh_beta",
+        ),
+        ModelVariable(
+            "integration_step", "Real", "parameter", "fixed",
+            "fixed Newmark sub-step; a communication step must be a whole multiple of it",
+            unit="s", start=rom.integration_step, role="integration_step",
+        ),
+        *_outputs(rom),
+        _constant("damping_ratio", damping_ratio, "1", "damping ratio the Rayleigh coefficients were calibrated to"),
+        _constant("young_modulus", material["young_modulus"], "Pa", "Young's modulus at k_c = k_b = 1"),
+        _constant("poisson_ratio", material["poisson_ratio"], "1", "Poisson's ratio the ROM was built with"),
+        _constant("density", material["density"], "kg/m3", "density the ROM was built with"),
+        _constant("column_height", geometry["column_height"], "m", "height of the columns"),
+        _constant("span", geometry["span"], "m", "span of the beam"),
+        _constant("section_width", geometry["section_width"], "m", "cross-section width of columns and beam"),
+        _constant("section_depth", geometry["section_depth"], "m", "cross-section depth of columns and beam"),
+        _constant("patch_length", geometry["patch_length"], "m", "length of each load patch"),
+    )

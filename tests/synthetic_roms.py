@@ -1,0 +1,83 @@
+"""Small ROMs with known physics, valid instances of the ROM data classes, for FMU tests.
+
+They do not need DOLFINx, so the exporter is tested on its own: a simply supported
+Euler-Bernoulli beam in its analytic sine modes (StaticModalROM) and a small random
+symmetric positive-definite frame-like system with Rayleigh damping (NewmarkModalROM).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fmu_build.rom import Channel, NewmarkModalROM, StaticModalROM
+
+# The paper's beam: aluminium, 1 x 0.04 x 0.01 m.
+E, RHO = 70e9, 2700.0
+SPAN, WIDTH, THICKNESS = 1.0, 0.04, 0.01
+AREA, INERTIA = WIDTH * THICKNESS, WIDTH * THICKNESS**3 / 12
+SENSORS = (0.25, 0.5, 0.75)
+
+
+def simply_supported_beam(n_modes: int = 24, n_breakpoints: int = 401) -> StaticModalROM:
+    """Mass-normalised sine modes phi_i = sqrt(2 / (rho A L)) sin(i pi x / L).
+
+    The three 'supports' share the basis with the stiffness scaled by 1, 2, 3, so that
+    they are distinguishable; support 0 is the true simply supported beam.
+    """
+    i = np.arange(1, n_modes + 1)
+    wavenumber = i * np.pi / SPAN
+
+    def shape(x):
+        return np.sqrt(2 / (RHO * AREA * SPAN)) * np.sin(np.outer(np.atleast_1d(x), wavenumber))
+
+    omega2 = E * INERTIA / (RHO * AREA) * wavenumber**4
+    xs = np.linspace(0.0, SPAN, n_breakpoints)
+    displacement = shape(SENSORS)  # (3, n): deflection per unit modal coordinate
+    strain = -(THICKNESS / 2) * wavenumber**2 * displacement  # lower surface, axial
+    output_matrix = np.concatenate([displacement, strain])
+    outputs = tuple(Channel(f"displacement_{k + 1}", "m", f"deflection at x = {x} m") for k, x in enumerate(SENSORS))
+    outputs += tuple(Channel(f"strain_{k + 1}", "1", f"axial strain at x = {x} m") for k, x in enumerate(SENSORS))
+    scales = np.array([1.0, 2.0, 3.0])
+    return StaticModalROM(
+        supports=("left_clamped", "doubly_clamped", "right_clamped"),
+        omega2=scales[:, None] * omega2[None, :],
+        output_matrix=np.repeat(output_matrix[None], 3, axis=0),
+        load_breakpoints=xs,
+        modal_load_density=np.repeat(shape(xs).T[None], 3, axis=0),
+        outputs=outputs,
+        metadata={"young_modulus": E, "density": RHO, "length": SPAN, "width": WIDTH, "thickness": THICKNESS},
+    )
+
+
+def midspan_deflection(force: float, patch_length: float) -> float:
+    """Euler-Bernoulli midspan deflection (m) of a simply supported beam, centred patch load."""
+    L, c = SPAN, patch_length
+    return force / (384 * E * INERTIA) * (8 * L**3 - 4 * L * c**2 + c**3)
+
+
+def random_frame(n_modes: int = 8, seed: int = 0, damping_ratio: float = 0.05) -> NewmarkModalROM:
+    """Two random SPD stiffness parts, Rayleigh damping at ``damping_ratio`` in the first two modes."""
+    rng = np.random.default_rng(seed)
+
+    def spd(frequencies_hz):
+        q, _ = np.linalg.qr(rng.standard_normal((n_modes, n_modes)))
+        return q @ np.diag((2 * np.pi * np.asarray(frequencies_hz)) ** 2) @ q.T
+
+    columns = spd(np.sort(rng.uniform(4.0, 80.0, n_modes)))
+    beam = spd(np.sort(rng.uniform(4.0, 80.0, n_modes)))
+    columns, beam = (columns + columns.T) / 2, (beam + beam.T) / 2
+    omega = np.sqrt(np.linalg.eigvalsh(columns + beam)[:2])
+    # zeta = alpha / (2 omega) + beta omega / 2 at both frequencies
+    alpha, beta = np.linalg.solve(np.array([[1 / (2 * w), w / 2] for w in omega]), [damping_ratio] * 2)
+    loads = ("q_L", "q_D", "q_R")
+    return NewmarkModalROM(
+        stiffness_columns=columns,
+        stiffness_beam=beam,
+        load_shapes=rng.standard_normal((3, n_modes)) * 1e-2,
+        output_matrix=rng.standard_normal((3, n_modes)),
+        loads=loads,
+        outputs=tuple(Channel(f"acceleration_{k + 1}", "m/s2", f"accelerometer {k + 1}") for k in range(3)),
+        rayleigh_alpha=float(alpha),
+        rayleigh_beta=float(beta),
+        metadata={"damping_ratio": damping_ratio},
+    )
