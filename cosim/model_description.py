@@ -43,14 +43,13 @@ def read_model_description(path: str | Path) -> ModelDescription:
     path = Path(path)
     if not path.exists():
         raise FMUDescriptionError(f"{path}: no such FMU")
+    version = _declared_version(path)
+    if version != "2.0":
+        raise FMUDescriptionError(f"{path}: an FMI {version} FMU; this master drives FMI 2.0 Co-Simulation FMUs only")
     try:
         description = fmpy.read_model_description(str(path), validate=False)
-    except Exception as error:  # zip or XML errors: fmpy raises several kinds
-        raise FMUDescriptionError(f"{path}: not a readable FMU ({error})") from error
-    if description.fmiVersion != "2.0":
-        raise FMUDescriptionError(
-            f"{path}: an FMI {description.fmiVersion} FMU; this master drives FMI 2.0 Co-Simulation FMUs only"
-        )
+    except Exception as error:  # XML errors: fmpy raises several kinds
+        raise FMUDescriptionError(f"{path}: its modelDescription.xml cannot be read ({error!r})") from error
     if description.coSimulation is None:
         kinds = "Model Exchange" if description.modelExchange is not None else "no interface"
         raise FMUDescriptionError(
@@ -63,6 +62,24 @@ def read_model_description(path: str | Path) -> ModelDescription:
         warnings.warn(f"{path}: fmpy validation reports {len(problems)} problem(s):\n  {listed}",
                       FMUValidationWarning, stacklevel=2)
     return description
+
+
+def _declared_version(path: Path) -> str:
+    """The fmiVersion attribute, read before parsing the rest (whose layout depends on it)."""
+    import xml.etree.ElementTree as ElementTree
+    import zipfile
+
+    try:
+        if path.is_dir():
+            root = ElementTree.parse(path / "modelDescription.xml").getroot()
+        else:
+            with zipfile.ZipFile(path) as archive:
+                root = ElementTree.fromstring(archive.read("modelDescription.xml"))
+    except (zipfile.BadZipFile, KeyError, OSError, ElementTree.ParseError) as error:
+        raise FMUDescriptionError(
+            f"{path}: not a readable FMU (expected a zip archive with a modelDescription.xml; {error})"
+        ) from None
+    return root.get("fmiVersion", "(no fmiVersion attribute)")
 
 
 def variables_by_name(description: ModelDescription) -> dict[str, ScalarVariable]:

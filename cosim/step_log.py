@@ -43,7 +43,8 @@ class StepLog:
         import pyarrow.parquet as pq
 
         start = time.perf_counter()
-        table = pa.Table.from_pylist(self.rows)
+        columns = list(dict.fromkeys(key for row in self.rows for key in row))  # union: phases report differently
+        table = pa.table({key: [row.get(key) for row in self.rows] for key in columns})
         final = self.directory / PART_PATTERN.format(self.parts)
         partial = final.with_suffix(".tmp")
         pq.write_table(table, partial)

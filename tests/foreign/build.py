@@ -55,3 +55,18 @@ def build_thermal_mass(out_dir: Path) -> Path:
     command = [str(pythonfmu)] if pythonfmu.exists() else [sys.executable, "-m", "pythonfmu"]
     subprocess.run([*command, "build", "-f", str(HERE / "thermal_mass.py"), "-d", str(out_dir)], check=True)
     return fmu
+
+
+if __name__ == "__main__":
+    import argparse
+
+    parser = argparse.ArgumentParser(description="build the foreign test FMUs (drain_tank with gcc, ThermalMass with pythonfmu)")
+    parser.add_argument("--out", default=".", help="directory for the .fmu files")
+    parser.add_argument("--only", choices=("drain_tank", "thermal_mass"), default=None)
+    args = parser.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    if args.only in (None, "drain_tank"):
+        print(build_drain_tank(out))
+    if args.only in (None, "thermal_mass"):
+        print(build_thermal_mass(out))

@@ -9,9 +9,9 @@
  * Outputs: level h (m), outflow c s h (m^3/s), steps_taken (Integer), overflowing
  * (Boolean, h > overflow_level).
  *
- * Failure injection for the master's tests: a step that would end after fail_time (s,
- * if >= 0) returns fmi2Error with a log message; from nan_time (s, if >= 0) on, the
- * level is NaN. Compiled with -DONLY_ONCE_PER_PROCESS, a second live instance in the same
+ * Failure injection for the master's tests, through two inputs (so that a hidden context
+ * can switch a fault on): a step that would end after fail_time (s, if >= 0) returns
+ * fmi2Error with a log message; from nan_time (s, if >= 0) on, the level is NaN. Compiled with -DONLY_ONCE_PER_PROCESS, a second live instance in the same
  * process is refused, matching canBeInstantiatedOnlyOncePerProcess="true".
  */
 

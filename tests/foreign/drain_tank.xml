@@ -43,10 +43,10 @@
     <ScalarVariable name="overflow_level" valueReference="6" causality="parameter" variability="fixed" initial="exact" description="level above which the tank overflows">
       <Real unit="m" start="1"/>
     </ScalarVariable>
-    <ScalarVariable name="fail_time" valueReference="7" causality="parameter" variability="fixed" initial="exact" description="a step ending after this time fails (negative: never)">
+    <ScalarVariable name="fail_time" valueReference="7" causality="input" variability="continuous" description="a step ending after this time fails (negative: never)">
       <Real unit="s" start="-1"/>
     </ScalarVariable>
-    <ScalarVariable name="nan_time" valueReference="8" causality="parameter" variability="fixed" initial="exact" description="from this time on the level is NaN (negative: never)">
+    <ScalarVariable name="nan_time" valueReference="8" causality="input" variability="continuous" description="from this time on the level is NaN (negative: never)">
       <Real unit="s" start="-1"/>
     </ScalarVariable>
     <ScalarVariable name="valve_setting" valueReference="0" causality="input" variability="discrete" description="valve opening: 0 (closed) to 3">
