@@ -1,0 +1,18 @@
+"""The cognitive half of cogmech: reservoir encoder, contextual observations, AIF agent, metrics.
+
+The master constructs ``ActiveInferencePolicy(action_levels, n_sensors, samples_per_window,
+settings, variant, seeds)`` with ``variant`` in ``VARIANTS``. The agent sees arrays only.
+Heavy modules (scikit-learn, JAX, pymdp) load on first use of the policy.
+"""
+
+from agent.variants import VARIANTS
+
+__all__ = ["ActiveInferencePolicy", "VARIANTS"]
+
+
+def __getattr__(name):
+    if name == "ActiveInferencePolicy":
+        from agent.policy import ActiveInferencePolicy
+
+        return ActiveInferencePolicy
+    raise AttributeError(f"module 'agent' has no attribute {name!r}")

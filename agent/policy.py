@@ -1,0 +1,322 @@
+"""ActiveInferencePolicy: the decision maker the master drives through cosim's policy seam.
+
+Batch-first: one row per seed, all seeds stepping in lockstep through one batched pymdp
+agent. The master speaks in the ORIGINAL level indices of each action factor, before and
+after model reduction; the agent's reduced indices never leave this class.
+
+Report keys of ``act`` (every array ``(B, ...)``; documented in docs/agent.md):
+``obs_context_cluster``, ``obs_signal_norm`` (1..6), ``obs_<factor>`` for identity
+observations, ``signal_energy``, ``belief_<factor>`` for every factor (``context`` too),
+``action_posterior_<factor>``, ``efe_utility`` / ``efe_state_info_gain`` /
+``efe_parameter_info_gain`` / ``efe`` per policy (NaN for pruned policies),
+``chosen_<same>`` for the sampled policy, ``a_entropy_<modality>`` per learned modality.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from agent.clustering import ContextClusters
+from agent.generative_model import GenerativeModel
+from agent.metrics import observation_model_entropy
+from agent.model_reduction import best_reduction, prune_factor
+from agent.reservoir import EchoStateReservoir
+from agent.settings import parse_settings
+from agent.signal_norm import SignalNormLevels, signal_energy
+from agent.standardizer import ChannelStandardizer
+from agent.variants import variant as find_variant
+
+
+class ActiveInferencePolicy:
+    """Reservoir encoder + contextual observations + pymdp agent, batched over seeds.
+
+    Parameters
+    ----------
+    action_levels : number of levels of each action factor, in the master's order.
+    n_sensors : sensor channels N_s per window.
+    samples_per_window : samples N_l per window.
+    settings : the experiment's ``encoder``, ``agent``, ``schedule`` (and ``metric``) sections.
+    variant : one of ``agent.VARIANTS``.
+    seeds : one integer per batch row; every random draw of row b derives from seeds[b].
+    """
+
+    def __init__(self, action_levels: tuple[int, ...], n_sensors: int, samples_per_window: int,
+                 settings: Mapping[str, Any], variant: str, seeds: Sequence[int]):
+        self.action_levels = tuple(int(n) for n in action_levels)
+        if not self.action_levels or any(n < 2 for n in self.action_levels):
+            raise ValueError(f"ActiveInferencePolicy: action_levels must list >= 2 levels per factor, got {action_levels}")
+        if n_sensors < 1 or samples_per_window < 1:
+            raise ValueError(f"ActiveInferencePolicy: expected n_sensors, samples_per_window >= 1, got {n_sensors}, {samples_per_window}")
+        self.seeds = [int(s) for s in seeds]
+        if not self.seeds:
+            raise ValueError("ActiveInferencePolicy: seeds is empty; expected one seed per batch row")
+        self.n_sensors, self.samples_per_window = int(n_sensors), int(samples_per_window)
+        self.variant = find_variant(variant)
+        self.settings = parse_settings(settings, self.action_levels)
+        self.model = GenerativeModel.from_settings(self.settings.agent, self.action_levels,
+                                                   self.settings.encoder.signal_levels)
+        batch = len(self.seeds)
+        n_controlled = len(self.action_levels)
+        # kept original levels per seed and controlled factor, (B, n_current)
+        self.retained = [np.tile(np.arange(n), (batch, 1)) for n in self.action_levels]
+        self.steps_done = 0
+        self.reduced = False
+        self._prelearned = False
+        A = self.model.observation_model(self.seeds)
+        self._arrays = dict(
+            A=A, pA=self.model.observation_prior(A),
+            B=[np.broadcast_to(b, (batch,) + b.shape).copy() for b in self.model.transition_model()],
+            C=[np.broadcast_to(c, (batch,) + c.shape).copy() for c in self.model.preferences()],
+            D=[np.broadcast_to(d, (batch,) + d.shape).copy() for d in self.model.initial_beliefs()],
+        )
+        reduction = self.settings.schedule.model_reduction
+        concentration = reduction.prior_concentration if reduction else 1.0
+        self._pD = [np.full((batch, f.n_states), concentration) for f in self.model.factors]
+        self._qs = [np.array(d) for d in self._arrays["D"]]
+        self._n_controlled = n_controlled
+        self._build_agent()
+        import jax.random as jr
+
+        self._keys = np.stack([np.asarray(jr.PRNGKey(s)) for s in self.seeds])
+
+    # ---- the seam ---------------------------------------------------------------------
+
+    def initial_actions(self) -> np.ndarray:
+        levels = np.array(self.settings.agent.initial_levels, dtype=np.int64)
+        return np.tile(levels, (len(self.seeds), 1))
+
+    def prelearn(self, windows: np.ndarray, actions: np.ndarray) -> None:
+        """Fit the standardiser, reservoirs, clusters and signal-norm percentiles on ``(T, B, N_l, N_s)``."""
+        windows = np.asarray(windows, dtype=float)
+        expected = (len(self.seeds), self.samples_per_window, self.n_sensors)
+        if windows.ndim != 4 or windows.shape[1:] != expected:
+            raise ValueError(f"prelearn: expected windows (T, {expected[0]}, {expected[1]}, {expected[2]}), got {windows.shape}")
+        per_seed = np.swapaxes(windows, 0, 1)  # (B, T, N_l, N_s)
+        encoder = self.settings.encoder
+        self.standardizer = ChannelStandardizer().fit(per_seed)
+        standardized = self.standardizer.transform(per_seed)
+        self.reservoir = EchoStateReservoir(encoder.reservoir_size, encoder.spectral_radius, encoder.density,
+                                            random_state=self.seeds).fit(standardized)
+        features = self.reservoir.transform(standardized)
+        slots = self.settings.agent.context_slots
+        self.clusters = ContextClusters(slots, encoder.kmeans_batch_size, encoder.kmeans_n_init,
+                                        random_state=self.seeds).fit(features)
+        assigned = self.clusters.predict(features)
+        self.signal_norm = SignalNormLevels(encoder.signal_levels, encoder.lower_percentile,
+                                            encoder.upper_percentile).fit(signal_energy(per_seed), assigned, slots)
+        self._prelearned = True
+
+    def act(self, windows: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        if not self._prelearned:
+            raise RuntimeError("act: call prelearn(windows, actions) before the first act()")
+        windows = np.asarray(windows, dtype=float)
+        batch = len(self.seeds)
+        if windows.shape != (batch, self.samples_per_window, self.n_sensors):
+            raise ValueError(f"act: expected windows ({batch}, {self.samples_per_window}, {self.n_sensors}), got {windows.shape}")
+        actions = self._check_actions(np.asarray(actions), "act")
+        cluster, level, energy = self.encode(windows)
+        reduced_actions = self._to_reduced(actions)
+        observations = [cluster, level - 1] + [
+            actions[:, self.model.factor_index(m.name)] for m in self.model.modalities[2:]
+        ]
+        result = self._step(observations, reduced_actions)
+        self.steps_done += 1
+        report = self._report(result, cluster, level, energy, actions)
+        reduction = self.settings.schedule.model_reduction
+        if reduction and not self.reduced and self.steps_done == reduction.step:
+            self._reduce(reduction)
+            next_reduced = self._replan()
+        else:
+            next_reduced = np.asarray(result.action)[:, : self._n_controlled]
+        return self._to_original(next_reduced), report
+
+    def snapshot(self) -> dict[str, np.ndarray]:
+        """The observation model in original level indices (NaN where a state was pruned)."""
+        out = {}
+        A = [np.asarray(a) for a in self._agent.A]
+        pA = [np.asarray(p) for p in self._agent.pA]
+        for m, modality in enumerate(self.model.modalities):
+            out[f"A_{modality.name}"] = self._expand_states(A[m], list(modality.factors), offset=2)
+            out[f"pA_{modality.name}"] = self._expand_states(pA[m], list(modality.factors), offset=2)
+        for f in self.model.controlled_factors:
+            out[f"retained_{self.model.factors[f].name}"] = self.retained[f].copy()
+        return out
+
+    # ---- encoding ---------------------------------------------------------------------
+
+    def encode(self, windows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Cluster index (0-based), signal level (1..6) and energy (units^2) of windows ``(B, N_l, N_s)``."""
+        per_seed = windows[:, None]
+        features = self.reservoir.transform(self.standardizer.transform(per_seed))
+        cluster = self.clusters.predict(features)
+        energy = signal_energy(per_seed)
+        level = self.signal_norm.transform(energy, cluster)
+        return cluster[:, 0], level[:, 0], energy[:, 0]
+
+    # ---- the agent --------------------------------------------------------------------
+
+    def _build_agent(self) -> None:
+        import jax.numpy as jnp
+        from pymdp.agent import Agent
+
+        s = self.settings.agent
+        v = self.variant
+        arrays = {k: [jnp.asarray(x, dtype=jnp.float32) for x in xs] for k, xs in self._arrays.items()}
+        self._agent = Agent(
+            A=arrays["A"], B=arrays["B"], C=arrays["C"], D=arrays["D"], pA=arrays["pA"],
+            A_dependencies=self.model.A_dependencies, B_dependencies=[[f] for f in range(len(self.model.factors))],
+            policy_len=1, gamma=s.gamma, alpha=1.0, num_iter=s.inference_iterations,
+            use_utility=v.use_utility, use_states_info_gain=v.use_states_info_gain,
+            use_param_info_gain=v.use_param_info_gain, learn_A=v.learn,
+            action_selection="stochastic", sampling_mode="full", inference_algo="fpi",
+            batch_size=len(self.seeds),
+        )
+        self._policy_index = self._original_policy_index()
+
+    def _step(self, observations: list[np.ndarray], reduced_actions: np.ndarray):
+        import jax.numpy as jnp
+
+        from agent.aif_step import step
+
+        batch = len(self.seeds)
+        actions_full = np.concatenate([reduced_actions, np.zeros((batch, 1), np.int64)], axis=1)
+        keys = self._next_keys()
+        reduction = self.settings.schedule.model_reduction
+        result = step(
+            self._agent, [jnp.asarray(q, jnp.float32) for q in self._qs], jnp.asarray(actions_full),
+            jnp.asarray(self.steps_done == 0), [jnp.asarray(o) for o in observations],
+            [jnp.asarray(p, jnp.float32) for p in self._pD], keys,
+            jnp.asarray(self.settings.agent.learning_rate, jnp.float32),
+            jnp.asarray(reduction.initial_state_learning_rate if reduction else 1.0, jnp.float32),
+            variant=self.variant,
+        )
+        self._agent = result.agent
+        self._qs = [np.asarray(q) for q in result.qs]
+        self._pD = [np.asarray(p) for p in result.pD]
+        return result
+
+    def _next_keys(self):
+        import jax
+        import jax.random as jr
+
+        split = jax.vmap(jr.split)(self._keys)  # (B, 2, 2): carry, use
+        self._keys = np.asarray(split[:, 0])
+        return split[:, 1]
+
+    def _replan(self) -> np.ndarray:
+        import jax.numpy as jnp
+
+        from agent.aif_step import plan
+
+        *_, action = plan(self._agent, [jnp.asarray(q, jnp.float32) for q in self._qs], self._next_keys(),
+                          variant=self.variant)
+        return np.asarray(action)[:, : self._n_controlled]
+
+    def _reduce(self, reduction) -> None:
+        f = self.model.factor_index(reduction.factor)
+        kept, _ = best_reduction(self._pD[f], reduction.remove, reduction.prior_concentration,
+                                 reduction.removed_concentration)
+        current = {k: [np.asarray(x) for x in getattr(self._agent, k)] for k in ("A", "pA", "B", "D")}
+        A, pA, B, D, self._qs, self._pD = prune_factor(
+            f, kept, current["A"], current["pA"], self.model.A_dependencies, current["B"], current["D"],
+            self._qs, self._pD)
+        self.retained[f] = np.take_along_axis(self.retained[f], kept, axis=1)
+        self._arrays = dict(A=A, pA=pA, B=B, C=[np.asarray(c) for c in self._agent.C], D=D)
+        self.reduced = True
+        self._build_agent()
+
+    # ---- index bookkeeping ------------------------------------------------------------
+
+    def _check_actions(self, actions: np.ndarray, where: str) -> np.ndarray:
+        batch = len(self.seeds)
+        if actions.shape != (batch, self._n_controlled):
+            raise ValueError(f"{where}: expected actions ({batch}, {self._n_controlled}), got {actions.shape}")
+        for f, n in enumerate(self.action_levels):
+            if actions[:, f].min() < 0 or actions[:, f].max() >= n:
+                raise ValueError(f"{where}: actions[:, {f}] must be level indices in [0, {n}), got {actions[:, f]}")
+        return actions.astype(np.int64)
+
+    def _to_reduced(self, actions: np.ndarray) -> np.ndarray:
+        reduced = np.empty_like(actions)
+        for f in range(self._n_controlled):
+            match = self.retained[f] == actions[:, f : f + 1]
+            if not match.any(axis=1).all():
+                bad = np.flatnonzero(~match.any(axis=1))
+                raise ValueError(
+                    f"act: seeds {bad.tolist()} report level(s) {actions[bad, f].tolist()} of "
+                    f"{self.model.factors[f].name}, removed by model reduction; the master must apply "
+                    "the actions this policy returned"
+                )
+            reduced[:, f] = match.argmax(axis=1)
+        return reduced
+
+    def _to_original(self, reduced: np.ndarray) -> np.ndarray:
+        return np.stack([np.take_along_axis(self.retained[f], reduced[:, f : f + 1], axis=1)[:, 0]
+                         for f in range(self._n_controlled)], axis=1).astype(np.int64)
+
+    def _original_policy_index(self) -> np.ndarray:
+        """Flat index in the original action grid of each current policy, ``(B, P)``."""
+        policies = np.asarray(self._agent.policies.policy_arr)[:, 0, : self._n_controlled]  # (P, F)
+        original = np.stack([self.retained[f][:, policies[:, f]] for f in range(self._n_controlled)], axis=-1)
+        return np.ravel_multi_index(tuple(np.moveaxis(original, -1, 0)), self.action_levels)
+
+    def _expand_states(self, array: np.ndarray, factors: list[int], offset: int) -> np.ndarray:
+        """Scatter the reduced state axes of ``array`` back to the original levels, NaN elsewhere."""
+        out = array
+        for position, f in enumerate(factors):
+            if f >= self._n_controlled or self.retained[f].shape[1] == self.action_levels[f]:
+                continue
+            axis = offset + position
+            shape = list(out.shape)
+            shape[axis] = self.action_levels[f]
+            full = np.full(shape, np.nan if np.issubdtype(out.dtype, np.floating) else 0, dtype=out.dtype)
+            index_shape = [1] * out.ndim
+            index_shape[0], index_shape[axis] = self.retained[f].shape
+            index = np.broadcast_to(self.retained[f].reshape(index_shape), out.shape)
+            np.put_along_axis(full, index, out, axis=axis)
+            out = full
+        return out
+
+    def _report(self, result, cluster, level, energy, actions) -> dict[str, np.ndarray]:
+        batch = len(self.seeds)
+        report = {"obs_context_cluster": cluster.astype(np.int64), "obs_signal_norm": level.astype(np.int64),
+                  "signal_energy": energy}
+        for m in self.model.modalities[2:]:
+            report[f"obs_{m.name}"] = actions[:, self.model.factor_index(m.name)].copy()
+        for f, factor in enumerate(self.model.factors):
+            belief = self._qs[f]
+            if factor.controlled:
+                belief = np.nan_to_num(self._expand_states(belief, [f], offset=1), nan=0.0)
+            report[f"belief_{factor.name}"] = belief
+        q_pi = np.asarray(result.q_pi)
+        n_original = int(np.prod(self.action_levels))
+        rows = np.arange(batch)[:, None]
+        grid = np.zeros((batch, n_original))
+        grid[rows, self._policy_index] = q_pi
+        grid = grid.reshape((batch,) + self.action_levels)
+        for f in range(self._n_controlled):
+            other = tuple(a for a in range(1, self._n_controlled + 1) if a != f + 1)
+            report[f"action_posterior_{self.model.factors[f].name}"] = grid.sum(axis=other)
+        v = self.variant
+        terms = {"utility": np.asarray(result.utility), "state_info_gain": np.asarray(result.state_info_gain),
+                 "parameter_info_gain": np.asarray(result.parameter_info_gain)}
+        used = [terms["utility"] * v.use_utility, terms["state_info_gain"] * v.use_states_info_gain,
+                terms["parameter_info_gain"] * v.use_param_info_gain]
+        terms["efe"] = -(used[0] + used[1] + used[2])
+        chosen = self._chosen_policy(np.asarray(result.action)[:, : self._n_controlled])
+        for name, values in terms.items():
+            full = np.full((batch, n_original), np.nan)
+            full[rows, self._policy_index] = values
+            report[f"efe_{name}" if name != "efe" else "efe"] = full
+            report[f"chosen_{'efe_' + name if name != 'efe' else 'efe'}"] = values[np.arange(batch), chosen]
+        A = [np.asarray(a) for a in result.agent.A]
+        for m, modality in enumerate(self.model.modalities):
+            if modality.learned:
+                report[f"a_entropy_{modality.name}"] = observation_model_entropy(A[m])
+        return report
+
+    def _chosen_policy(self, reduced_action: np.ndarray) -> np.ndarray:
+        policies = np.asarray(self._agent.policies.policy_arr)[:, 0, : self._n_controlled]
+        return np.argmax((policies[None] == reduced_action[:, None, :]).all(-1), axis=1)

@@ -1,0 +1,148 @@
+"""Echo state network used as a feature map of sensor windows (paper, Methods, "Neural reservoir").
+
+``h_l = tanh(W_i u_l + W_r h_{l-1})`` with ``h_0 = 0`` at every window, and the window's
+feature ``s = mean_l h_l**2``. ``W_i`` and ``W_r`` are uniform in [-1, 1], ``W_r`` is kept
+with probability ``density`` and rescaled to the given spectral radius. Each seed draws its
+own reservoir from its own random state; the batch axis leads every array.
+
+The recurrence is one jitted ``lax.scan`` over samples for the whole batch: a window of
+64 seeds costs 100 batched matrix-vector products, not 6400 Python calls.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+
+def _random_states(random_state: int | Sequence[int]) -> list[int]:
+    if isinstance(random_state, (int, np.integer)):
+        return [int(random_state)]
+    return [int(s) for s in random_state]
+
+
+class EchoStateReservoir:
+    """Fixed random reservoir, one per seed, mapping windows to features.
+
+    Parameters
+    ----------
+    n_neurons : reservoir size N_n (paper: 400).
+    spectral_radius : largest eigenvalue magnitude of W_r after rescaling (paper: 0.9).
+    density : fraction of non-zero entries of W_r (paper: 0.1).
+    random_state : one integer seed per batch row (an int means a batch of one).
+
+    ``fit(windows)`` draws ``input_weights_`` ``(B, N_n, N_s)`` and ``recurrent_weights_``
+    ``(B, N_n, N_n)``; windows are standardised, dimensionless ``(B, W, N_l, N_s)``.
+    ``transform(windows)`` returns the features ``(B, W, N_n)``.
+    """
+
+    def __init__(self, n_neurons: int = 400, spectral_radius: float = 0.9, density: float = 0.1,
+                 random_state: int | Sequence[int] = 0):
+        self.n_neurons = n_neurons
+        self.spectral_radius = spectral_radius
+        self.density = density
+        self.random_state = random_state
+
+    def fit(self, windows: np.ndarray) -> "EchoStateReservoir":
+        windows = np.asarray(windows)
+        seeds = _random_states(self.random_state)
+        if windows.ndim != 4 or windows.shape[0] != len(seeds):
+            raise ValueError(
+                f"EchoStateReservoir.fit: expected windows (B={len(seeds)}, W, N_l, N_s) "
+                f"matching random_state, got {windows.shape}"
+            )
+        n_sensors = windows.shape[3]
+        inputs, recurrent = [], []
+        for seed in seeds:
+            rng = np.random.default_rng(seed)
+            w_in = rng.uniform(-1.0, 1.0, (self.n_neurons, n_sensors))
+            w_rec = rng.uniform(-1.0, 1.0, (self.n_neurons, self.n_neurons))
+            w_rec *= rng.random((self.n_neurons, self.n_neurons)) < self.density
+            radius = np.max(np.abs(np.linalg.eigvals(w_rec)))
+            if radius == 0.0:
+                raise ValueError(
+                    f"EchoStateReservoir.fit: seed {seed} drew a nilpotent W_r (density {self.density} "
+                    f"is too low for {self.n_neurons} neurons); raise encoder.density"
+                )
+            inputs.append(w_in)
+            recurrent.append(w_rec * (self.spectral_radius / radius))
+        self.input_weights_ = np.stack(inputs).astype(np.float32)
+        self.recurrent_weights_ = np.stack(recurrent).astype(np.float32)
+        self.n_sensors_ = n_sensors
+        return self
+
+    def states(self, windows: np.ndarray, initial_state: np.ndarray | None = None) -> np.ndarray:
+        """Reservoir trajectories ``(B, W, N_l, N_n)``, from ``initial_state`` ``(B, W, N_n)`` (default 0)."""
+        windows = self._check(windows, "states")
+        if initial_state is None:
+            initial_state = np.zeros(windows.shape[:2] + (self.n_neurons,), np.float32)
+        return np.asarray(_trajectory(windows, np.asarray(initial_state, np.float32),
+                                      self.input_weights_, self.recurrent_weights_))
+
+    def transform(self, windows: np.ndarray) -> np.ndarray:
+        windows = self._check(windows, "transform")
+        return np.asarray(_features(windows, self.input_weights_, self.recurrent_weights_))
+
+    def fit_transform(self, windows: np.ndarray) -> np.ndarray:
+        return self.fit(windows).transform(windows)
+
+    def _check(self, windows: np.ndarray, where: str) -> np.ndarray:
+        windows = np.asarray(windows, np.float32)
+        expected = (self.input_weights_.shape[0], self.n_sensors_)
+        if windows.ndim != 4 or (windows.shape[0], windows.shape[3]) != expected:
+            raise ValueError(
+                f"EchoStateReservoir.{where}: expected windows (B={expected[0]}, W, N_l, "
+                f"N_s={expected[1]}), got {windows.shape}"
+            )
+        return windows
+
+
+def _step(input_weights, recurrent_weights, state, sample):
+    import jax.numpy as jnp
+
+    drive = jnp.einsum("bws,bns->bwn", sample, input_weights)
+    return jnp.tanh(drive + jnp.einsum("bwm,bnm->bwn", state, recurrent_weights))
+
+
+def _compiled():
+    # jax is imported on first use so that importing the package stays fast
+    import jax
+    import jax.numpy as jnp
+
+    @jax.jit
+    def trajectory(windows, initial_state, input_weights, recurrent_weights):
+        def body(state, sample):
+            state = _step(input_weights, recurrent_weights, state, sample)
+            return state, state
+
+        _, states = jax.lax.scan(body, initial_state, jnp.moveaxis(windows, 2, 0))
+        return jnp.moveaxis(states, 0, 2)
+
+    @jax.jit
+    def features(windows, input_weights, recurrent_weights):
+        def body(carry, sample):
+            state, total = carry
+            state = _step(input_weights, recurrent_weights, state, sample)
+            return (state, total + state * state), None
+
+        zero = jnp.zeros(windows.shape[:2] + (input_weights.shape[1],), windows.dtype)
+        (_, total), _ = jax.lax.scan(body, (zero, zero), jnp.moveaxis(windows, 2, 0))
+        return total / windows.shape[2]
+
+    return trajectory, features
+
+
+_cache: dict[str, object] = {}
+
+
+def _trajectory(*args):
+    if "trajectory" not in _cache:
+        _cache["trajectory"], _cache["features"] = _compiled()
+    return _cache["trajectory"](*args)
+
+
+def _features(*args):
+    if "features" not in _cache:
+        _cache["trajectory"], _cache["features"] = _compiled()
+    return _cache["features"](*args)
