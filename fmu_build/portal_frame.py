@@ -1,0 +1,252 @@
+"""The adaptive portal frame: a DOLFINx full-order model and its parametric modal ROM.
+
+Geometry (``frame_mesh``): aluminium columns and beam of 0.04 x 0.04 m section, height
+1 m and span 1 m between member axes, in the x-y plane (y up), section along z; column
+feet clamped (y = 0). Linear tetrahedra (P1 displacement). The linearized
+elastodynamic problem is
+
+    M a + C(k) v + K(k) u = f(t),   K(k) = k_c K_columns + k_b K_beam,
+    C(k) = alpha M + beta K(k),     f(t) = sin(2 pi 10 t) (q_L b_L + q_D b_D + q_R b_R),
+
+with K_columns, K_beam the elasticity forms integrated over the column and beam cells
+(the knee blocks belong to the beam), M the consistent mass, alpha and beta such that the
+nominal frame (k_c = k_b = 1) has 5 % damping in its first two modes. Each load is a
+uniform traction of total force q (N) over its 0.25 x 0.04 m patch: q_L pushes the top of
+the left column's outer face in +x (towards the right column), q_D pushes the beam's top
+face at midspan down (-y), q_R pushes the top of the right column's outer face in -x
+(towards the left column). Accelerometers at member axes (P1 point evaluation of the
+acceleration): acc_left_column = a_x(0, 0.5, 0.02), acc_beam_quarter = a_y(0.25, 1, 0.02),
+acc_right_column = a_x(1, 0.5, 0.02), in m/s^2.
+
+ROM: one M-orthonormal basis for every (k_c, k_b) in [0.7, 1.3]^2, from snapshots at the
+corners and the centre of that square -- the lowest modes there and the static load
+shapes K(k)^-1 b_j -- compressed by POD in the M inner product. Then M_r = I and
+K_r(k) = k_c V^T K_columns V + k_b V^T K_beam V exactly (affine). The number of modes per
+snapshot point is the smallest that meets the validation tolerance.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from fmu_build.fem import ALUMINIUM, Material, assemble_csr, assemble_vector, mass_form, point_rows, stiffness_form
+from fmu_build.frame_mesh import BASE, BEAM, COLUMNS, PATCH_D, PATCH_L, PATCH_R, build_frame_mesh
+from fmu_build.modal import lowest_modes, m_orthonormal_basis
+from fmu_build.rom import GRAVITY, Channel, NewmarkModalROM
+
+LOADS = ("q_L", "q_D", "q_R")
+OUTPUT_NAMES = ("acc_left_column", "acc_beam_quarter", "acc_right_column")
+
+
+@dataclass(frozen=True)
+class FrameOptions:
+    """The portal frame's geometry, material, mesh, loads, damping, time stepping and ROM settings."""
+
+    height: float = 1.0  # m, base to beam axis
+    span: float = 1.0  # m, between column axes
+    section: float = 0.04  # m, side of the square member section
+    material: Material = ALUMINIUM
+    mesh_size: float = 0.055  # m, gmsh target size: 1392 DOFs (the paper: 1365)
+    patch_length: float = 0.25  # m, load patch extent along the member (its width is the section)
+    load_masses: tuple[float, float, float] = (100.0, 100.0, 300.0)  # kg, paper amplitudes of q_L, q_D, q_R
+    load_frequency: float = 10.0  # Hz
+    damping_ratio: float = 0.05  # in the calibration modes of the nominal frame
+    damping_modes: tuple[int, int] = (0, 1)  # indices (from 0) of the calibration modes, ascending frequency
+    integration_step: float = 1e-3  # s, Newmark sub-step (FOM and ROM)
+    sample_step: float = 0.01  # s, 100 Hz sampling
+    window_samples: int = 100  # 1 s windows
+    stiffness_range: tuple[float, float] = (0.7, 1.3)
+    stiffness_levels: tuple[float, ...] = (0.8, 0.9, 1.0, 1.1, 1.2)  # the agent's actions, for k_c and k_b
+    random_points: int = 10  # continuous (k_c, k_b) in stiffness_range in the validation
+    seed: int = 20261
+    tolerance: float = 0.01  # max relative L2 error of an acceleration window
+    modes_per_point: tuple[int, ...] = (6, 10, 16, 24, 32, 48)  # tried in order until the tolerance holds
+    pod_tolerance: float = 1e-7  # relative singular value below which POD directions are dropped
+
+    @property
+    def sensor_points(self) -> np.ndarray:
+        z = self.section / 2
+        return np.array(
+            [[0.0, self.height / 2, z], [self.span / 4, self.height, z], [self.span, self.height / 2, z]]
+        )
+
+    @property
+    def sensor_components(self) -> np.ndarray:
+        return np.array([0, 1, 0])
+
+
+class FrameFOM:
+    """Assembled full-order model, reduced to the free DOFs (the clamped feet removed)."""
+
+    def __init__(self, options: FrameOptions | None = None) -> None:
+        import dolfinx_solver  # noqa: F401
+        import dolfinx.fem
+        import ufl
+
+        self.options = o = options or FrameOptions()
+        frame = build_frame_mesh(o.height, o.span, o.section, o.patch_length, o.mesh_size)
+        self.mesh = frame.mesh
+        V = self.V = dolfinx.fem.functionspace(frame.mesh, ("Lagrange", 1, (3,)))
+        dx = ufl.Measure("dx", domain=frame.mesh, subdomain_data=frame.cell_tags)
+        ds = ufl.Measure("ds", domain=frame.mesh, subdomain_data=frame.facet_tags)
+        n_all = V.dofmap.index_map.size_local * V.dofmap.bs
+        self.n_dofs_total = n_all
+
+        base_facets = frame.facet_tags.find(BASE)
+        base_nodes = dolfinx.fem.locate_dofs_topological(V, 2, base_facets)
+        clamped = (base_nodes[:, None] * 3 + np.arange(3)).ravel()
+        self.free = np.setdiff1d(np.arange(n_all), clamped)
+
+        def restrict(matrix):
+            return matrix[self.free][:, self.free].tocsr()
+
+        self.stiffness_columns = restrict(assemble_csr(stiffness_form(V, o.material, dx(COLUMNS))))
+        self.stiffness_beam = restrict(assemble_csr(stiffness_form(V, o.material, dx(BEAM))))
+        self.mass = restrict(assemble_csr(mass_form(V, o.material, dx)))
+        self.n_dofs = len(self.free)
+
+        v = ufl.TestFunction(V)
+        area = o.patch_length * o.section
+        directions = {PATCH_L: (1.0, 0.0, 0.0), PATCH_D: (0.0, -1.0, 0.0), PATCH_R: (-1.0, 0.0, 0.0)}
+        self.load_vectors = np.stack(  # (n, 3): nodal load per newton of amplitude
+            [
+                assemble_vector(ufl.inner(ufl.as_vector(d), v) / area * ds(tag))[self.free]
+                for tag, d in directions.items()
+            ],
+            axis=1,
+        )
+        self.sensor_rows = point_rows(V, o.sensor_points, o.sensor_components)[:, self.free]
+        omega2, _ = lowest_modes(self.stiffness(1.0, 1.0), self.mass, max(o.damping_modes) + 1)
+        self.calibration_omega = np.sqrt(omega2[list(o.damping_modes)])
+        self.rayleigh_alpha, self.rayleigh_beta = rayleigh_coefficients(*self.calibration_omega, o.damping_ratio)
+
+    def stiffness(self, k_c: float, k_b: float) -> sp.csr_matrix:
+        return k_c * self.stiffness_columns + k_b * self.stiffness_beam
+
+    def damping(self, k_c: float, k_b: float) -> sp.csr_matrix:
+        return self.rayleigh_alpha * self.mass + self.rayleigh_beta * self.stiffness(k_c, k_b)
+
+    def amplitudes(self) -> np.ndarray:
+        """Paper load amplitudes (3,), N."""
+        return np.asarray(self.options.load_masses) * GRAVITY
+
+    def describe(self) -> dict:
+        return {
+            "dofs": int(self.n_dofs_total),
+            "free_dofs": int(self.n_dofs),
+            "cells": int(self.mesh.topology.index_map(3).size_local),
+            "cell_type": "tetrahedron",
+            "element": "Lagrange degree 1 (vector)",
+            "mesh_size_m": self.options.mesh_size,
+        }
+
+
+def rayleigh_coefficients(omega_1: float, omega_2: float, damping_ratio: float) -> tuple[float, float]:
+    """alpha (1/s), beta (s) with zeta(omega) = alpha / (2 omega) + beta omega / 2 = ratio at both omegas."""
+    alpha = 2 * damping_ratio * omega_1 * omega_2 / (omega_1 + omega_2)
+    beta = 2 * damping_ratio / (omega_1 + omega_2)
+    return alpha, beta
+
+
+def snapshot_points(options: FrameOptions) -> list[tuple[float, float]]:
+    lo, hi = options.stiffness_range
+    mid = (lo + hi) / 2
+    return [(lo, lo), (lo, hi), (hi, lo), (hi, hi), (mid, mid)]
+
+
+def reduced_basis(fom: FrameFOM, modes_per_point: int) -> np.ndarray:
+    """M-orthonormal basis (n, r) from modes and static load shapes at the snapshot points."""
+    snapshots = []
+    for k_c, k_b in snapshot_points(fom.options):
+        stiffness = fom.stiffness(k_c, k_b)
+        _, modes = lowest_modes(stiffness, fom.mass, modes_per_point)
+        static = spla.splu(stiffness.tocsc()).solve(fom.load_vectors)
+        snapshots += [modes, static]
+    return m_orthonormal_basis(np.hstack(snapshots), fom.mass, fom.options.pod_tolerance)
+
+
+def channels(options: FrameOptions) -> tuple[Channel, ...]:
+    p = options.sensor_points
+    return (
+        Channel(OUTPUT_NAMES[0], "m/s2", f"horizontal (x) acceleration of the left column axis at mid-height, point {p[0].tolist()} m"),
+        Channel(OUTPUT_NAMES[1], "m/s2", f"vertical (y, up) acceleration of the beam axis at a quarter span from the left, point {p[1].tolist()} m"),
+        Channel(OUTPUT_NAMES[2], "m/s2", f"horizontal (x) acceleration of the right column axis at mid-height, point {p[2].tolist()} m"),
+    )
+
+
+def project(fom: FrameFOM, basis: np.ndarray) -> NewmarkModalROM:
+    """Galerkin projection onto an M-orthonormal basis; checks M_r = I."""
+    o = fom.options
+    mass_r = basis.T @ (fom.mass @ basis)
+    deviation = np.abs(mass_r - np.eye(basis.shape[1])).max()
+    if deviation > 1e-9:
+        raise RuntimeError(f"the frame basis is not M-orthonormal: max |V^T M V - I| = {deviation:.3g}")
+
+    def symmetric(matrix):
+        reduced = basis.T @ (matrix @ basis)
+        return 0.5 * (reduced + reduced.T)
+
+    return NewmarkModalROM(
+        stiffness_columns=symmetric(fom.stiffness_columns),
+        stiffness_beam=symmetric(fom.stiffness_beam),
+        load_shapes=(basis.T @ fom.load_vectors).T,
+        output_matrix=np.asarray(fom.sensor_rows @ basis),
+        loads=LOADS,
+        outputs=channels(o),
+        rayleigh_alpha=float(fom.rayleigh_alpha),
+        rayleigh_beta=float(fom.rayleigh_beta),
+        load_frequency=o.load_frequency,
+        integration_step=o.integration_step,
+        stiffness_range=tuple(o.stiffness_range),
+        metadata={"structure": "portal_frame", **fom.describe(), "modes": int(basis.shape[1])},
+    )
+
+
+def build_rom(options: FrameOptions | None = None) -> tuple[NewmarkModalROM, dict]:
+    """FOM -> parametric basis -> NewmarkModalROM with the smallest basis meeting the tolerance; and its report."""
+    from fmu_build.validation import FrameReference, frame_report
+
+    options = options or FrameOptions()
+    started = time.perf_counter()
+    fom = FrameFOM(options)
+    assembled = time.perf_counter()
+    reference = FrameReference.compute(fom)
+    fom_done = time.perf_counter()
+    tried = []
+    for count in options.modes_per_point:
+        rom = project(fom, reduced_basis(fom, count))
+        report = frame_report(rom, reference)
+        tried.append({"modes_per_point": count, "basis_size": rom.n_modes, "max_relative_error": report["max_relative_error"]})
+        if report["passed"]:
+            break
+    else:
+        raise RuntimeError(
+            f"portal frame ROM: no basis in modes_per_point={options.modes_per_point} meets the tolerance "
+            f"{options.tolerance}; tried {tried}. Add larger counts to FrameOptions.modes_per_point"
+        )
+    report["selection"] = tried
+    report["options"] = _jsonable(asdict(options))
+    report["calibration_frequencies_hz"] = (fom.calibration_omega / (2 * np.pi)).tolist()
+    report["timings_s"] = {
+        "assembly": assembled - started,
+        "fom_reference": fom_done - assembled,
+        "basis_selection": time.perf_counter() - fom_done,
+        "total": time.perf_counter() - started,
+    }
+    rom.metadata["modes_per_point"] = count
+    return rom, report
+
+
+def _jsonable(value):
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    return value
