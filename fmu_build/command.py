@@ -1,0 +1,113 @@
+"""`cogmech build beam|frame [--out DIR]`: DOLFINx model -> modal ROM -> FMI 2.0 CS FMU.
+
+Writes, in DIR (default build/fmus):
+    <name>.fmu              the FMU
+    <name>.validation.json  the ROM-vs-FOM validation report of build_rom, plus the mode
+                            count, the GUID and the build times (s)
+    <name>.rom.npz          the ROM itself (rom.save), the reference the FMU is tested against
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import replace
+from pathlib import Path
+
+DEFAULT_OUT = Path("build") / "fmus"
+
+STRUCTURES = {
+    # structure: (module with build_rom, model identifier, model description)
+    "beam": (
+        "fmu_build.pinball_beam",
+        "pinball_beam",
+        "Pinball beam: static modal ROM of an aluminium beam (1 x 0.04 x 0.01 m) under a movable "
+        "patch mass, three support conditions (cogmech, Torzoni et al.)",
+    ),
+    "frame": (
+        "fmu_build.portal_frame",
+        "portal_frame",
+        "Portal frame: Newmark modal ROM of an aluminium frame (1 x 1 m, 0.04 x 0.04 m members) with "
+        "column and beam stiffness multipliers under three harmonic patch loads (cogmech, Torzoni et al.)",
+    ),
+}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("structure", choices=sorted(STRUCTURES), help="which structure to build")
+    parser.add_argument(
+        "--out", type=Path, default=DEFAULT_OUT, metavar="DIR", help=f"output directory (default: {DEFAULT_OUT})"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    paths = build(args.structure, args.out)
+    report = json.loads(paths["validation"].read_text())
+    print(summary(args.structure, report, paths["fmu"]))
+    return 0 if report.get("passed", False) else 1
+
+
+def build(structure: str, out_dir: str | Path) -> dict[str, Path]:
+    """Build one structure's FMU, validation report and ROM file in ``out_dir``; return their paths."""
+    import importlib
+
+    from fmu_build.codegen import generate_model_data
+    from fmu_build.package import build_fmu
+
+    if structure not in STRUCTURES:
+        raise ValueError(f"unknown structure {structure!r}; expected one of {sorted(STRUCTURES)}")
+    module_name, identifier, description = STRUCTURES[structure]
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    rom, report = importlib.import_module(module_name).build_rom()
+    rom = replace(rom, metadata={**rom.metadata, **documented_constants(structure, report)})
+    rom_done = time.perf_counter()
+    fmu = build_fmu(rom, identifier, out_dir, description)
+    done = time.perf_counter()
+    rom_path = out_dir / f"{identifier}.rom.npz"
+    rom.save(rom_path)
+    report = {
+        **report,
+        "model_identifier": identifier,
+        "guid": generate_model_data(rom, identifier).guid,
+        "n_modes": rom.n_modes,
+        "build_seconds": {"rom": rom_done - started, "fmu": done - rom_done, "total": done - started},
+    }
+    validation = out_dir / f"{identifier}.validation.json"
+    validation.write_text(json.dumps(report, indent=2))
+    return {"fmu": fmu, "validation": validation, "rom": rom_path}
+
+
+def documented_constants(structure: str, report: dict) -> dict[str, float]:
+    """Material and geometry from the build options, for the FMU's documented constants."""
+    options = report.get("options", {})
+    constants = dict(options.get("material", {}))
+    if structure == "beam":
+        constants.update({k: options[k] for k in ("length", "width", "thickness") if k in options})
+    else:
+        renames = {"height": "column_height", "span": "span", "patch_length": "patch_length",
+                   "damping_ratio": "damping_ratio"}
+        constants.update({new: options[old] for old, new in renames.items() if old in options})
+        if "section" in options:
+            constants.update(section_width=options["section"], section_depth=options["section"])
+    return {k: float(v) for k, v in constants.items()}
+
+
+def summary(structure: str, report: dict, fmu: Path) -> str:
+    errors = report.get("max_relative_error")
+    if isinstance(errors, dict):
+        error_text = ", ".join(f"{k} {v:.2e}" for k, v in errors.items())
+    else:
+        error_text = f"{errors:.2e}" if isinstance(errors, (int, float)) else "n/a"
+    seconds = report["build_seconds"]
+    return "\n".join(
+        [
+            f"{structure}: {fmu}",
+            f"  modes: {report['n_modes']}",
+            f"  max relative ROM-vs-FOM error: {error_text} (tolerance {report.get('tolerance', 'n/a')})",
+            f"  validation: {'passed' if report.get('passed') else 'FAILED'}",
+            f"  build time: {seconds['total']:.1f} s (ROM {seconds['rom']:.1f} s, FMU {seconds['fmu']:.1f} s)",
+        ]
+    )

@@ -1,0 +1,92 @@
+"""Shared fixtures: the project's FMUs (built once, reused while fmu_build/ is unchanged).
+
+``beam_fmu`` and ``frame_fmu`` are paths to <repo>/build/fmus/pinball_beam.fmu and
+portal_frame.fmu, the same files ``make test`` builds; ``beam_rom`` and ``frame_rom`` are
+the ROMs they were built from (the Python reference, rom.py). A file is reused when it
+is newer than every file under fmu_build/, otherwise rebuilt with ``cogmech build``'s
+code path. ``synthetic_beam`` and ``synthetic_frame`` are FMUs of small analytic ROMs
+(tests/synthetic_roms.py), which need no DOLFINx.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+FMU_DIR = REPO / "build" / "fmus"
+sys.path.insert(0, str(Path(__file__).parent))  # the tests' helper modules
+
+
+def _newest_source_time() -> float:
+    return max(
+        p.stat().st_mtime for p in (REPO / "fmu_build").rglob("*") if p.is_file() and "__pycache__" not in p.parts
+    )
+
+
+def _outputs(identifier: str) -> list[Path]:
+    return [FMU_DIR / f"{identifier}{suffix}" for suffix in (".fmu", ".rom.npz", ".validation.json")]
+
+
+def _project_fmu(structure: str, identifier: str) -> Path:
+    def fresh() -> bool:
+        paths = _outputs(identifier)
+        return all(p.exists() for p in paths) and min(p.stat().st_mtime for p in paths) > _newest_source_time()
+
+    if not fresh():
+        from fmu_build.command import build
+
+        FMU_DIR.mkdir(parents=True, exist_ok=True)
+        # one builder at a time: other test sessions may want the same FMU
+        with open(FMU_DIR / f".{identifier}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if not fresh():
+                build(structure, FMU_DIR)
+    return FMU_DIR / f"{identifier}.fmu"
+
+
+@pytest.fixture(scope="session")
+def beam_fmu() -> Path:
+    return _project_fmu("beam", "pinball_beam")
+
+
+@pytest.fixture(scope="session")
+def frame_fmu() -> Path:
+    return _project_fmu("frame", "portal_frame")
+
+
+@pytest.fixture(scope="session")
+def beam_rom(beam_fmu):
+    from fmu_build.rom import StaticModalROM
+
+    return StaticModalROM.load(beam_fmu.with_name("pinball_beam.rom.npz"))
+
+
+@pytest.fixture(scope="session")
+def frame_rom(frame_fmu):
+    from fmu_build.rom import NewmarkModalROM
+
+    return NewmarkModalROM.load(frame_fmu.with_name("portal_frame.rom.npz"))
+
+
+@pytest.fixture(scope="session")
+def synthetic_beam(tmp_path_factory):
+    """(rom, fmu path) of the simply supported Euler-Bernoulli beam."""
+    from fmu_build.package import build_fmu
+    from synthetic_roms import simply_supported_beam
+
+    rom = simply_supported_beam()
+    return rom, build_fmu(rom, "pinball_beam", tmp_path_factory.mktemp("synthetic_beam"))
+
+
+@pytest.fixture(scope="session")
+def synthetic_frame(tmp_path_factory):
+    """(rom, fmu path) of the random 8-mode frame."""
+    from fmu_build.package import build_fmu
+    from synthetic_roms import random_frame
+
+    rom = random_frame()
+    return rom, build_fmu(rom, "portal_frame", tmp_path_factory.mktemp("synthetic_frame"))
