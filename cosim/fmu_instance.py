@@ -24,6 +24,51 @@ LOG_LENGTH = 20  # messages kept per instance for error reports
 _extracted: dict[tuple[str, float], str] = {}  # (FMU path, mtime) -> unzip directory, per process
 
 
+# One logger callback per process, dispatching on the instance name: fmpy's native proxy
+# (which expands the printf-style arguments of FMU messages) keeps a single Python target.
+_logs: dict[str, list[deque[str]]] = {}  # live instance name -> their logs
+_callback_struct = None
+
+
+def _callbacks():
+    global _callback_struct
+    if _callback_struct is None:
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (
+            fmi2CallbackAllocateMemoryTYPE,
+            fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions,
+            fmi2CallbackLoggerTYPE,
+        )
+
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(_dispatch_log)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(byref(callbacks))
+        except Exception:  # without the proxy, messages arrive unexpanded, which is still useful
+            pass
+        _callback_struct = callbacks
+    return _callback_struct
+
+
+def _dispatch_log(environment, instance_name, status, category, message) -> None:
+    name = instance_name.decode("utf-8", "replace") if instance_name else ""
+    label = STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else str(status)
+    text = message.decode("utf-8", "replace") if message else ""
+    entry = f"[{label}] {text}"
+    if name in _logs:
+        targets = _logs[name]
+    else:  # an FMU that logs under another name: every live instance may need to know
+        targets = [log for logs in _logs.values() for log in logs]
+        entry = f"[{label}] ({name}) {text}"
+    for log in targets:
+        log.append(entry)
+
+
 class FMUCallError(RuntimeError):
     """An FMI call failed (Discard, Error, Fatal), or an output was not finite."""
 
@@ -77,14 +122,7 @@ class FMUInstance:
     """An instantiated FMU: ``instantiate`` ... ``doStep`` ... ``terminate``, ``freeInstance``."""
 
     def __init__(self, path: str | Path, instance_name: str, description: ModelDescription):
-        from fmpy.fmi2 import (
-            FMU2Slave,
-            fmi2CallbackAllocateMemoryTYPE,
-            fmi2CallbackFreeMemoryTYPE,
-            fmi2CallbackFunctions,
-            fmi2CallbackLoggerTYPE,
-        )
-        from fmpy import calloc, free
+        from fmpy.fmi2 import FMU2Slave
 
         self.path = Path(path)
         self.instance_name = instance_name
@@ -98,22 +136,7 @@ class FMUInstance:
             modelIdentifier=description.coSimulation.modelIdentifier,
             instanceName=instance_name,
         )
-        self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._on_log)
-        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:  # fmpy's native proxy expands printf-style arguments of the messages
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(byref(self._callbacks))
-        except Exception:  # without it messages arrive unformatted, which is still useful
-            pass
         self.instantiated = False
-
-    def _on_log(self, environment, instance_name, status, category, message) -> None:
-        label = STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else str(status)
-        text = message.decode("utf-8", "replace") if message else ""
-        self.log.append(f"[{label}] {text}")
 
     def _call(self, call: str, function, *args):
         from fmpy.fmi1 import FMICallException
@@ -134,8 +157,23 @@ class FMUInstance:
     # creation, initialization, destruction
 
     def instantiate(self, logging_on: bool = False) -> None:
-        self._call("fmi2Instantiate", self._slave.instantiate, False, self._callbacks, logging_on)
+        self._register()
+        try:
+            self._call("fmi2Instantiate", self._slave.instantiate, False, _callbacks(), logging_on)
+        except FMUCallError:
+            self._unregister()
+            raise
         self.instantiated = True
+
+    def _register(self) -> None:
+        _logs.setdefault(self.instance_name, []).append(self.log)
+
+    def _unregister(self) -> None:
+        logs = _logs.get(self.instance_name, [])
+        if any(log is self.log for log in logs):
+            logs[:] = [log for log in logs if log is not self.log]
+        if not logs:
+            _logs.pop(self.instance_name, None)
 
     def setupExperiment(self, start_time: float = 0.0, stop_time: float | None = None) -> None:
         self.time = start_time
@@ -153,6 +191,7 @@ class FMUInstance:
     def freeInstance(self) -> None:
         if self.instantiated:
             self.instantiated = False
+            self._unregister()
             self._call("fmi2FreeInstance", self._slave.freeInstance)
 
     # stepping

@@ -1,8 +1,8 @@
 """The FMU instances of one seed, connected output -> input and stepped together.
 
 Coupling is Jacobi with a fixed communication step ``h``: over ``[t, t + h]`` every
-instance sees, on its connected inputs, the outputs the others had at ``t``; then all
-step, then the outputs at ``t + h`` are passed on. A sample is the sensor outputs at the
+instance sees, on its connected inputs, the outputs the others had at ``t`` (with the
+inputs in force at ``t``, so direct feedthrough counts); then all of them step. A sample is the sensor outputs at the
 end of a communication step, so a window of ``N_l`` samples is ``N_l`` steps.
 """
 
@@ -49,7 +49,6 @@ class FMUSystem:
             _set(instance, own)
             instance.enterInitializationMode()
             instance.exitInitializationMode()
-        self._pass_connections()
 
     def set(self, assignments: list[Assignment]) -> None:
         by_instance: dict[str, list[Assignment]] = defaultdict(list)
@@ -71,10 +70,10 @@ class FMUSystem:
 
     def step(self) -> None:
         t, h = self.time, self.bindings.step
+        self._pass_connections()  # outputs at t, with the inputs now in force (direct feedthrough)
         for instance in self.instances.values():
             instance.doStep(t, h)
         self.steps += 1
-        self._pass_connections()
 
     def _pass_connections(self) -> None:
         if not self._connection_targets:

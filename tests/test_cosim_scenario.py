@@ -1,0 +1,124 @@
+"""The master's randomness against its definition: context switching statistics and sensor noise.
+
+Bounds are five standard errors of the estimator, so a correct implementation fails
+them with probability well below 1e-5.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from cosim.hidden_context import HiddenContext
+from cosim.results import read_step_log, windows
+from cosim.run import run_experiment
+from foreign.fixtures import drain_tank_fmu, foreign_fmu_dir  # noqa: F401  (pytest fixtures)
+from foreign.tank_reference import level_after
+
+
+def assert_proportion(successes: int, trials: int, p: float) -> None:
+    bound = 5 * np.sqrt(p * (1 - p) / trials)
+    assert abs(successes / trials - p) < bound, f"{successes}/{trials} vs p = {p} (bound {bound:.4f})"
+
+
+def test_the_chain_switches_with_the_configured_probability_to_a_uniform_other_context():
+    p, contexts, steps = 0.1, 3, 2000
+    rngs = [np.random.default_rng(seed) for seed in range(40)]
+    chain = HiddenContext(contexts, p, initial=0, rngs=rngs)
+    path = np.empty((steps, len(rngs)), dtype=int)
+    path[0] = chain.current
+    for t in range(1, steps):
+        path[t] = chain.advance()
+    before, after = path[:-1].ravel(), path[1:].ravel()
+    switched = before != after
+    assert_proportion(int(switched.sum()), switched.size, p)
+    for source in range(contexts):
+        leaving = (before == source)
+        assert_proportion(int(switched[leaving].sum()), int(leaving.sum()), p)
+        destinations = after[leaving & switched]
+        for target in set(range(contexts)) - {source}:
+            assert_proportion(int((destinations == target).sum()), destinations.size, 1 / (contexts - 1))
+
+
+def _tank(tmp_path, fmu, context, actions, samples, prelearning, active, noise=0.05):
+    path = tmp_path / "tank.toml"
+    path.write_text(f"""
+[[fmu]]
+path = "{fmu}"
+parameters = {{ initial_level = 0.2 }}
+{context}
+{actions}
+[[sensor]]
+output = "level"
+noise = {noise}
+
+[window]
+samples = {samples}
+
+[schedule]
+prelearning = {prelearning}
+active = {active}
+""")
+    return path
+
+
+def test_logged_contexts_switch_at_the_configured_rate_in_both_phases(tmp_path, drain_tank_fmu):
+    context = """
+[context]
+switching_probability = 0.25
+[context.values]
+filling = { pump_on = true }
+idle = { pump_on = false }
+"""
+    actions = "[[action]]\nname = 'valve'\ninput = 'valve_setting'\nlevels = [1, 2]\n"
+    path = _tank(tmp_path, drain_tank_fmu, context, actions, samples=1, prelearning=300, active=300)
+    log = read_step_log(run_experiment(path, [0, 1, 2, 3], out=tmp_path / "run"))
+    for phase in ("prelearning", "active"):
+        switches, trials = 0, 0
+        for _, rows in log.groupby("seed"):
+            rows = rows[rows["phase"] == phase]
+            changed = rows["context_index"].to_numpy()[1:] != rows["context_index"].to_numpy()[:-1]
+            switches, trials = switches + int(changed.sum()), trials + changed.size
+        assert_proportion(switches, trials, 0.25)
+    assert set(log.groupby("seed")["context"].first()) == {"filling"}  # the initial context
+
+
+def test_a_static_response_gets_independent_noise_of_five_percent_of_its_magnitude(tmp_path, drain_tank_fmu):
+    context = "[context]\nswitching_probability = 0.0\n[context.values]\nstill = { pump_on = false }\n"
+    actions = "[[action]]\nname = 'valve'\ninput = 'valve_setting'\nlevels = [0]\n"  # closed: level stays 0.2 m
+    path = _tank(tmp_path, drain_tank_fmu, context, actions, samples=10, prelearning=0, active=200)
+    run_dir = run_experiment(path, [0, 1], out=tmp_path / "run")
+    samples = windows(read_step_log(run_dir), run_dir)[:, :, 0]  # (windows, N_l)
+    residual = (samples - 0.2) / (0.05 * 0.2)
+    n = residual.size
+    assert abs(residual.mean()) < 5 / np.sqrt(n)
+    assert abs(residual.var(ddof=1) - 1) < 5 * np.sqrt(2 / (n - 1))
+    within = np.corrcoef(residual[:, :-1].ravel(), residual[:, 1:].ravel())[0, 1]
+    assert abs(within) < 5 / np.sqrt(residual[:, 1:].size)  # a fresh draw for every sample
+    assert stats.kstest(residual.ravel(), "norm").pvalue > 1e-5
+
+
+@pytest.mark.parametrize("samples", [1, 6])
+def test_noise_scales_with_the_window_rms_of_the_clean_channel(tmp_path, drain_tank_fmu, samples):
+    context = "[context]\nswitching_probability = 0.0\n[context.values]\non = { pump_on = true }\n"
+    actions = ("[[action]]\nname = 'valve'\ninput = 'valve_setting'\nlevels = [0, 1, 3]\n"
+               "[[action]]\nname = 'inflow'\ninput = 'inflow'\nlevels = [0.02, 0.3]\n")
+    path = _tank(tmp_path, drain_tank_fmu, context, actions, samples=samples, prelearning=100, active=300)
+    run_dir = run_experiment(path, [0, 1], out=tmp_path / "run")
+    log = read_step_log(run_dir)
+    noisy = windows(log, run_dir)[:, :, 0]
+    z = []
+    for seed, rows in log.groupby("seed"):
+        level = 0.2
+        for i, row in zip(rows.index, rows.itertuples()):
+            clean = []
+            for _ in range(samples):
+                level = level_after(level, row.action_inflow_value, True, int(row.action_valve_value), 0.05)
+                clean.append(level)
+            clean = np.array(clean)
+            rms = np.sqrt(np.mean(clean**2))  # for one sample, |u|
+            z.extend((noisy[i] - clean) / (0.05 * rms))
+    z = np.array(z)
+    assert abs(z.mean()) < 5 / np.sqrt(z.size)
+    assert abs(z.var(ddof=1) - 1) < 5 * np.sqrt(2 / (z.size - 1))
