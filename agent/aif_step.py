@@ -46,6 +46,21 @@ class StepResult(NamedTuple):
     pD: list  # initial-state Dirichlet counts per factor, (B, n_states)
 
 
+def build_agent(A: list, pA: list, B: list, C: list, D: list, A_dependencies: list[list[int]],
+                variant: Variant, gamma: float, inference_iterations: int, batch_size: int) -> Agent:
+    """The pymdp agent from batched arrays (every array leads with the batch axis)."""
+    as_jax = lambda xs: [jnp.asarray(x, dtype=jnp.float32) for x in xs]
+    return Agent(
+        A=as_jax(A), B=as_jax(B), C=as_jax(C), D=as_jax(D), pA=as_jax(pA),
+        A_dependencies=A_dependencies, B_dependencies=[[f] for f in range(len(B))],
+        policy_len=1, gamma=gamma, alpha=1.0, num_iter=inference_iterations,
+        use_utility=variant.use_utility, use_states_info_gain=variant.use_states_info_gain,
+        use_param_info_gain=variant.use_param_info_gain, learn_A=variant.learn,
+        action_selection="stochastic", sampling_mode="full", inference_algo="fpi",
+        batch_size=batch_size,
+    )
+
+
 def efe_terms(agent: Agent, qs: list) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray]:
     """Utility, state and parameter information gain of every policy, each ``(B, P)``."""
     policies = agent.policies.policy_arr

@@ -158,21 +158,12 @@ class ActiveInferencePolicy:
     # ---- the agent --------------------------------------------------------------------
 
     def _build_agent(self) -> None:
-        import jax.numpy as jnp
-        from pymdp.agent import Agent
+        from agent.aif_step import build_agent
 
-        s = self.settings.agent
-        v = self.variant
-        arrays = {k: [jnp.asarray(x, dtype=jnp.float32) for x in xs] for k, xs in self._arrays.items()}
-        self._agent = Agent(
-            A=arrays["A"], B=arrays["B"], C=arrays["C"], D=arrays["D"], pA=arrays["pA"],
-            A_dependencies=self.model.A_dependencies, B_dependencies=[[f] for f in range(len(self.model.factors))],
-            policy_len=1, gamma=s.gamma, alpha=1.0, num_iter=s.inference_iterations,
-            use_utility=v.use_utility, use_states_info_gain=v.use_states_info_gain,
-            use_param_info_gain=v.use_param_info_gain, learn_A=v.learn,
-            action_selection="stochastic", sampling_mode="full", inference_algo="fpi",
-            batch_size=len(self.seeds),
-        )
+        a = self._arrays
+        self._agent = build_agent(a["A"], a["pA"], a["B"], a["C"], a["D"], self.model.A_dependencies,
+                                  self.variant, self.settings.agent.gamma,
+                                  self.settings.agent.inference_iterations, len(self.seeds))
         self._policy_index = self._original_policy_index()
 
     def _step(self, observations: list[np.ndarray], reduced_actions: np.ndarray):

@@ -1,0 +1,149 @@
+"""One agent, one step: the jitted pymdp 1.x step against pymdp.legacy (numpy).
+
+Tolerances: 1.x runs in float32, legacy in float64, so 1e-4 absolute on beliefs and
+EFE terms, 1e-5 relative on the Dirichlet counts.
+
+Novelty (parameter information gain) is where the two differ by design:
+- pymdp 1.x (and this project): the exact expected information gain,
+  sum_{o,s} q(o) q(s) [ln a0_s - ln a_os + psi(a_os + 1) - psi(a0_s + 1)], which is
+  KL[Dir(a_s + e_o) || Dir(a_s)] for one more count of outcome o in column s
+  (Da Costa et al. 2020, eq. D.15);
+- pymdp.legacy: SPM's approximation sum_{o,s} q(o) q(s) [1/a_os - 1/a0_s].
+Each is checked against its own formula written out here with scipy; everything else
+(beliefs, utility, state information gain, policy posterior, the A update) must agree.
+"""
+
+import itertools
+
+import jax.numpy as jnp
+import jax.random as jr
+import numpy as np
+import pytest
+from pymdp.legacy import utils as legacy_utils
+from pymdp.legacy.agent import Agent as LegacyAgent
+from scipy.special import digamma, gammaln
+
+from agent.aif_step import build_agent, efe_terms, step
+from agent.generative_model import GenerativeModel
+from agent.settings import parse_settings
+from agent.variants import variant
+
+OBSERVATION = [2, 4]  # cluster 2, signal level 5
+LEARNING_RATE = 0.6
+
+
+@pytest.fixture(scope="module")
+def model_arrays():
+    settings = parse_settings({"agent": {"context_slots": 3, "preferences": {"signal_norm": {}}}}, (4,))
+    model = GenerativeModel.from_settings(settings.agent, (4,), 6)
+    A = model.observation_model([7])
+    arrays = dict(A=A, pA=model.observation_prior(A), B=[b[None] for b in model.transition_model()],
+                  C=[c[None] for c in model.preferences()], D=[d[None] for d in model.initial_beliefs()])
+    # a non-trivial pA, as after some learning, so that novelty is not the same everywhere
+    rng = np.random.default_rng(1)
+    arrays["pA"] = [p + rng.uniform(0, 3, p.shape) for p in arrays["pA"]]
+    arrays["A"] = [p / p.sum(1, keepdims=True) for p in arrays["pA"]]
+    return model, arrays
+
+
+def _jax_step(model, arrays, name):
+    agent = build_agent(arrays["A"], arrays["pA"], arrays["B"], arrays["C"], arrays["D"],
+                        model.A_dependencies, variant(name), 16.0, 16, 1)
+    result = step(agent, [jnp.asarray(d) for d in arrays["D"]], jnp.zeros((1, 2), int), jnp.asarray(True),
+                  [jnp.asarray([o]) for o in OBSERVATION], [jnp.ones((1, n)) for n in model.num_states],
+                  jr.PRNGKey(0)[None], jnp.asarray(LEARNING_RATE), jnp.asarray(1.0), variant=variant(name))
+    return agent, result
+
+
+def _legacy(model, arrays, use_states_info_gain=True, use_param_info_gain=False):
+    first = lambda xs: legacy_utils.obj_array_from_list([np.asarray(x[0], dtype=float) for x in xs])
+    legacy = LegacyAgent(
+        A=first(arrays["A"]), B=first(arrays["B"]), C=first(arrays["C"]), D=first(arrays["D"]),
+        pA=first(arrays["pA"]), A_factor_list=model.A_dependencies, gamma=16.0,
+        use_utility=True, use_states_info_gain=use_states_info_gain, use_param_info_gain=use_param_info_gain,
+        lr_pA=LEARNING_RATE, inference_algo="VANILLA",
+        inference_params={"num_iter": 16, "dF": 1.0, "dF_tol": 0.0, "compute_vfe": True},
+    )
+    qs = legacy.infer_states(OBSERVATION)
+    q_pi, neg_efe = legacy.infer_policies()
+    return legacy, qs, q_pi, neg_efe
+
+
+def test_beliefs_agree(model_arrays):
+    model, arrays = model_arrays
+    _, result = _jax_step(model, arrays, "aif")
+    _, qs, _, _ = _legacy(model, arrays)
+    for f in range(len(model.factors)):
+        np.testing.assert_allclose(np.asarray(result.qs[f][0]), qs[f], atol=1e-4)
+
+
+def test_utility_and_state_information_gain_agree(model_arrays):
+    model, arrays = model_arrays
+    _, result = _jax_step(model, arrays, "aif")
+    _, _, _, legacy_neg_efe = _legacy(model, arrays, use_param_info_gain=False)
+    ours = np.asarray(result.utility[0] + result.state_info_gain[0])
+    np.testing.assert_allclose(ours, legacy_neg_efe, atol=1e-4)
+    _, _, legacy_q_pi, legacy_utility = _legacy(model, arrays, use_states_info_gain=False)
+    np.testing.assert_allclose(np.asarray(result.utility[0]), legacy_utility, atol=1e-4)
+    # the utility-only agents' policy posterior is legacy's softmax(16 * utility)
+    _, utility_result = _jax_step(model, arrays, "utility_learning")
+    np.testing.assert_allclose(np.asarray(utility_result.q_pi[0]), legacy_q_pi, atol=1e-4)
+
+
+def _columns(model, qs):
+    """Every joint state of the modality's factors with its mean-field probability."""
+    for states in itertools.product(*[range(n) for n in model.num_states]):
+        yield states, np.prod([qs[f][s] for f, s in enumerate(states)])
+
+
+def _predicted(model, arrays, qs_next):
+    """q(o) per modality under the predicted states (all modalities depend on all factors here)."""
+    return [sum(p * arrays["A"][m][0][(slice(None),) + s] for s, p in _columns(model, qs_next))
+            for m in range(len(model.modalities))]
+
+
+def _dirichlet_kl(a_new, a_old):
+    """KL[Dir(a_new) || Dir(a_old)], written out."""
+    return (gammaln(a_new.sum()) - gammaln(a_new).sum() - gammaln(a_old.sum()) + gammaln(a_old).sum()
+            + ((a_new - a_old) * (digamma(a_new) - digamma(a_new.sum()))).sum())
+
+
+def test_novelty_is_the_exact_dirichlet_information_gain_in_pymdp_and_spm_approximation_in_legacy(model_arrays):
+    model, arrays = model_arrays
+    _, result = _jax_step(model, arrays, "aif")
+    _, _, _, without = _legacy(model, arrays, use_param_info_gain=False)
+    _, _, _, with_novelty = _legacy(model, arrays, use_param_info_gain=True)
+    legacy_novelty = with_novelty - without
+    qs = [np.asarray(q[0], dtype=float) for q in result.qs]
+    for policy in range(4):
+        qs_next = [np.eye(4)[policy], arrays["B"][1][0][:, :, 0] @ qs[1]]
+        qo = _predicted(model, arrays, qs_next)
+        exact = approximate = 0.0
+        for m in range(len(model.modalities)):
+            pa = arrays["pA"][m][0]
+            for s, p in _columns(model, qs_next):
+                column = pa[(slice(None),) + s]
+                for o in range(column.size):
+                    exact += qo[m][o] * p * _dirichlet_kl(column + np.eye(column.size)[o], column)
+                    approximate += qo[m][o] * p * (1 / column[o] - 1 / column.sum())
+        assert float(result.parameter_info_gain[0, policy]) == pytest.approx(exact, abs=1e-4)
+        assert legacy_novelty[policy] == pytest.approx(approximate, abs=1e-6)
+
+
+def test_dirichlet_update_of_A_agrees(model_arrays):
+    model, arrays = model_arrays
+    _, result = _jax_step(model, arrays, "aif")
+    legacy, _, _, _ = _legacy(model, arrays)
+    legacy.update_A(OBSERVATION)
+    for m in range(len(model.modalities)):
+        np.testing.assert_allclose(np.asarray(result.agent.pA[m][0]), legacy.pA[m], rtol=1e-5)
+        np.testing.assert_allclose(np.asarray(result.agent.A[m][0]), legacy.A[m], atol=1e-5)
+
+
+def test_the_split_terms_add_up_to_pymdp_agents_own_efe(model_arrays):
+    model, arrays = model_arrays
+    agent, result = _jax_step(model, arrays, "aif")
+    q_pi, neg_efe = agent.infer_policies([q[:, None] for q in result.qs])
+    utility, state_gain, parameter_gain = efe_terms(agent, result.qs)
+    np.testing.assert_allclose(np.asarray(utility + state_gain + parameter_gain), np.asarray(neg_efe), atol=1e-5)
+    np.testing.assert_allclose(np.asarray(result.q_pi), np.asarray(q_pi), atol=1e-6)
