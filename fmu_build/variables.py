@@ -26,9 +26,9 @@ SUPPORT_MEANINGS = {
     "right_clamped": "clamped at the right end, free at x = 0",
 }
 LOAD_MEANINGS = {
-    "q_L": "horizontal, at the top of the left column",
-    "q_D": "vertical, at the beam midspan",
-    "q_R": "horizontal, at the top of the right column",
+    "q_L": "horizontal harmonic patch load at the top of the left column",
+    "q_D": "vertical harmonic patch load at the beam midspan",
+    "q_R": "horizontal harmonic patch load at the top of the right column",
 }
 
 
@@ -135,7 +135,7 @@ def _frame_variables(rom: NewmarkModalROM) -> tuple[ModelVariable, ...]:
     loads = [
         ModelVariable(
             name, "Real", "input", "continuous",
-            f"amplitude of the harmonic patch load {LOAD_MEANINGS.get(name, name)}; "
+            f"amplitude of the {LOAD_MEANINGS.get(name, 'harmonic patch load ' + name)}; "
             f"the force is {name} * sin(2 pi load_frequency t)",
             unit="N", start=0.0, role="load",
         )
