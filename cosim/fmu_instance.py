@@ -16,6 +16,7 @@ from collections import deque
 from ctypes import byref
 from pathlib import Path
 
+import numpy as np
 from fmpy.model_description import ModelDescription
 
 STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
@@ -198,13 +199,31 @@ class FMUInstance:
 
     def doStep(self, current_communication_point: float, communication_step_size: float) -> None:
         self.time = current_communication_point
-        self._call("fmi2DoStep", self._slave.doStep, current_communication_point, communication_step_size)
+        self._call("fmi2DoStep", self._slave.fmi2DoStep, self._slave.component, current_communication_point,
+                   communication_step_size, 1)  # noSetFMUStatePriorToCurrentPoint: the master never rolls back
         self.time = current_communication_point + communication_step_size
 
     # variables, by value reference
 
     def getReal(self, vr: list[int]) -> list[float]:
         return self._call("fmi2GetReal", self._slave.getReal, vr)
+
+    def real_reader(self, vr: list[int]):
+        """fmi2GetReal of the same variables again and again, with its buffers built once.
+
+        Returns a function that reads them into a numpy view (valid until the next read).
+        """
+        from fmpy.fmi2 import fmi2Real, fmi2ValueReference
+
+        refs = (fmi2ValueReference * len(vr))(*vr)
+        values = (fmi2Real * len(vr))()
+        view = np.ctypeslib.as_array(values)
+
+        def read() -> np.ndarray:
+            self._call("fmi2GetReal", self._slave.fmi2GetReal, self._slave.component, refs, len(vr), values)
+            return view
+
+        return read
 
     def getInteger(self, vr: list[int]) -> list[int]:
         return self._call("fmi2GetInteger", self._slave.getInteger, vr)

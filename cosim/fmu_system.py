@@ -60,12 +60,17 @@ class FMUSystem:
     def record_window(self, assignments: list[Assignment]) -> np.ndarray:
         """Apply ``assignments``, advance one window; the clean sensor samples ``(N_l, N_s)``."""
         self.set(assignments)
-        samples = np.empty((self.bindings.samples, len(self.bindings.sensors)))
-        for k in range(self.bindings.samples):
-            self.step()
-            samples[k] = self._sensor_reads.read(self.instances)
-            if not np.all(np.isfinite(samples[k])):
-                self._raise_not_finite(samples[k])
+        samples = np.full((self.bindings.samples, len(self.bindings.sensors)), np.nan)
+        first, read = self.steps, 0
+        try:
+            for k in range(self.bindings.samples):
+                self.step()
+                samples[k] = self._sensor_reads.read(self.instances)
+                read += 1
+        except FMUCallError:
+            self._check_finite(samples[:read], first)  # a NaN before the failure is the first problem
+            raise
+        self._check_finite(samples, first)  # once per window: the check is off the per-sample path
         return samples
 
     def step(self) -> None:
@@ -81,13 +86,16 @@ class FMUSystem:
         values = self._connection_reads.read(self.instances)
         self.set([(target, _typed(target, v)) for target, v in zip(self._connection_targets, values)])
 
-    def _raise_not_finite(self, row: np.ndarray) -> None:
-        index = int(np.flatnonzero(~np.isfinite(row))[0])
+    def _check_finite(self, samples: np.ndarray, first_step: int) -> None:
+        bad = ~np.isfinite(samples)
+        if not bad.any():
+            return
+        k, index = (int(i[0]) for i in np.nonzero(bad))
         ref = self.bindings.sensors[index].output
         instance = self.instances[ref.instance]
         raise FMUCallError(
-            instance.path, instance.instance_name, "fmi2GetReal", self.time, "a non-finite output",
-            list(instance.log), f"{ref.name} = {row[index]}",
+            instance.path, instance.instance_name, "fmi2GetReal", (first_step + k + 1) * self.bindings.step,
+            "a non-finite output", list(instance.log), f"{ref.name} = {samples[k, index]}",
         )
 
     def close(self) -> None:
@@ -114,17 +122,26 @@ class _ReadPlan:
         for position, ref in enumerate(refs):
             groups[(ref.instance, ref.type)].append((position, ref.value_reference))
         self.groups = [
-            (instance, kind, [p for p, _ in members], [vr for _, vr in members])
+            (instance, kind, np.array([p for p, _ in members]), [vr for _, vr in members])
             for (instance, kind), members in groups.items()
         ]
+        self._readers = None
 
     def read(self, instances: dict[str, FMUInstance]) -> np.ndarray:
+        if self._readers is None:  # built on first use, once the instances exist
+            self._readers = [(positions, self._reader(instances[name], kind, vrs))
+                             for name, kind, positions, vrs in self.groups]
         values = np.empty(self.size)
-        for instance_name, kind, positions, vrs in self.groups:
-            instance = instances[instance_name]
-            getter = {"Real": instance.getReal, "Integer": instance.getInteger, "Boolean": instance.getBoolean}[kind]
-            values[positions] = getter(vrs)
+        for positions, read in self._readers:
+            values[positions] = read()
         return values
+
+    @staticmethod
+    def _reader(instance: FMUInstance, kind: str, vrs: list[int]):
+        if kind == "Real":
+            return instance.real_reader(vrs)
+        getter = instance.getInteger if kind == "Integer" else instance.getBoolean
+        return lambda: getter(vrs)
 
 
 def _set(instance: FMUInstance, assignments: list[Assignment]) -> None:
