@@ -102,7 +102,7 @@ def point_rows(V, points: np.ndarray, components: np.ndarray, weights: np.ndarra
         if len(links) == 0:
             raise ValueError(f"point {point.tolist()} m is outside the mesh")
         cell = links[0]
-        cell_geometry = mesh.geometry.x[mesh.geometry.dofmap[cell]]
+        cell_geometry = mesh.geometry.x[mesh.geometry.dofmaps[0][cell]]
         reference = cmap.pull_back(point[None, :], cell_geometry)
         basis = scalar_element.tabulate(0, reference)[0, 0, :, 0]
         dofs = V.dofmap.cell_dofs(cell) * block + components[i]

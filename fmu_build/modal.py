@@ -88,3 +88,33 @@ def m_orthonormal_basis(snapshots: np.ndarray, mass: sp.spmatrix, relative_toler
     gram = basis.T @ (mass @ basis)
     factor = np.linalg.cholesky(0.5 * (gram + gram.T))
     return np.linalg.solve(factor, basis.T).T
+
+
+def damped_eigenvalues(
+    stiffness: sp.spmatrix, damping: sp.spmatrix, mass: sp.spmatrix, count: int, tolerance: float = 1e-12
+) -> np.ndarray:
+    """The ``count`` eigenvalues lambda (1/s) of (lambda^2 M + lambda C + K) x = 0 nearest 0 (SLEPc PEP).
+
+    Complex-conjugate pairs are both returned, sorted by |lambda|; for an underdamped mode
+    omega = |lambda| and the damping ratio is -Re(lambda) / |lambda|.
+    """
+    pep = SLEPc.PEP().create(PETSc.COMM_SELF)
+    matrices = [_petsc_matrix(m) for m in (stiffness, damping, mass)]
+    pep.setOperators(matrices)
+    pep.setProblemType(SLEPc.PEP.ProblemType.GENERAL)
+    pep.setDimensions(nev=count)
+    pep.setTarget(0.0)
+    pep.setWhichEigenpairs(SLEPc.PEP.Which.TARGET_MAGNITUDE)
+    pep.setTolerances(tolerance, 500)
+    st = pep.getST()
+    st.setType(SLEPc.ST.Type.SINVERT)
+    st.getKSP().setType(PETSc.KSP.Type.PREONLY)
+    st.getKSP().getPC().setType(PETSc.PC.Type.LU)
+    pep.solve()
+    converged = pep.getConverged()
+    if converged < count:
+        raise RuntimeError(f"SLEPc PEP converged {converged} of the {count} requested eigenvalues")
+    eigenvalues = np.array([pep.getEigenpair(i) for i in range(converged)], dtype=complex)
+    for obj in (pep, *matrices):
+        obj.destroy()
+    return eigenvalues[np.argsort(np.abs(eigenvalues), kind="stable")][:count]

@@ -90,7 +90,7 @@ class FrameFOM:
 
         self.options = o = options or FrameOptions()
         frame = build_frame_mesh(o.height, o.span, o.section, o.patch_length, o.mesh_size)
-        self.mesh = frame.mesh
+        self.mesh, self.cell_tags, self.facet_tags = frame.mesh, frame.cell_tags, frame.facet_tags
         V = self.V = dolfinx.fem.functionspace(frame.mesh, ("Lagrange", 1, (3,)))
         dx = ufl.Measure("dx", domain=frame.mesh, subdomain_data=frame.cell_tags)
         ds = ufl.Measure("ds", domain=frame.mesh, subdomain_data=frame.facet_tags)
