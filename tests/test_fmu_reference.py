@@ -166,3 +166,23 @@ def test_frame_reaches_the_analytic_harmonic_steady_state(synthetic_frame, tmp_p
     measured = np.hypot(2 * np.mean(samples * np.sin(phase)[:, None], axis=0), 2 * np.mean(samples * np.cos(phase)[:, None], axis=0))
     # Newmark's average acceleration rule shifts the response by ~(omega h)^2 / 12 = 3e-4 at h = 1 ms
     np.testing.assert_allclose(measured, amplitude, rtol=5e-3)
+
+
+def test_instances_in_one_process_are_independent(synthetic_frame, tmp_path):
+    """canBeInstantiatedOnlyOncePerProcess is false: interleaved instances do not share state."""
+    rom, path = synthetic_frame
+    first = open_fmu(path, tmp_path / "a")
+    second = open_fmu(path, tmp_path / "b")
+    schedule_first = [(0.01, 0.8, 1.2, (981.0, 0.0, 0.0))] * 40
+    schedule_second = [(0.02, 1.3, 0.7, (0.0, 0.0, 2943.0))] * 40
+    names = [c.name for c in rom.outputs]
+    outputs = {id(first): [], id(second): []}
+    t = {id(first): 0.0, id(second): 0.0}
+    for row_first, row_second in zip(schedule_first, schedule_second):
+        for fmu, (step, k_c, k_b, amplitudes) in ((first, row_first), (second, row_second)):
+            fmu.set(k_c=k_c, k_b=k_b, **dict(zip(rom.loads, amplitudes)))
+            fmu.slave.doStep(t[id(fmu)], step)
+            t[id(fmu)] += step
+            outputs[id(fmu)].append(fmu.get(names))
+    assert_matches(outputs[id(first)], _reference_run(rom, schedule_first))
+    assert_matches(outputs[id(second)], _reference_run(rom, schedule_second))

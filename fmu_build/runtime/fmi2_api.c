@@ -4,6 +4,7 @@
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "cogmech_model.h"
@@ -313,18 +314,25 @@ static int settable(cm_instance *instance, const char *function, const cm_variab
     return 0;
 }
 
+const char *cm_number(char *buffer, size_t size, double value) {
+    snprintf(buffer, size, "%.15g", value);
+    if (strtod(buffer, NULL) != value) snprintf(buffer, size, "%.17g", value);
+    return buffer;
+}
+
 static int in_range(cm_instance *instance, const char *function, const cm_variable *variable, double value) {
+    char given[32], low[32], high[32];
     if ((variable->has_min && !(value >= variable->min)) || (variable->has_max && !(value <= variable->max)) ||
         isnan(value)) {
+        cm_number(given, sizeof given, value);
+        cm_number(low, sizeof low, variable->min);
+        cm_number(high, sizeof high, variable->max);
         if (variable->has_min && variable->has_max)
-            cm_fail(instance, "%s: %s = %.17g is outside its range [%.17g, %.17g]", function, variable->name, value,
-                    variable->min, variable->max);
+            cm_fail(instance, "%s: %s = %s is outside its range [%s, %s]", function, variable->name, given, low, high);
         else if (variable->has_min)
-            cm_fail(instance, "%s: %s = %.17g is below its minimum %.17g", function, variable->name, value,
-                    variable->min);
+            cm_fail(instance, "%s: %s = %s is below its minimum %s", function, variable->name, given, low);
         else if (variable->has_max)
-            cm_fail(instance, "%s: %s = %.17g is above its maximum %.17g", function, variable->name, value,
-                    variable->max);
+            cm_fail(instance, "%s: %s = %s is above its maximum %s", function, variable->name, given, high);
         else
             cm_fail(instance, "%s: %s is not a number", function, variable->name);
         return 0;
@@ -466,6 +474,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     cm_instance *instance = (cm_instance *)c;
     cm_header *header;
     double tolerance;
+    char a[32], b[32];
     fmi2Status status;
     (void)noSetFMUStatePriorToCurrentPoint; /* nothing is kept for rollback but the FMU state itself */
     if (!instance) return fmi2Error;
@@ -475,11 +484,12 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
         return cm_fail(instance, "fmi2DoStep: communicationStepSize %g s must be positive", communicationStepSize);
     tolerance = CM_TIME_TOLERANCE * fmax(1.0, fabs(header->time));
     if (fabs(currentCommunicationPoint - header->time) > tolerance)
-        return cm_fail(instance, "fmi2DoStep: currentCommunicationPoint %.17g s differs from the FMU time %.17g s",
-                       currentCommunicationPoint, header->time);
+        return cm_fail(instance, "fmi2DoStep: currentCommunicationPoint %s s differs from the FMU time %s s",
+                       cm_number(a, sizeof a, currentCommunicationPoint), cm_number(b, sizeof b, header->time));
     if (header->stop_time_defined && header->time + communicationStepSize > header->stop_time + tolerance)
-        return cm_fail(instance, "fmi2DoStep: the step to %.17g s passes the stop time %.17g s",
-                       header->time + communicationStepSize, header->stop_time);
+        return cm_fail(instance, "fmi2DoStep: the step to %s s passes the stop time %s s",
+                       cm_number(a, sizeof a, header->time + communicationStepSize),
+                       cm_number(b, sizeof b, header->stop_time));
     cm_log_call(instance, "fmi2DoStep: t = %.17g s, h = %.17g s", header->time, communicationStepSize);
     if (instance->model->kind == CM_STATIC_MODAL) status = cm_static_modal_do_step(instance, communicationStepSize);
     else status = cm_newmark_modal_do_step(instance, communicationStepSize);

@@ -203,9 +203,10 @@ fmi2Status cm_newmark_modal_do_step(cm_instance *instance, double step) {
     long count = lround(ratio), k;
     int i;
     fmi2Status status;
+    char given[32], sub_step[32];
     if (count < 1 || fabs(ratio - (double)count) > CM_MULTIPLE_TOLERANCE * fmax(1.0, ratio))
-        return cm_fail(instance, "fmi2DoStep: communication step %.17g s is not a multiple of integration_step %.17g s",
-                       step, h);
+        return cm_fail(instance, "fmi2DoStep: communication step %s s is not a multiple of integration_step %s s",
+                       cm_number(given, sizeof given, step), cm_number(sub_step, sizeof sub_step, h));
     status = equilibrate(instance, model, w);
     if (status != fmi2OK) return status;
     for (k = 0; k < count; k++) {
