@@ -27,6 +27,11 @@ from cosim.model_description import (
 )
 
 SETTABLE = {"input", "parameter"}
+
+
+class FixedStepWarning(UserWarning):
+    """An FMU without variable communication step size is stepped by another step than its default."""
+
 READABLE = {"output", "local"}
 
 
@@ -157,6 +162,7 @@ def bind(experiment: Experiment, source: str | Path) -> Bindings:
             warnings.warn(
                 f"{fmu.path}: declares a fixed communication step ({declared} s, "
                 f"canHandleVariableCommunicationStepSize=false) but the experiment steps it by {step} s",
+                FixedStepWarning,
                 stacklevel=2,
             )
     return Bindings(tuple(fmus), tuple(connections), tuple(actions), tuple(contexts), tuple(sensors), step,

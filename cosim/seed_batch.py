@@ -104,7 +104,11 @@ class _WorkerSystem:
 def _serve(connection, bindings: Bindings, label: str) -> None:
     system = FMUSystem(bindings, label)
     while True:
-        method, args = connection.recv()
+        try:
+            method, args = connection.recv()
+        except (EOFError, ConnectionError):  # the master is gone (killed): release the FMUs and leave
+            system.close()
+            return
         try:
             value = getattr(system, method)(*args)
             connection.send(("ok", value, system.fmu_seconds))

@@ -130,3 +130,27 @@ def test_toml_writer_round_trips_nested_tables_and_quoted_keys():
         "rows": [{"name": "one", "values": {"k": 1}}, {"name": "two", "values": {}}],
     }
     assert tomllib.loads(dumps(document)) == document
+
+
+def test_a_fixed_step_fmu_stepped_by_another_step_is_warned_about(tmp_path, drain_tank_fmu):
+    import zipfile
+
+    from cosim.bindings import FixedStepWarning
+
+    fixed = tmp_path / "fixed_step.fmu"
+    with zipfile.ZipFile(drain_tank_fmu) as original, zipfile.ZipFile(fixed, "w") as copy:
+        for item in original.infolist():
+            data = original.read(item)
+            if item.filename == "modelDescription.xml":
+                data = data.replace(b'canHandleVariableCommunicationStepSize="true"',
+                                    b'canHandleVariableCommunicationStepSize="false"')
+            copy.writestr(item, data)
+    experiment, _ = load_experiment(write(tmp_path, fixed, "[window]\nstep = 0.1\n"))
+    with pytest.warns(FixedStepWarning, match=r"fixed_step\.fmu.*0\.05 s.*0\.1 s"):
+        bind(experiment, "experiment.toml")
+    experiment, _ = load_experiment(write(tmp_path, fixed, "[window]\nstep = 0.05\n", name="same.toml"))
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", FixedStepWarning)
+        assert bind(experiment, "same.toml").step == 0.05

@@ -83,3 +83,18 @@ def test_the_cli_runs_a_project_fmu_for_a_batch_of_eight_seeds(tmp_path, name, b
     assert main(["run", str(path), "--seeds", "0-7", "--out", str(tmp_path / "run"), "--no-progress"]) == 0
     summary = read_summary(tmp_path / "run")
     assert summary["status"] == "complete" and summary["rows"] == 80 and summary["fmu_seconds"] > 0
+
+
+def test_the_agent_policy_drives_the_beam_through_the_registry(tmp_path, beam_fmu):
+    """The seam end to end: `aif` is built from the experiment, its report lands in the log."""
+    path = shortened(tmp_path, "pinball_beam_random.toml", beam_fmu, prelearning=40, active=6)
+    run_dir = run_experiment(path, [0, 1], policy="aif", out=tmp_path / "run")
+    summary = read_summary(run_dir)
+    assert summary["status"] == "complete" and summary["policy"] == "aif" and summary["failures"] == []
+    log = read_step_log(run_dir)
+    active = log[log["phase"] == "active"]
+    assert len(active) == 2 * 6
+    reported = set(log.columns) - {"seed", "step", "phase", "time", "context", "context_index", "window",
+                                   "action_mass_position", "action_mass_position_value"}
+    assert reported and active[sorted(reported)].notna().all().all()
+    assert log[log["phase"] == "prelearning"][sorted(reported)].isna().all().all()
