@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim.bindings import Assignment, Bindings, bind
-from cosim.experiment import Experiment, ExperimentError, load_experiment, resolved_document
+from cosim.experiment import Experiment, load_experiment, resolved_document
 from cosim.hidden_context import HiddenContext
 from cosim.policies import make_policy
 from cosim.policy import ActionFactor, PolicySpec
@@ -113,45 +113,59 @@ class Run:
         schedule = self.experiment.schedule
         started = time.perf_counter()
         self._write_summary("running", 0.0, None)
-        policy = self._timed(make_policy, self.experiment.policy, self.spec, self.seeds)
-        batch = SeedBatch(self.bindings, self.seeds, self.separate_processes)
+        batch = None
         status = "interrupted"
         bar = tqdm(total=schedule.prelearning + schedule.active, disable=not self.progress, unit="step",
                    desc=f"{self.experiment.policy} x {len(self.seeds)} seeds")
         try:
-            actions = self._random_actions() if schedule.prelearning else self._checked(policy.initial_actions())
+            policy = self._timed(make_policy, self.experiment.policy, self.spec, self.seeds)
+            batch = SeedBatch(self.bindings, self.seeds, self.separate_processes)
+            if schedule.prelearning:
+                actions = self._random_actions()
+            else:
+                actions = self._checked(self._timed(policy.initial_actions))
             self._record_failures(batch.start(self._assignments(actions)), "start")
             if schedule.prelearning:
-                windows = np.empty((schedule.prelearning, len(self.seeds)) + self.spec.window_shape)
-                taken = np.empty((schedule.prelearning, len(self.seeds), len(self.n_levels)), dtype=np.int64)
-                for t in range(schedule.prelearning):
-                    if t > 0:
-                        actions = self._random_actions()
-                    windows[t], alive = self._interact(batch, actions)
-                    taken[t] = actions
-                    self._write_rows("prelearning", actions, windows[t], alive, {})
-                    bar.update()
-                self._timed(policy.prelearn, windows, taken)
-                del windows
+                self._prelearning(batch, policy, actions, bar)
                 actions = self._checked(self._timed(policy.initial_actions))
-            for t in range(schedule.active):
-                window, alive = self._interact(batch, actions)
-                next_actions, report = self._timed(policy.act, window, actions)
-                self._write_rows("active", actions, window, alive, self._checked_report(report))
-                actions = np.where(alive[:, None], self._checked(next_actions), actions)
-                every = self.experiment.results.snapshot_every
-                if every and (t + 1) % every == 0:
-                    self._snapshot(policy)
-                bar.set_postfix(alive=int(batch.alive.sum()), refresh=False)
-                bar.update()
-            self._snapshot(policy)
-            status = "complete"
+            self._active(batch, policy, actions, bar)
+            status = "complete" if batch.alive.any() else "failed"
         finally:
             bar.close()
-            batch.close()
+            if batch is not None:
+                batch.close()
             self.log.close()
             self._write_summary(status, time.perf_counter() - started, batch)
         return self.run_dir
+
+    def _prelearning(self, batch: SeedBatch, policy, actions: np.ndarray, bar) -> None:
+        """Random actions chosen by the master; all windows go to ``policy.prelearn`` at the end."""
+        count = self.experiment.schedule.prelearning
+        windows = np.empty((count, len(self.seeds)) + self.spec.window_shape)
+        taken = np.empty((count, len(self.seeds), len(self.n_levels)), dtype=np.int64)
+        for t in range(count):
+            if t > 0:
+                actions = self._random_actions()
+            windows[t], alive = self._interact(batch, actions)
+            taken[t] = actions
+            self._write_rows("prelearning", actions, windows[t], alive, {})
+            bar.update()
+        self._timed(policy.prelearn, windows, taken)
+
+    def _active(self, batch: SeedBatch, policy, actions: np.ndarray, bar) -> None:
+        every = self.experiment.results.snapshot_every
+        for t in range(self.experiment.schedule.active):
+            if not batch.alive.any():
+                return  # every seed has failed: nothing left to drive
+            window, alive = self._interact(batch, actions)
+            next_actions, report = self._timed(policy.act, window, actions)
+            self._write_rows("active", actions, window, alive, self._checked_report(report))
+            actions = np.where(alive[:, None], self._checked(next_actions), actions)  # dead seeds: ignored
+            if every and (t + 1) % every == 0:
+                self._snapshot(policy)
+            bar.set_postfix(alive=int(batch.alive.sum()), refresh=False)
+            bar.update()
+        self._snapshot(policy)
 
     def _interact(self, batch: SeedBatch, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if self.step > 0:
@@ -286,6 +300,3 @@ class Run:
             "failures": failures,
         }
         (self.run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-
-
-__all__ = ["run_experiment", "ExperimentError"]
