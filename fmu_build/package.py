@@ -20,7 +20,7 @@ from fmu_build.rom import NewmarkModalROM, StaticModalROM
 from fmu_build.variables import default_experiment
 
 RUNTIME_DIR = Path(__file__).parent / "runtime"
-RUNTIME_SOURCES = ("fmi2_api.c", "fmu_state.c", "static_modal.c", "newmark_modal.c")
+RUNTIME_SOURCES = ("fmi2_api.c", "variable_access.c", "fmu_state.c", "static_modal.c", "newmark_modal.c")
 RUNTIME_HEADERS = ("cogmech_fmi2.h", "cogmech_model.h")
 # ISO C99 (no GNU extensions: no floating-point contraction), symbols hidden but the FMI API.
 GCC_FLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra")

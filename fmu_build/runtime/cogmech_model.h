@@ -119,6 +119,8 @@ typedef struct {
 fmi2Status cm_fail(cm_instance *instance, const char *format, ...);
 void cm_log_call(cm_instance *instance, const char *format, ...);
 int cm_allowed(cm_instance *instance, const char *function, int modes);
+/* Brings the outputs up to date after a change (the kernel's refresh). */
+fmi2Status cm_refresh(cm_instance *instance);
 /* `value` in `buffer` with %.15g, or %.17g when that is needed to read it back exactly. */
 const char *cm_number(char *buffer, size_t size, double value);
 void *cm_allocate(cm_instance *instance, size_t count, size_t size);

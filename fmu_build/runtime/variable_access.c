@@ -1,0 +1,168 @@
+/* FMI 2.0 variable access: fmi2Get/Set Real, Integer, Boolean, String.
+ *
+ * A value reference is an index in the model's variable table. A set is checked whole
+ * (type, causality and variability, the state, min/max) before any value is taken, so a
+ * rejected call changes nothing; then the kernel brings the outputs up to date. */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "cogmech_model.h"
+
+#define CM_GET_VALUE_MODES \
+    (CM_INITIALIZATION_MODE | CM_STEP_COMPLETE | CM_STEP_FAILED | CM_STEP_CANCELED | CM_TERMINATED | CM_ERROR)
+#define CM_SET_VALUE_MODES (CM_INSTANTIATED | CM_INITIALIZATION_MODE | CM_STEP_COMPLETE)
+
+static const cm_variable *find_variable(cm_instance *instance, const char *function, fmi2ValueReference vr,
+                                        cm_type type) {
+    const cm_model *model = instance->model;
+    const char *type_name = type == CM_REAL ? "Real" : "Integer";
+    if (vr >= (fmi2ValueReference)model->n_variables || model->variables[vr].type != type) {
+        cm_fail(instance, "%s: FMU '%s' has no %s variable with value reference %u", function,
+                model->model_identifier, type_name, vr);
+        return NULL;
+    }
+    return &model->variables[vr];
+}
+
+/* Whether `variable` may be set now (FMI 2.0, section 4.2.4 and the variability rules). */
+static int settable(cm_instance *instance, const char *function, const cm_variable *variable) {
+    int mode = instance->header->mode;
+    const char *reason = NULL;
+    if (variable->causality == CM_OUTPUT) reason = "it is an output";
+    else if (variable->causality == CM_LOCAL || variable->variability == CM_CONSTANT) reason = "it is a constant";
+    else if (variable->variability == CM_FIXED && mode == CM_STEP_COMPLETE)
+        reason = "it is a fixed parameter and the FMU is initialized";
+    if (!reason) return 1;
+    cm_fail(instance, "%s: variable '%s' cannot be set: %s", function, variable->name, reason);
+    return 0;
+}
+
+const char *cm_number(char *buffer, size_t size, double value) {
+    snprintf(buffer, size, "%.15g", value);
+    if (strtod(buffer, NULL) != value) snprintf(buffer, size, "%.17g", value);
+    return buffer;
+}
+
+static int in_range(cm_instance *instance, const char *function, const cm_variable *variable, double value) {
+    char given[32], low[32], high[32];
+    if ((variable->has_min && !(value >= variable->min)) || (variable->has_max && !(value <= variable->max)) ||
+        isnan(value)) {
+        cm_number(given, sizeof given, value);
+        cm_number(low, sizeof low, variable->min);
+        cm_number(high, sizeof high, variable->max);
+        if (variable->has_min && variable->has_max)
+            cm_fail(instance, "%s: %s = %s is outside its range [%s, %s]", function, variable->name, given, low, high);
+        else if (variable->has_min)
+            cm_fail(instance, "%s: %s = %s is below its minimum %s", function, variable->name, given, low);
+        else if (variable->has_max)
+            cm_fail(instance, "%s: %s = %s is above its maximum %s", function, variable->name, given, high);
+        else
+            cm_fail(instance, "%s: %s is not a number", function, variable->name);
+        return 0;
+    }
+    return 1;
+}
+
+static fmi2Status after_set(cm_instance *instance) {
+    if (instance->header->mode == CM_INSTANTIATED) return fmi2OK; /* outputs are computed from initialization on */
+    return cm_refresh(instance);
+}
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
+    cm_instance *instance = (cm_instance *)c;
+    size_t k;
+    if (!instance) return fmi2Error;
+    if (!cm_allowed(instance, "fmi2GetReal", CM_GET_VALUE_MODES)) return fmi2Error;
+    if (nvr > 0 && (!vr || !value)) return cm_fail(instance, "fmi2GetReal: vr or value is NULL");
+    for (k = 0; k < nvr; k++) {
+        const cm_variable *variable = find_variable(instance, "fmi2GetReal", vr[k], CM_REAL);
+        if (!variable) return fmi2Error;
+        value[k] = instance->reals[variable->slot];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
+    cm_instance *instance = (cm_instance *)c;
+    size_t k;
+    if (!instance) return fmi2Error;
+    if (!cm_allowed(instance, "fmi2GetInteger", CM_GET_VALUE_MODES)) return fmi2Error;
+    if (nvr > 0 && (!vr || !value)) return cm_fail(instance, "fmi2GetInteger: vr or value is NULL");
+    for (k = 0; k < nvr; k++) {
+        const cm_variable *variable = find_variable(instance, "fmi2GetInteger", vr[k], CM_INTEGER);
+        if (!variable) return fmi2Error;
+        value[k] = instance->integers[variable->slot];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
+    cm_instance *instance = (cm_instance *)c;
+    size_t k;
+    if (!instance) return fmi2Error;
+    if (!cm_allowed(instance, "fmi2SetReal", CM_SET_VALUE_MODES)) return fmi2Error;
+    if (nvr > 0 && (!vr || !value)) return cm_fail(instance, "fmi2SetReal: vr or value is NULL");
+    /* check everything first, so that a rejected call changes nothing */
+    for (k = 0; k < nvr; k++) {
+        const cm_variable *variable = find_variable(instance, "fmi2SetReal", vr[k], CM_REAL);
+        if (!variable || !settable(instance, "fmi2SetReal", variable) ||
+            !in_range(instance, "fmi2SetReal", variable, value[k]))
+            return fmi2Error;
+    }
+    for (k = 0; k < nvr; k++) instance->reals[instance->model->variables[vr[k]].slot] = value[k];
+    return after_set(instance);
+}
+
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
+    cm_instance *instance = (cm_instance *)c;
+    size_t k;
+    if (!instance) return fmi2Error;
+    if (!cm_allowed(instance, "fmi2SetInteger", CM_SET_VALUE_MODES)) return fmi2Error;
+    if (nvr > 0 && (!vr || !value)) return cm_fail(instance, "fmi2SetInteger: vr or value is NULL");
+    for (k = 0; k < nvr; k++) {
+        const cm_variable *variable = find_variable(instance, "fmi2SetInteger", vr[k], CM_INTEGER);
+        if (!variable || !settable(instance, "fmi2SetInteger", variable) ||
+            !in_range(instance, "fmi2SetInteger", variable, (double)value[k]))
+            return fmi2Error;
+    }
+    for (k = 0; k < nvr; k++) instance->integers[instance->model->variables[vr[k]].slot] = value[k];
+    return after_set(instance);
+}
+
+/* The models have no Boolean or String variables: only empty requests succeed. */
+static fmi2Status no_variables(fmi2Component c, const char *function, int modes, size_t nvr, const char *type_name) {
+    cm_instance *instance = (cm_instance *)c;
+    if (!instance) return fmi2Error;
+    if (!cm_allowed(instance, function, modes)) return fmi2Error;
+    if (nvr > 0)
+        return cm_fail(instance, "%s: FMU '%s' has no %s variables", function, instance->model->model_identifier,
+                       type_name);
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
+    (void)vr;
+    (void)value;
+    return no_variables(c, "fmi2GetBoolean", CM_GET_VALUE_MODES, nvr, "Boolean");
+}
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
+    (void)vr;
+    (void)value;
+    return no_variables(c, "fmi2GetString", CM_GET_VALUE_MODES, nvr, "String");
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
+    (void)vr;
+    (void)value;
+    return no_variables(c, "fmi2SetBoolean", CM_SET_VALUE_MODES, nvr, "Boolean");
+}
+
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
+    (void)vr;
+    (void)value;
+    return no_variables(c, "fmi2SetString", CM_SET_VALUE_MODES, nvr, "String");
+}
+
