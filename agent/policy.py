@@ -14,6 +14,7 @@ observations, ``signal_energy``, ``belief_<factor>`` for every factor (``context
 
 from __future__ import annotations
 
+import warnings
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -64,6 +65,7 @@ class ActiveInferencePolicy:
         self.steps_done = 0
         self.reduced = False
         self._prelearned = False
+        self._warned_removed = False
         A = self.model.observation_model(self.seeds)
         self._arrays = dict(
             A=A, pA=self.model.observation_prior(A),
@@ -230,17 +232,22 @@ class ActiveInferencePolicy:
         return actions.astype(np.int64)
 
     def _to_reduced(self, actions: np.ndarray) -> np.ndarray:
+        """Reduced indices of original levels; a removed level maps to the nearest kept one.
+
+        The master applies the actions this policy returns, so a removed level only arrives
+        for a seed whose FMU failed earlier (its actions are frozen); it must not stop the batch.
+        """
         reduced = np.empty_like(actions)
         for f in range(self._n_controlled):
-            match = self.retained[f] == actions[:, f : f + 1]
-            if not match.any(axis=1).all():
-                bad = np.flatnonzero(~match.any(axis=1))
-                raise ValueError(
-                    f"act: seeds {bad.tolist()} report level(s) {actions[bad, f].tolist()} of "
-                    f"{self.model.factors[f].name}, removed by model reduction; the master must apply "
-                    "the actions this policy returned"
-                )
-            reduced[:, f] = match.argmax(axis=1)
+            distance = np.abs(self.retained[f] - actions[:, f : f + 1])
+            if not (distance == 0).any(axis=1).all() and not self._warned_removed:
+                bad = np.flatnonzero(~(distance == 0).any(axis=1))
+                warnings.warn(
+                    f"act: seeds {[self.seeds[b] for b in bad]} report level(s) {actions[bad, f].tolist()} of "
+                    f"{self.model.factors[f].name}, removed by model reduction; using the nearest kept level",
+                    RuntimeWarning, stacklevel=3)
+                self._warned_removed = True
+            reduced[:, f] = distance.argmin(axis=1)
         return reduced
 
     def _to_original(self, reduced: np.ndarray) -> np.ndarray:

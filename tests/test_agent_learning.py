@@ -17,10 +17,11 @@ SETTINGS = {"encoder": {"reservoir_size": 100},
 ACTIVE_STEPS = 300
 
 
-def _run(variant):
+def _run(variant, context_slots=3):
     world = SyntheticContexts(SEEDS)
     windows, actions, _ = world.prelearning(300)
-    policy = ActiveInferencePolicy((4,), 3, 10, SETTINGS, variant, SEEDS)
+    settings = {**SETTINGS, "agent": {**SETTINGS["agent"], "context_slots": context_slots}}
+    policy = ActiveInferencePolicy((4,), 3, 10, settings, variant, SEEDS)
     policy.prelearn(windows, actions)
     action = policy.initial_actions()
     beliefs, truth, applied, entropy = [], [], [], []
@@ -67,3 +68,12 @@ def test_aif_ends_choosing_the_best_action_more_often_than_random(aif, random_le
     # 800 draws at p = 1/4: five standard errors is about 0.08
     assert abs(rate_random - 0.25) < 0.08
     assert best_aif[:, -100:].mean() > rate_random + 0.25
+
+
+def test_reserve_context_slots_still_learn_the_three_contexts():
+    # 5 slots for 3 contexts (the paper's over-parametrised beam): slots that explain the
+    # same context are summed by the alignment, so accuracy stays comparable
+    cross_entropy, best, entropy = _run("aif", context_slots=5)
+    assert cross_entropy[:, -100:].mean() < 0.5 * np.log(3)
+    assert entropy[:, -1].mean() < entropy[:, 0].mean() - 0.1
+    assert best[:, -100:].mean() > 0.25 + 0.15
