@@ -94,7 +94,11 @@ typedef struct {
 typedef struct {
     const cm_model *model;
     char *instance_name;
-    const fmi2CallbackFunctions *functions;
+    /* the master's callbacks, copied: its struct need not outlive fmi2Instantiate */
+    fmi2CallbackLogger logger;
+    fmi2CallbackAllocateMemory allocate_memory;
+    fmi2CallbackFreeMemory free_memory;
+    fmi2ComponentEnvironment environment;
     int logging_on;
     int log_calls;          /* category logCalls enabled */
     int log_errors;         /* category logStatusError enabled */

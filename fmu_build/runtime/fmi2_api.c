@@ -34,7 +34,7 @@ static const char *mode_name(int mode) {
 static void emit(cm_instance *instance, fmi2Status status, const char *category, const char *format, va_list args) {
     char message[1024], escaped[2048];
     size_t i, j = 0;
-    if (!instance || !instance->functions || !instance->functions->logger) return;
+    if (!instance || !instance->logger) return;
     vsnprintf(message, sizeof message, format, args);
     /* the logger treats the message as a printf format: double every '%' */
     for (i = 0; message[i] && j + 2 < sizeof escaped; i++) {
@@ -42,8 +42,7 @@ static void emit(cm_instance *instance, fmi2Status status, const char *category,
         if (message[i] == '%') escaped[j++] = '%';
     }
     escaped[j] = '\0';
-    instance->functions->logger(instance->functions->componentEnvironment, instance->instance_name, status, category,
-                                escaped);
+    instance->logger(instance->environment, instance->instance_name, status, category, escaped);
 }
 
 fmi2Status cm_fail(cm_instance *instance, const char *format, ...) {
@@ -73,11 +72,11 @@ int cm_allowed(cm_instance *instance, const char *function, int modes) {
 }
 
 void *cm_allocate(cm_instance *instance, size_t count, size_t size) {
-    return instance->functions->allocateMemory(count, size);
+    return instance->allocate_memory(count, size);
 }
 
 void cm_free(cm_instance *instance, void *pointer) {
-    if (pointer) instance->functions->freeMemory(pointer);
+    if (pointer) instance->free_memory(pointer);
 }
 
 /* ---- kernels ---------------------------------------------------------------------- */
@@ -101,6 +100,13 @@ static void load_start_values(cm_instance *instance) {
     instance->header->stop_time_defined = 0;
     instance->header->stop_time = 0.0;
     if (model->kind == CM_NEWMARK_MODAL) cm_newmark_modal_reset(instance);
+}
+
+static void copy_callbacks(cm_instance *instance, const fmi2CallbackFunctions *functions) {
+    instance->logger = functions->logger;
+    instance->allocate_memory = functions->allocateMemory;
+    instance->free_memory = functions->freeMemory;
+    instance->environment = functions->componentEnvironment;
 }
 
 /* ---- common functions ------------------------------------------------------------- */
@@ -145,7 +151,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     memset(&probe, 0, sizeof probe);
     memset(&probe_header, 0, sizeof probe_header);
     probe.model = model;
-    probe.functions = functions;
+    copy_callbacks(&probe, functions);
     probe.instance_name = (char *)(instanceName ? instanceName : "(null)");
     probe.header = &probe_header;
     probe.log_errors = 1;
@@ -167,7 +173,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (!instance) return NULL;
     memset(instance, 0, sizeof *instance);
     instance->model = model;
-    instance->functions = functions;
+    copy_callbacks(instance, functions);
     instance->logging_on = loggingOn ? 1 : 0;
     instance->log_calls = 1;
     instance->log_errors = 1;
@@ -214,15 +220,15 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
 
 void fmi2FreeInstance(fmi2Component c) {
     cm_instance *instance = (cm_instance *)c;
-    const fmi2CallbackFunctions *functions;
+    fmi2CallbackFreeMemory free_memory;
     if (!instance) return;
     cm_log_call(instance, "fmi2FreeInstance");
-    functions = instance->functions;
+    free_memory = instance->free_memory;
     cm_free(instance, instance->instance_name);
     cm_free(instance, instance->block);
     cm_free(instance, instance->workspace);
     cm_free(instance, instance->pivots);
-    functions->freeMemory(instance);
+    free_memory(instance);
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance, fmi2Real startTime,
