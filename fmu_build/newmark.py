@@ -91,16 +91,18 @@ class _SparseOperators:
             pc.setUp()
             return pc  # keeps its operator and factor alive
 
-        def dense():
-            matrix = PETSc.Mat().createDense((n, cases), comm=PETSc.COMM_SELF)
+        def dense(rows):
+            matrix = PETSc.Mat().createDense((rows, cases), comm=PETSc.COMM_SELF)
             matrix.setUp()
             matrix.assemble()
             return matrix, matrix.getDenseArray()  # the array is a view of PETSc's storage
 
-        self._damping, self._stiffness = petsc(damping), petsc(stiffness)
+        # C v + K u as one product [C K] [v; u]
+        self._restoring = petsc(sp.hstack([damping, stiffness]))
         self._mass_pc, self._effective_pc = cholesky(mass), cholesky(effective)
-        (self._x, self._x_array), (self._y, self._y_array) = dense(), dense()
-        self._z, self._z_array = dense()
+        (self._x, self._x_array), (self._y, self._y_array) = dense(n), dense(n)
+        self._vu, self._vu_array = dense(2 * n)
+        self._n = n
 
     def _solve(self, pc, rhs):
         self._x_array[...] = rhs
@@ -115,11 +117,10 @@ class _SparseOperators:
 
     def restoring(self, v, u):
         """C v + K u."""
-        self._x_array[...] = v
-        self._damping.matMult(self._x, self._y)
-        self._x_array[...] = u
-        self._stiffness.matMult(self._x, self._z)
-        return self._y_array + self._z_array
+        self._vu_array[: self._n] = v
+        self._vu_array[self._n :] = u
+        self._restoring.matMult(self._vu, self._y)
+        return self._y_array.copy()
 
 
 class NewmarkIntegrator:

@@ -33,7 +33,7 @@ of modes is the smallest that meets the validation tolerance at every support.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
@@ -42,6 +42,7 @@ import scipy.sparse.linalg as spla
 from fmu_build.fem import ALUMINIUM, Material, assemble_csr, dofs_on, mass_form, point_rows, stiffness_form
 from fmu_build.modal import lowest_modes
 from fmu_build.rom import GRAVITY, Channel, StaticModalROM
+from fmu_build.validation import beam_positions, beam_report, reference_norms, relative_errors
 
 SUPPORTS = ("left_clamped", "doubly_clamped", "right_clamped")
 OUTPUT_NAMES = (
@@ -233,41 +234,13 @@ class _SupportBasis:
     load_density: np.ndarray  # (n, K) R Phi
 
 
-def validation_positions(options: BeamOptions) -> tuple[np.ndarray, np.ndarray]:
-    """The grid positions and ``random_positions`` off-grid ones (m), reproducibly drawn."""
-    grid = np.asarray(options.grid_positions, dtype=float)
-    rng = np.random.default_rng(options.seed)
-    lo, hi = options.position_range
-    random = []
-    while len(random) < options.random_positions:
-        x = rng.uniform(lo, hi)
-        if np.min(np.abs(grid - x)) > 1e-3:  # off-grid by at least a millimetre
-            random.append(x)
-    return grid, np.array(random)
-
-
-QUANTITIES = {"displacement": slice(0, 3), "strain": slice(3, 6)}
-
-
-def _reference_norms(fom_outputs: np.ndarray, signal_floor: float) -> np.ndarray:
-    """Denominators (P, 2): max(||y_fom||, signal_floor * max over cases of ||y_fom||), per quantity."""
-    norms = np.stack([np.linalg.norm(fom_outputs[:, b], axis=-1) for b in QUANTITIES.values()], axis=-1)
-    return np.maximum(norms, signal_floor * norms.max(axis=0, keepdims=True))
-
-
-def _relative_errors(rom_outputs: np.ndarray, fom_outputs: np.ndarray, reference: np.ndarray) -> np.ndarray:
-    """Per case (P,) and quantity (2): ||y_rom - y_fom|| over the 3 sensors / the case's reference norm."""
-    error = rom_outputs - fom_outputs
-    return np.stack([np.linalg.norm(error[..., b], axis=-1) for b in QUANTITIES.values()], axis=-1) / reference
-
-
 def _truncation_errors(
     basis: _SupportBasis, modal_loads: np.ndarray, fom_outputs: np.ndarray, reference: np.ndarray
 ) -> np.ndarray:
     """Max relative error for every truncation n = 1..N (N,), from prefix sums of modal contributions."""
     contributions = basis.output_rows[None, :, :] * (modal_loads / basis.omega2[None, :])[:, None, :]  # (P, 6, N)
     prefix = np.cumsum(contributions, axis=-1)
-    errors = _relative_errors(np.moveaxis(prefix, -1, 0), fom_outputs[None], reference[None])  # (N, P, 2)
+    errors = relative_errors(np.moveaxis(prefix, -1, 0), fom_outputs[None], reference[None])  # (N, P, 2)
     return errors.reshape(errors.shape[0], -1).max(axis=1)
 
 
@@ -279,7 +252,7 @@ def build_rom(options: BeamOptions | None = None) -> tuple[StaticModalROM, dict]
     started = time.perf_counter()
     fom = BeamFOM(options)
     assembled = time.perf_counter()
-    grid, random = validation_positions(options)
+    grid, random = beam_positions(options)
     positions = np.concatenate([grid, random])
     fom_outputs = {s: fom.sensor_response(s, positions) for s in SUPPORTS}
     half = options.patch_length / 2
@@ -300,7 +273,7 @@ def build_rom(options: BeamOptions | None = None) -> tuple[StaticModalROM, dict]
                     for x in positions
                 ]
             )
-            reference = _reference_norms(fom_outputs[support], options.signal_floor)
+            reference = reference_norms(fom_outputs[support], options.signal_floor)
             errors = _truncation_errors(basis, modal_loads, fom_outputs[support], reference)
             passing = np.nonzero(errors <= options.tolerance)[0]
             if passing.size:
@@ -335,7 +308,7 @@ def build_rom(options: BeamOptions | None = None) -> tuple[StaticModalROM, dict]
         position_range=tuple(options.position_range),
         metadata={"structure": "pinball_beam", **fom.describe(), "modes": n},
     )
-    report = validation_report(rom, fom, fom_outputs, grid, random, options)
+    report = beam_report(rom, fom, fom_outputs, grid, random, options)
     report["modes_needed_per_support"] = needed
     report["timings_s"] = {
         "assembly": assembled - started,
@@ -346,58 +319,3 @@ def build_rom(options: BeamOptions | None = None) -> tuple[StaticModalROM, dict]
         worst = max(report["cases"], key=lambda c: c["relative_error"])
         raise RuntimeError(f"pinball beam ROM fails its validation: worst case {worst}")
     return rom, report
-
-
-def validation_report(rom, fom, fom_outputs, grid, random, options) -> dict:
-    """ROM (rom.py reference evaluation) against FOM for every support x position x quantity."""
-    positions = np.concatenate([grid, random])
-    cases = []
-    for s, support in enumerate(SUPPORTS):
-        rom_outputs = np.stack([rom.response(s, x) for x in positions])
-        reference = _reference_norms(fom_outputs[support], options.signal_floor)
-        errors = _relative_errors(rom_outputs, fom_outputs[support], reference)
-        for p, x in enumerate(positions):
-            for q, (quantity, block) in enumerate(QUANTITIES.items()):
-                fom_norm = float(np.linalg.norm(fom_outputs[support][p, block]))
-                cases.append(
-                    {
-                        "support": support,
-                        "position_m": float(x),
-                        "on_grid": bool(p < len(grid)),
-                        "quantity": quantity,
-                        "relative_error": float(errors[p, q]),
-                        "max_abs_error": float(np.abs(rom_outputs[p, block] - fom_outputs[support][p, block]).max()),
-                        "fom_norm": fom_norm,
-                        "floored": bool(reference[p, q] > fom_norm),
-                        "passed": bool(errors[p, q] <= options.tolerance),
-                    }
-                )
-    worst = {
-        q: max(c["relative_error"] for c in cases if c["quantity"] == q) for q in ("displacement", "strain")
-    }
-    return {
-        "structure": "pinball_beam",
-        **fom.describe(),
-        "modes": rom.n_modes,
-        "supports": list(SUPPORTS),
-        "options": _jsonable(asdict(options)),
-        "error_measure": (
-            "per case: ||y_rom - y_fom||_2 over the three sensors of one quantity, divided by "
-            "max(||y_fom||_2, signal_floor * the largest ||y_fom||_2 of that quantity and support)"
-        ),
-        "signal_floor": options.signal_floor,
-        "tolerance": options.tolerance,
-        "max_relative_error": worst,
-        "passed": all(c["passed"] for c in cases),
-        "cases": cases,
-    }
-
-
-def _jsonable(value):
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, (np.floating, np.integer)):
-        return value.item()
-    return value

@@ -2,7 +2,8 @@
 
 Geometry (``frame_mesh``): aluminium columns and beam of 0.04 x 0.04 m section, height
 1 m and span 1 m between member axes, in the x-y plane (y up), section along z; column
-feet clamped (y = 0). Linear tetrahedra (P1 displacement). The linearized
+feet clamped (y = 0). Linear tetrahedra by default (``degree`` 2 for convergence studies).
+The linearized
 elastodynamic problem is
 
     M a + C(k) v + K(k) u = f(t),   K(k) = k_c K_columns + k_b K_beam,
@@ -14,8 +15,8 @@ nominal frame (k_c = k_b = 1) has 5 % damping in its first two modes. Each load 
 uniform traction of total force q (N) over its 0.25 x 0.04 m patch: q_L pushes the top of
 the left column's outer face in +x (towards the right column), q_D pushes the beam's top
 face at midspan down (-y), q_R pushes the top of the right column's outer face in -x
-(towards the left column). Accelerometers at member axes (P1 point evaluation of the
-acceleration): acc_left_column = a_x(0, 0.5, 0.02), acc_beam_quarter = a_y(0.25, 1, 0.02),
+(towards the left column). Accelerometers at member axes (point evaluation of the
+acceleration field): acc_left_column = a_x(0, 0.5, 0.02), acc_beam_quarter = a_y(0.25, 1, 0.02),
 acc_right_column = a_x(1, 0.5, 0.02), in m/s^2.
 
 ROM: one M-orthonormal basis for every (k_c, k_b) in [0.7, 1.3]^2, from snapshots at the
@@ -52,6 +53,7 @@ class FrameOptions:
     section: float = 0.04  # m, side of the square member section
     material: Material = ALUMINIUM
     mesh_size: float = 0.055  # m, gmsh target size: 1392 DOFs (the paper: 1365)
+    degree: int = 1  # Lagrange degree of the displacement field (the paper: linear tetrahedra)
     patch_length: float = 0.25  # m, load patch extent along the member (its width is the section)
     load_masses: tuple[float, float, float] = (100.0, 100.0, 300.0)  # kg, paper amplitudes of q_L, q_D, q_R
     load_frequency: float = 10.0  # Hz
@@ -91,7 +93,7 @@ class FrameFOM:
         self.options = o = options or FrameOptions()
         frame = build_frame_mesh(o.height, o.span, o.section, o.patch_length, o.mesh_size)
         self.mesh, self.cell_tags, self.facet_tags = frame.mesh, frame.cell_tags, frame.facet_tags
-        V = self.V = dolfinx.fem.functionspace(frame.mesh, ("Lagrange", 1, (3,)))
+        V = self.V = dolfinx.fem.functionspace(frame.mesh, ("Lagrange", o.degree, (3,)))
         dx = ufl.Measure("dx", domain=frame.mesh, subdomain_data=frame.cell_tags)
         ds = ufl.Measure("ds", domain=frame.mesh, subdomain_data=frame.facet_tags)
         n_all = V.dofmap.index_map.size_local * V.dofmap.bs
@@ -141,7 +143,7 @@ class FrameFOM:
             "free_dofs": int(self.n_dofs),
             "cells": int(self.mesh.topology.index_map(3).size_local),
             "cell_type": "tetrahedron",
-            "element": "Lagrange degree 1 (vector)",
+            "element": f"Lagrange degree {self.options.degree} (vector)",
             "mesh_size_m": self.options.mesh_size,
         }
 
@@ -209,7 +211,7 @@ def project(fom: FrameFOM, basis: np.ndarray) -> NewmarkModalROM:
 
 def build_rom(options: FrameOptions | None = None) -> tuple[NewmarkModalROM, dict]:
     """FOM -> parametric basis -> NewmarkModalROM with the smallest basis meeting the tolerance; and its report."""
-    from fmu_build.validation import FrameReference, frame_report
+    from fmu_build.validation import FrameReference, frame_report, jsonable
 
     options = options or FrameOptions()
     started = time.perf_counter()
@@ -230,7 +232,7 @@ def build_rom(options: FrameOptions | None = None) -> tuple[NewmarkModalROM, dic
             f"{options.tolerance}; tried {tried}. Add larger counts to FrameOptions.modes_per_point"
         )
     report["selection"] = tried
-    report["options"] = _jsonable(asdict(options))
+    report["options"] = jsonable(asdict(options))
     report["calibration_frequencies_hz"] = (fom.calibration_omega / (2 * np.pi)).tolist()
     report["timings_s"] = {
         "assembly": assembled - started,
@@ -240,13 +242,3 @@ def build_rom(options: FrameOptions | None = None) -> tuple[NewmarkModalROM, dic
     }
     rom.metadata["modes_per_point"] = count
     return rom, report
-
-
-def _jsonable(value):
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, (np.floating, np.integer)):
-        return value.item()
-    return value

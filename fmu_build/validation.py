@@ -1,6 +1,12 @@
-"""ROM-vs-FOM validation of the portal frame: acceleration windows at every stiffness case.
+"""ROM-vs-FOM validation reports of the two structures.
 
-Cases: the 25 (k_c, k_b) pairs of the agent's levels and ``random_points`` continuous
+Beam: every support x the 10 grid positions and ``random_positions`` off-grid ones x
+{displacement, strain}. Measure per case and quantity: ||y_rom - y_fom|| over the three
+sensors, divided by max(||y_fom||, signal_floor * the largest ||y_fom|| of that quantity
+and support) -- the floor keeps cases whose physical value is zero (sensors on the free
+side of a cantilever's load read no strain) from turning round-off into a relative error.
+
+Frame cases: the 25 (k_c, k_b) pairs of the agent's levels and ``random_points`` continuous
 pairs drawn in the admissible square, times the three loads acting alone at their paper
 amplitudes, times two consecutive 1 s windows at 100 Hz: the first from rest, the second
 continuing from the state the first left. FOM and ROM are integrated with the same
@@ -11,16 +17,95 @@ over its 100 samples x 3 accelerometers.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from fmu_build.newmark import NewmarkIntegrator, NewmarkStates
 
+# --- beam ---------------------------------------------------------------------------
+
+
+def beam_positions(options) -> tuple[np.ndarray, np.ndarray]:
+    """The grid positions and ``random_positions`` off-grid ones (m), reproducibly drawn."""
+    grid = np.asarray(options.grid_positions, dtype=float)
+    rng = np.random.default_rng(options.seed)
+    lo, hi = options.position_range
+    random = []
+    while len(random) < options.random_positions:
+        x = rng.uniform(lo, hi)
+        if np.min(np.abs(grid - x)) > 1e-3:  # off-grid by at least a millimetre
+            random.append(x)
+    return grid, np.array(random)
+
+
+QUANTITIES = {"displacement": slice(0, 3), "strain": slice(3, 6)}
+
+
+def reference_norms(fom_outputs: np.ndarray, signal_floor: float) -> np.ndarray:
+    """Denominators (P, 2): max(||y_fom||, signal_floor * max over cases of ||y_fom||), per quantity."""
+    norms = np.stack([np.linalg.norm(fom_outputs[:, b], axis=-1) for b in QUANTITIES.values()], axis=-1)
+    return np.maximum(norms, signal_floor * norms.max(axis=0, keepdims=True))
+
+
+def relative_errors(rom_outputs: np.ndarray, fom_outputs: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """Per case (P,) and quantity (2): ||y_rom - y_fom|| over the 3 sensors / the case's reference norm."""
+    error = rom_outputs - fom_outputs
+    return np.stack([np.linalg.norm(error[..., b], axis=-1) for b in QUANTITIES.values()], axis=-1) / reference
+
+
+def beam_report(rom, fom, fom_outputs, grid, random, options) -> dict:
+    """ROM (rom.py reference evaluation) against FOM for every support x position x quantity."""
+    positions = np.concatenate([grid, random])
+    cases = []
+    for s, support in enumerate(rom.supports):
+        rom_outputs = np.stack([rom.response(s, x) for x in positions])
+        reference = reference_norms(fom_outputs[support], options.signal_floor)
+        errors = relative_errors(rom_outputs, fom_outputs[support], reference)
+        for p, x in enumerate(positions):
+            for q, (quantity, block) in enumerate(QUANTITIES.items()):
+                fom_norm = float(np.linalg.norm(fom_outputs[support][p, block]))
+                cases.append(
+                    {
+                        "support": support,
+                        "position_m": float(x),
+                        "on_grid": bool(p < len(grid)),
+                        "quantity": quantity,
+                        "relative_error": float(errors[p, q]),
+                        "max_abs_error": float(np.abs(rom_outputs[p, block] - fom_outputs[support][p, block]).max()),
+                        "fom_norm": fom_norm,
+                        "floored": bool(reference[p, q] > fom_norm),
+                        "passed": bool(errors[p, q] <= options.tolerance),
+                    }
+                )
+    worst = {
+        q: max(c["relative_error"] for c in cases if c["quantity"] == q) for q in ("displacement", "strain")
+    }
+    return {
+        "structure": "pinball_beam",
+        **fom.describe(),
+        "modes": rom.n_modes,
+        "supports": list(rom.supports),
+        "options": jsonable(asdict(options)),
+        "error_measure": (
+            "per case: ||y_rom - y_fom||_2 over the three sensors of one quantity, divided by "
+            "max(||y_fom||_2, signal_floor * the largest ||y_fom||_2 of that quantity and support)"
+        ),
+        "signal_floor": options.signal_floor,
+        "tolerance": options.tolerance,
+        "max_relative_error": worst,
+        "passed": all(c["passed"] for c in cases),
+        "cases": cases,
+    }
+
+
+# --- frame --------------------------------------------------------------------------
+
+
 WINDOWS = ("from_rest", "continued")
 
 
-def validation_points(options) -> tuple[np.ndarray, np.ndarray]:
+def frame_points(options) -> tuple[np.ndarray, np.ndarray]:
     """(k_c, k_b) pairs: the agent's 25 level pairs and ``random_points`` uniform draws in the range."""
     levels = np.asarray(options.stiffness_levels, dtype=float)
     grid = np.array([(k_c, k_b) for k_c in levels for k_b in levels])
@@ -57,7 +142,7 @@ class FrameReference:
     @classmethod
     def compute(cls, fom) -> FrameReference:
         o = fom.options
-        grid, random = validation_points(o)
+        grid, random = frame_points(o)
         amplitudes = fom.amplitudes()
         loads = fom.load_vectors * amplitudes[None, :]  # each load alone: one column per case
         windows = [
@@ -122,3 +207,13 @@ def frame_report(rom, reference: FrameReference) -> dict:
         "passed": bool(np.all(errors <= o.tolerance)),
         "cases": cases,
     }
+
+
+def jsonable(value):
+    if isinstance(value, dict):
+        return {k: jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    return value

@@ -17,7 +17,7 @@ import pytest
 from fmu_build import pinball_beam, portal_frame
 from fmu_build.newmark import NewmarkIntegrator, NewmarkStates
 from fmu_build.rom import GRAVITY, NewmarkState, StaticModalROM, simulate_window
-from fmu_build.validation import simulate_windows
+from fmu_build.validation import beam_positions, simulate_windows
 
 
 # --- beam -----------------------------------------------------------------------------
@@ -82,7 +82,7 @@ def test_beam_mode_count_is_the_smallest_that_passes(beam):
         modal_load_density=rom.modal_load_density[:, : n - 1],
         outputs=rom.outputs,
     )
-    grid, random = pinball_beam.validation_positions(fom.options)
+    grid, random = beam_positions(fom.options)
     assert beam_errors(shorter, fom, np.concatenate([grid, random])).max() > 0.005
 
 
