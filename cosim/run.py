@@ -18,6 +18,7 @@ import json
 import time
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -25,12 +26,13 @@ from cosim.bindings import Assignment, Bindings, bind
 from cosim.experiment import Experiment, load_experiment, resolved_document
 from cosim.hidden_context import HiddenContext
 from cosim.policies import make_policy
-from cosim.policy import ActionFactor, PolicySpec
+from cosim.policy import ActionFactor, Policy, PolicySpec
 from cosim.seed_batch import SeedBatch, SeedFailure
 from cosim.seeding import SeedStreams
 from cosim.sensor_noise import add_sensor_noise
 from cosim.step_log import StepLog
 
+PolicyFactory = Callable[[str, PolicySpec, list[int]], Policy]
 MASTER_COLUMNS = ("seed", "step", "phase", "time", "context", "context_index", "window")
 
 
@@ -41,12 +43,15 @@ def run_experiment(
     out: str | Path | None = None,
     progress: bool = False,
     separate_processes: bool | None = None,
+    policy_factory: PolicyFactory = make_policy,
 ) -> Path:
     """Run the experiment file for ``seeds``; return the run directory.
 
     ``out`` defaults to ``runs/<experiment>-<UTC time>`` next to the experiment file;
     ``separate_processes`` forces (or forbids) one worker process per seed, by default
     only FMUs that declare canBeInstantiatedOnlyOncePerProcess get them.
+    ``policy_factory(name, spec, seeds)`` builds the policy; the default is the registry
+    (``cosim.policies``), a script may pass its own decision maker.
     """
     experiment_path = Path(experiment_path)
     experiment, _ = load_experiment(experiment_path)
@@ -64,7 +69,7 @@ def run_experiment(
         raise FileExistsError(f"{run_dir} already holds a step log; choose another --out")
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "experiment.toml").write_text(resolved_document(experiment))
-    return Run(experiment, bindings, list(seeds), run_dir, progress, separate_processes).execute()
+    return Run(experiment, bindings, list(seeds), run_dir, progress, separate_processes, policy_factory).execute()
 
 
 class Run:
@@ -76,6 +81,7 @@ class Run:
         run_dir: Path,
         progress: bool,
         separate_processes: bool | None,
+        policy_factory: PolicyFactory = make_policy,
     ):
         self.experiment = experiment
         self.bindings = bindings
@@ -83,6 +89,7 @@ class Run:
         self.run_dir = run_dir
         self.progress = progress
         self.separate_processes = separate_processes
+        self.policy_factory = policy_factory
         self.streams = [SeedStreams.from_seed(seed) for seed in seeds]
         self.n_levels = np.array([len(action.levels) for action in bindings.actions])
         self.spec = PolicySpec(
@@ -118,7 +125,7 @@ class Run:
         bar = tqdm(total=schedule.prelearning + schedule.active, disable=not self.progress, unit="step",
                    desc=f"{self.experiment.policy} x {len(self.seeds)} seeds")
         try:
-            policy = self._timed(make_policy, self.experiment.policy, self.spec, self.seeds)
+            policy = self._timed(self.policy_factory, self.experiment.policy, self.spec, self.seeds)
             batch = SeedBatch(self.bindings, self.seeds, self.separate_processes)
             if schedule.prelearning:
                 actions = self._random_actions()
