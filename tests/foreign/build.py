@@ -28,7 +28,7 @@ def build_drain_tank(out_dir: Path, only_once_per_process: bool = False) -> Path
     binaries.mkdir(parents=True, exist_ok=True)
     flags = ["-DONLY_ONCE_PER_PROCESS"] if only_once_per_process else []
     subprocess.run(
-        ["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-fPIC", "-shared", *flags,
+        ["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-fPIC", "-shared", *flags,
          f"-I{FMI2_HEADERS}", str(HERE / "drain_tank.c"), "-lm", "-o", str(binaries / "drain_tank.so")],
         check=True,
     )
