@@ -1,0 +1,210 @@
+"""Sweeps: one experiment over seeds x agent variants, batches of seeds as Dask tasks.
+
+A batch of seeds (stepping in lockstep, as in ``cogmech run``) is the unit of work. Each
+batch runs in its own run directory and, once complete, its step log is published into
+one Parquet dataset partitioned by agent and batch, which pandas, pyarrow or DuckDB read
+as a single table. Publishing is a directory rename, so the dataset only ever holds whole
+batches: a worker that dies mid-batch leaves nothing there, Dask reruns the batch on
+another worker, and a rerun of the sweep skips every batch already published.
+
+Layout of a sweep directory::
+
+    sweep.json                         the plan, and the wall time of each batch
+    runs/<agent>/batch-<k>/            run directories (experiment, summary, snapshots)
+    steps/agent=<agent>/batch=<k>/     the published step logs (part-NNNNNN.parquet)
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+STEPS = "steps"
+RUNS = "runs"
+
+
+@dataclass(frozen=True)
+class BatchTask:
+    """One batch of seeds of one agent variant."""
+
+    experiment: str  # absolute path of the experiment file
+    agent: str
+    index: int
+    seeds: tuple[int, ...]
+    sweep_dir: str
+
+    @property
+    def name(self) -> str:
+        return f"{self.agent}/batch-{self.index:04d}"
+
+    @property
+    def run_dir(self) -> Path:
+        return Path(self.sweep_dir) / RUNS / self.agent / f"batch-{self.index:04d}"
+
+    @property
+    def partition(self) -> Path:
+        return Path(self.sweep_dir) / STEPS / f"agent={self.agent}" / f"batch={self.index:04d}"
+
+
+def plan(experiment: str | Path, seeds: list[int], agents: list[str], batch_size: int, sweep_dir: str | Path
+         ) -> list[BatchTask]:
+    """Batches of at most ``batch_size`` consecutive seeds, for every agent."""
+    if batch_size < 1:
+        raise ValueError(f"batch size must be at least 1, got {batch_size}")
+    if not seeds or len(set(seeds)) != len(seeds):
+        raise ValueError(f"seeds must be distinct and at least one, got {seeds}")
+    if not agents or len(set(agents)) != len(agents):
+        raise ValueError(f"agents must be distinct and at least one, got {agents}")
+    experiment = str(Path(experiment).resolve())
+    sweep_dir = str(Path(sweep_dir).resolve())
+    chunks = [tuple(seeds[i:i + batch_size]) for i in range(0, len(seeds), batch_size)]
+    return [BatchTask(experiment, agent, k, chunk, sweep_dir) for agent in agents for k, chunk in enumerate(chunks)]
+
+
+def is_published(task: BatchTask) -> bool:
+    return task.partition.is_dir()
+
+
+def run_batch(task: BatchTask) -> dict:
+    """Run one batch (on a Dask worker) and publish its step log; returns its summary."""
+    from cosim.results import read_summary
+    from cosim.run import run_experiment
+
+    if is_published(task):
+        return {"batch": task.name, "skipped": True, **read_summary(task.run_dir)}
+    if task.run_dir.exists():  # left by a worker that died: start the batch again
+        shutil.rmtree(task.run_dir)
+    task.run_dir.mkdir(parents=True)
+    (task.run_dir / "worker.json").write_text(
+        json.dumps({"host": socket.gethostname(), "pid": os.getpid(), "started": time.time()})
+    )
+    run_experiment(task.experiment, list(task.seeds), policy=task.agent, out=task.run_dir)
+    summary = read_summary(task.run_dir)
+    if summary["status"] not in ("complete", "failed"):
+        raise RuntimeError(f"{task.name}: run ended with status {summary['status']!r}; see {task.run_dir}")
+    _publish(task)
+    return {"batch": task.name, "skipped": False, **summary}
+
+
+def _publish(task: BatchTask) -> None:
+    staging = task.partition.parent / f".{task.partition.name}.staging"
+    if staging.exists():
+        shutil.rmtree(staging)
+    staging.mkdir(parents=True)
+    for part in sorted((task.run_dir / "steps").glob("*.parquet")):
+        shutil.copy2(part, staging / part.name)
+    os.replace(staging, task.partition)  # atomic: the partition appears whole or not at all
+
+
+def run_sweep(
+    experiment: str | Path,
+    seeds: list[int],
+    agents: list[str],
+    sweep_dir: str | Path,
+    batch_size: int = 25,
+    scheduler: str | None = None,
+    workers: int = 2,
+    progress: bool = True,
+) -> dict:
+    """Run every unpublished batch on Dask; return the sweep record (also in sweep.json).
+
+    ``scheduler`` is the address of a running Dask scheduler; without it an embedded
+    local cluster of ``workers`` single-threaded worker processes is started.
+    """
+    from distributed import Client, LocalCluster, as_completed
+    from tqdm import tqdm
+
+    from cosim.experiment import load_experiment
+
+    load_experiment(experiment)  # a bad file fails here, before any worker starts
+    sweep_dir = Path(sweep_dir)
+    tasks = plan(experiment, seeds, agents, batch_size, sweep_dir)
+    sweep_dir.mkdir(parents=True, exist_ok=True)
+    record_path = sweep_dir / "sweep.json"
+    record = _load_record(record_path, tasks, batch_size)
+    pending = [t for t in tasks if not is_published(t)]
+    record.pop("errors", None)
+    started = time.perf_counter()
+    if pending:
+        cluster = None
+        if scheduler is None:
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+        client = Client(scheduler or cluster)
+        try:
+            futures = [client.submit(run_batch, t, key=f"cogmech-{t.agent}-{t.index:04d}-{os.getpid()}",
+                                     pure=False) for t in pending]
+            bar = tqdm(total=len(tasks), initial=len(tasks) - len(pending), unit="batch", desc="sweep",
+                       disable=not progress)
+            errors = []
+            for future in as_completed(futures):
+                try:
+                    result = future.result()
+                except Exception as error:  # noqa: BLE001 - one failed batch must not lose the others
+                    errors.append(f"{error}")
+                else:
+                    record["batches"][result["batch"]] = _batch_entry(result)
+                    _write_record(record_path, record)
+                bar.update()
+            bar.close()
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+        if errors:
+            record["errors"] = errors
+    record["wall_seconds"] = record.get("wall_seconds", 0.0) + (time.perf_counter() - started)
+    record["skipped"] = len(tasks) - len(pending)
+    _write_record(record_path, record)
+    return record
+
+
+def _batch_entry(result: dict) -> dict:
+    keys = ("status", "seeds", "steps", "wall_seconds", "fmu_seconds", "policy_seconds", "master_seconds")
+    entry = {key: result.get(key) for key in keys}
+    entry["failures"] = len(result.get("failures", []))
+    return entry
+
+
+def _load_record(path: Path, tasks: list[BatchTask], batch_size: int) -> dict:
+    planned = {
+        "experiment": tasks[0].experiment,
+        "agents": sorted({t.agent for t in tasks}),
+        "seeds": sorted({s for t in tasks for s in t.seeds}),
+        "batch_size": batch_size,
+    }
+    if path.exists():
+        record = json.loads(path.read_text())
+        fixed = ("experiment", "seeds", "batch_size")  # they define the batches; agents may be added
+        if any(record.get(key) != planned[key] for key in fixed):
+            old = {key: record.get(key) for key in fixed}
+            new = {key: planned[key] for key in fixed}
+            raise ValueError(f"{path} belongs to another sweep ({old}); this one is {new}: choose another --out")
+        record["agents"] = sorted(set(record["agents"]) | set(planned["agents"]))
+        known = {(t["agent"], t["index"]) for t in record["tasks"]}
+        record["tasks"] += [asdict(t) for t in tasks if (t.agent, t.index) not in known]
+        return record
+    return {**planned, "batches": {}, "tasks": [asdict(t) for t in tasks]}
+
+
+def _write_record(path: Path, record: dict) -> None:
+    temporary = path.with_suffix(".json.tmp")
+    temporary.write_text(json.dumps(record, indent=2))
+    os.replace(temporary, path)
+
+
+def read_sweep(sweep_dir: str | Path, columns: list[str] | None = None, filters=None):
+    """The published step logs of a sweep as one pandas DataFrame (with ``agent`` and ``batch`` columns)."""
+    import pyarrow.dataset as ds
+
+    root = Path(sweep_dir) / STEPS
+    if not root.is_dir():
+        raise FileNotFoundError(f"{root}: no published batches (is {sweep_dir} a sweep directory?)")
+    dataset = ds.dataset(root, format="parquet", partitioning="hive")
+    table = dataset.to_table(columns=columns, filter=filters)
+    return table.to_pandas()
