@@ -110,3 +110,28 @@ def test_fmpy_compile_rebuilds_a_working_binary_from_the_sources(request, fixtur
 
     shutil.rmtree(tmp_path / "a", ignore_errors=True)
     _close(run(rebuilt, tmp_path / "a"), run(original, tmp_path / "b"))
+
+
+@pytest.mark.parametrize("fixture", ["beam_fmu", "frame_fmu"])
+def test_fmpy_simulate_runs_the_default_experiment(request, fixture):
+    """fmpy's own master (simulate_fmu) with the FMU's DefaultExperiment, as another importer would."""
+    from fmpy import simulate_fmu
+
+    path = request.getfixturevalue(fixture)
+    md = read_model_description(path)
+    if fixture == "beam_fmu":
+        rom = request.getfixturevalue("beam_rom")
+        result = simulate_fmu(path, start_values={"mass_position": 0.65, "support": 2})
+        expected = np.tile(rom.response(2, 0.65), (len(result), 1))
+    else:
+        rom = request.getfixturevalue("frame_rom")
+        result = simulate_fmu(path, start_values={"q_R": 2943.0, "k_b": 0.9})
+        samples, _ = simulate_window(rom, NewmarkState.at_rest(rom.n_modes), 0.01, 100, 1.0, 0.9,
+                                     np.array([0.0, 0.0, 2943.0]))
+        expected = np.vstack([np.zeros((1, len(rom.outputs))), samples])  # t = 0: equilibrium at rest, no load
+    step = float(md.defaultExperiment.stepSize)
+    np.testing.assert_allclose(result["time"], step * np.arange(len(result)), atol=1e-12)
+    actual = np.column_stack([result[c.name] for c in rom.outputs])
+    assert actual.shape == expected.shape
+    scale = np.abs(expected).max(axis=0)
+    assert (np.abs(actual - expected) / scale).max() <= 1e-10

@@ -51,10 +51,11 @@ def test_beam_outputs_equal_the_reference_for_every_support_and_position(beam):
     positions = np.concatenate([np.round(np.arange(0.05, 0.951, 0.1), 12), rng.uniform(*rom.position_range, 7), rom.position_range])
     actual, reference, t = [], [], 0.0
     for support in range(len(rom.supports)):
-        for x in positions:
+        for k, x in enumerate(positions):
+            step = (0.1, 0.05, 0.3, 1e-3)[k % 4]  # any positive communication step
             fmu.set(support=support, mass_position=x)
-            fmu.slave.doStep(t, 0.1)
-            t += 0.1
+            fmu.slave.doStep(t, step)
+            t += step
             actual.append(fmu.get(names))
             reference.append(rom.response(support, x))
     assert_matches(actual, reference)
