@@ -209,6 +209,32 @@ def project(fom: FrameFOM, basis: np.ndarray) -> NewmarkModalROM:
     )
 
 
+def state_space(rom: NewmarkModalROM, k_c: float, k_b: float):
+    """The ROM at fixed (k_c, k_b) as a python-control StateSpace: loads (N) -> accelerations (m/s^2).
+
+    First-order form with x = (u, v): u' = v, v' = -K u - C v + B q, y = S a = S(-K u - C v + B q).
+    """
+    import control
+
+    n = rom.n_modes
+    K, C = rom.stiffness(k_c, k_b), rom.damping(k_c, k_b)
+    B, S = rom.load_shapes.T, rom.output_matrix
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-K, -C]])
+    return control.ss(
+        A, np.vstack([np.zeros_like(B), B]), np.hstack([-S @ K, -S @ C]), S @ B,
+        inputs=list(rom.loads), outputs=[c.name for c in rom.outputs],
+    )
+
+
+def modal_summary(rom: NewmarkModalROM, k_c: float = 1.0, k_b: float = 1.0, count: int = 6) -> list[dict]:
+    """Natural frequencies (Hz) and damping ratios of the ROM's lowest ``count`` modes (python-control)."""
+    import control
+
+    wn, zeta, _ = control.damp(state_space(rom, k_c, k_b), doprint=False)
+    order = np.argsort(wn)[::2][:count]  # one pole of each conjugate pair
+    return [{"frequency_hz": float(wn[i] / (2 * np.pi)), "damping_ratio": float(zeta[i])} for i in order]
+
+
 def build_rom(options: FrameOptions | None = None) -> tuple[NewmarkModalROM, dict]:
     """FOM -> parametric basis -> NewmarkModalROM with the smallest basis meeting the tolerance; and its report."""
     from fmu_build.validation import FrameReference, frame_report, jsonable
@@ -234,6 +260,7 @@ def build_rom(options: FrameOptions | None = None) -> tuple[NewmarkModalROM, dic
     report["selection"] = tried
     report["options"] = jsonable(asdict(options))
     report["calibration_frequencies_hz"] = (fom.calibration_omega / (2 * np.pi)).tolist()
+    report["nominal_modes"] = modal_summary(rom)
     report["timings_s"] = {
         "assembly": assembled - started,
         "fom_reference": fom_done - assembled,

@@ -164,26 +164,17 @@ def test_frame_reduced_stiffness_is_affine_in_the_multipliers(frame):
     assert np.allclose(rom.stiffness(k_c, k_b), projected, rtol=0, atol=1e-9 * np.abs(projected).max())
 
 
-def _state_space(rom, k_c, k_b):
-    import control
-
-    n, I = rom.n_modes, np.eye(rom.n_modes)
-    K, C = rom.stiffness(k_c, k_b), rom.damping(k_c, k_b)
-    A = np.block([[np.zeros((n, n)), I], [-K, -C]])
-    B = np.vstack([np.zeros((n, len(rom.loads))), rom.load_shapes.T])
-    S = rom.output_matrix
-    return control.ss(A, B, np.hstack([-S @ K, -S @ C]), S @ rom.load_shapes.T)  # outputs: accelerations
-
-
 def test_frame_rom_poles_have_five_percent_damping_in_modes_one_and_two(frame):
     import control
 
     fom, rom, _ = frame
-    wn, zeta, _ = control.damp(_state_space(rom, 1.0, 1.0), doprint=False)
+    wn, zeta, _ = control.damp(portal_frame.state_space(rom, 1.0, 1.0), doprint=False)
     order = np.argsort(wn)
     wn, zeta = wn[order], zeta[order]
     assert np.allclose(zeta[[0, 2]], 0.05, atol=1e-6)  # conjugate pairs: entries 0-1 and 2-3
     assert np.allclose(wn[[0, 2]], fom.calibration_omega, rtol=1e-6)
+    summary = portal_frame.modal_summary(rom)
+    assert [m["damping_ratio"] for m in summary[:2]] == pytest.approx([0.05, 0.05], abs=1e-6)
 
 
 def test_frame_rom_frequency_response_at_the_load_frequency_equals_the_fom(frame):
@@ -192,7 +183,7 @@ def test_frame_rom_frequency_response_at_the_load_frequency_equals_the_fom(frame
     fom, rom, _ = frame
     w = 2 * np.pi * rom.load_frequency
     for k_c, k_b in [(1.0, 1.0), (0.74, 1.27)]:
-        rom_response = _state_space(rom, k_c, k_b)(1j * w)  # (outputs, loads), m/s^2 per N
+        rom_response = portal_frame.state_space(rom, k_c, k_b)(1j * w)  # (outputs, loads), m/s^2 per N
         dynamic = (fom.stiffness(k_c, k_b) - w**2 * fom.mass + 1j * w * fom.damping(k_c, k_b)).tocsc()
         fom_response = -(w**2) * (fom.sensor_rows @ spla.spsolve(dynamic, fom.load_vectors.astype(complex)))
         error = np.linalg.norm(rom_response - fom_response, axis=0) / np.linalg.norm(fom_response, axis=0)
