@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -66,8 +67,11 @@ def build(structure: str, out_dir: str | Path) -> dict[str, Path]:
     rom_done = time.perf_counter()
     fmu = build_fmu(rom, identifier, out_dir, description)
     done = time.perf_counter()
+    # written next to their final names and renamed into place: readers never see half a file
     rom_path = out_dir / f"{identifier}.rom.npz"
-    rom.save(rom_path)
+    partial_rom = out_dir / f".{identifier}.rom.{os.getpid()}.partial.npz"
+    rom.save(partial_rom)
+    os.replace(partial_rom, rom_path)
     report = {
         **report,
         "model_identifier": identifier,
@@ -76,7 +80,9 @@ def build(structure: str, out_dir: str | Path) -> dict[str, Path]:
         "build_seconds": {"rom": rom_done - started, "fmu": done - rom_done, "total": done - started},
     }
     validation = out_dir / f"{identifier}.validation.json"
-    validation.write_text(json.dumps(report, indent=2))
+    partial_validation = out_dir / f".{identifier}.validation.{os.getpid()}.partial.json"
+    partial_validation.write_text(json.dumps(report, indent=2))
+    os.replace(partial_validation, validation)
     return {"fmu": fmu, "validation": validation, "rom": rom_path}
 
 
