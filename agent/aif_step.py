@@ -100,6 +100,13 @@ def choose_action(agent: Agent, variant: Variant, q_pi: jnp.ndarray, keys: jnp.n
     return agent.sample_action(q_pi, rng_key=keys)
 
 
+@jax.jit
+def split_keys(keys: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """One PRNG key per seed -> (keys to carry, keys to use now)."""
+    split = jax.vmap(jr.split)(keys)
+    return split[:, 0], split[:, 1]
+
+
 @partial(jax.jit, static_argnames=("variant",))
 def plan(agent: Agent, qs: list, keys: jnp.ndarray, variant: Variant):
     """Policy evaluation and action choice from the posterior ``qs``; ``keys`` is one PRNG key per seed."""

@@ -79,9 +79,10 @@ class ActiveInferencePolicy:
         self._qs = [np.array(d) for d in self._arrays["D"]]
         self._n_controlled = n_controlled
         self._build_agent()
+        import jax.numpy as jnp
         import jax.random as jr
 
-        self._keys = np.stack([np.asarray(jr.PRNGKey(s)) for s in self.seeds])
+        self._keys = jnp.stack([jr.PRNGKey(s) for s in self.seeds])
 
     # ---- the seam ---------------------------------------------------------------------
 
@@ -191,12 +192,10 @@ class ActiveInferencePolicy:
         return result
 
     def _next_keys(self):
-        import jax
-        import jax.random as jr
+        from agent.aif_step import split_keys
 
-        split = jax.vmap(jr.split)(self._keys)  # (B, 2, 2): carry, use
-        self._keys = np.asarray(split[:, 0])
-        return split[:, 1]
+        self._keys, use = split_keys(self._keys)
+        return use
 
     def _replan(self) -> np.ndarray:
         import jax.numpy as jnp

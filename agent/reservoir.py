@@ -5,8 +5,8 @@ feature ``s = mean_l h_l**2``. ``W_i`` and ``W_r`` are uniform in [-1, 1], ``W_r
 with probability ``density`` and rescaled to the given spectral radius. Each seed draws its
 own reservoir from its own random state; the batch axis leads every array.
 
-The recurrence is one jitted ``lax.scan`` over samples for the whole batch: a window of
-64 seeds costs 100 batched matrix-vector products, not 6400 Python calls.
+The recurrence is one jitted function for the whole batch (a ``lax.scan`` over samples
+inside a ``lax.map`` over seeds), not a Python loop over seeds and samples.
 """
 
 from __future__ import annotations
@@ -121,14 +121,22 @@ def _compiled():
 
     @jax.jit
     def features(windows, input_weights, recurrent_weights):
-        def body(carry, sample):
-            state, total = carry
-            state = _step(input_weights, recurrent_weights, state, sample)
-            return (state, total + state * state), None
+        # one seed at a time: its W_r (0.6 MB at 400 neurons) stays in cache over the
+        # window's samples, where streaming all B reservoirs per sample is memory-bound
+        # (about 3x slower at B = 64)
+        def one_seed(arrays):
+            seed_windows, w_in, w_rec = (a[None] for a in arrays)
 
-        zero = jnp.zeros(windows.shape[:2] + (input_weights.shape[1],), windows.dtype)
-        (_, total), _ = jax.lax.scan(body, (zero, zero), jnp.moveaxis(windows, 2, 0))
-        return total / windows.shape[2]
+            def body(carry, sample):
+                state, total = carry
+                state = _step(w_in, w_rec, state, sample)
+                return (state, total + state * state), None
+
+            zero = jnp.zeros(seed_windows.shape[:2] + (w_in.shape[1],), seed_windows.dtype)
+            (_, total), _ = jax.lax.scan(body, (zero, zero), jnp.moveaxis(seed_windows, 2, 0))
+            return total[0] / seed_windows.shape[2]
+
+        return jax.lax.map(one_seed, (windows, input_weights, recurrent_weights))
 
     return trajectory, features
 
