@@ -28,7 +28,7 @@ class OpenFMU:
         return self.slave.getReal([self.vr[n] for n in names])
 
 
-def open_fmu(path: str | Path, unzip_dir: str | Path, start: bool = True, **initial) -> OpenFMU:
+def open_fmu(path: str | Path, unzip_dir: str | Path, start: bool = True, logging_on: bool = False, **initial) -> OpenFMU:
     """Instantiate; with ``start``, also set ``initial`` values and initialize at t = 0."""
     from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2CallbackAllocateMemoryTYPE
     from fmpy.fmi2 import fmi2CallbackFreeMemoryTYPE, calloc, free
@@ -47,7 +47,7 @@ def open_fmu(path: str | Path, unzip_dir: str | Path, start: bool = True, **init
     slave = FMU2Slave(
         guid=md.guid, unzipDirectory=directory, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="test"
     )
-    slave.instantiate(callbacks=callbacks)
+    slave.instantiate(callbacks=callbacks, loggingOn=logging_on)
     slave._test_callbacks = (callbacks, logger)  # keep the ctypes callbacks alive with the slave
     fmu = OpenFMU(slave, {v.name: v.valueReference for v in md.modelVariables}, md, messages)
     if start:

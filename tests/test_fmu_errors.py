@@ -170,3 +170,18 @@ def test_null_pointers_are_errors_not_crashes(synthetic_frame, tmp_path):
     assert library.fmi2DeSerializeFMUstate(
         fmu.slave.component, garbage, ctypes.c_size_t(len(garbage)), ctypes.byref(state)
     ) == FMI2_ERROR
+
+
+def test_call_trace_is_logged_only_when_logging_is_on(synthetic_beam, tmp_path):
+    quiet = open_fmu(synthetic_beam[1], tmp_path / "quiet")
+    quiet.slave.doStep(0.0, 0.1)
+    assert quiet.messages == []
+    traced = open_fmu(synthetic_beam[1], tmp_path / "traced", logging_on=True)
+    traced.slave.doStep(0.0, 0.1)
+    assert any(message.startswith("fmi2DoStep: t = 0 s") for _, message in traced.messages)
+    traced.slave.setDebugLogging(True, ["logStatusError"])  # calls no longer traced, errors still logged
+    traced.messages.clear()
+    traced.slave.doStep(0.1, 0.1)
+    assert traced.messages == []
+    _raises_error(traced.slave.setDebugLogging, True, ["noSuchCategory"])
+    assert "unknown log category 'noSuchCategory'" in _errors(traced)[-1]
