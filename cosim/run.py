@@ -92,6 +92,10 @@ class Run:
         self.policy_factory = policy_factory
         self.streams = [SeedStreams.from_seed(seed) for seed in seeds]
         self.n_levels = np.array([len(action.levels) for action in bindings.actions])
+        # the columns a policy's report must not overwrite
+        self.master_columns = set(MASTER_COLUMNS) | {
+            column for a in bindings.actions for column in (f"action_{a.name}", f"action_{a.name}_value")
+        }
         self.spec = PolicySpec(
             action_factors=tuple(ActionFactor(a.name, len(a.levels)) for a in bindings.actions),
             sensor_names=tuple(s.name for s in bindings.sensors),
@@ -158,6 +162,7 @@ class Run:
             self._write_rows("prelearning", actions, windows[t], alive, {})
             bar.update()
         self._timed(policy.prelearn, windows, taken)
+        self._snapshot(policy)  # the observation model before any active learning
 
     def _active(self, batch: SeedBatch, policy, actions: np.ndarray, bar) -> None:
         every = self.experiment.results.snapshot_every
@@ -225,7 +230,7 @@ class Run:
                     f"policy {self.experiment.policy!r} reported {key!r} with shape {value.shape}; "
                     f"every report entry must lead with the batch axis ({len(self.seeds)},)"
                 )
-            checked[f"policy_{key}" if key in MASTER_COLUMNS or key.startswith("action_") else key] = value
+            checked[f"policy_{key}" if key in self.master_columns else key] = value
         return checked
 
     # records

@@ -34,7 +34,9 @@ class RecordingPolicy:
         self.acted.append((windows.copy(), actions.copy()))
         following = (actions + 1) % self.n_levels
         self.returned.append(following)
-        return following, {"first_sample": windows[:, 0, 0], "window_mean": windows.mean(axis=1)}
+        return following, {"first_sample": windows[:, 0, 0], "window_mean": windows.mean(axis=1),
+                           # a name of the master's, and one that only looks like it
+                           "action_valve": np.full(len(self.seeds), -7), "action_posterior_valve": following}
 
     def snapshot(self):
         return {"calls": np.array([len(self.acted)])}
@@ -135,6 +137,11 @@ def test_prelearn_gets_every_recorded_window_and_act_gets_each_new_one(tmp_path,
     np.testing.assert_array_equal(active["first_sample"], recorded[active.index, 0, 0])
     np.testing.assert_allclose(np.stack(active["window_mean"]), recorded[active.index].mean(axis=1))
     assert np.all(log.loc[log["phase"] == "prelearning", "first_sample"].isna())
+    # a report key that would overwrite a master column is prefixed; others keep their name
+    assert (active["policy_action_valve"] == -7).all()
+    for row in active.itertuples():
+        b = [5, 9].index(row.seed)
+        np.testing.assert_array_equal(row.action_posterior_valve, policy.returned[row.step - PRELEARNING][b])
 
 
 def test_snapshots_are_stored_on_the_configured_interactions_and_at_the_end(tmp_path, drain_tank_fmu):
@@ -142,9 +149,10 @@ def test_snapshots_are_stored_on_the_configured_interactions_and_at_the_end(tmp_
 
     run_dir, _ = run_recorded(tank(tmp_path, drain_tank_fmu, ""), [0], tmp_path / "run")
     snapshots = read_snapshots(run_dir)
-    # after active interactions 3 and 6, and at the end (8); keyed by interactions done
+    # after pre-learning (the untrained model), active interactions 3 and 6, and at the end (8);
+    # keyed by interactions done
     assert {step: int(s["calls"][0]) for step, s in snapshots.items()} == {
-        PRELEARNING + 3: 3, PRELEARNING + 6: 6, PRELEARNING + 8: 8}
+        PRELEARNING: 0, PRELEARNING + 3: 3, PRELEARNING + 6: 6, PRELEARNING + 8: 8}
 
 
 def test_a_dead_seed_keeps_giving_the_policy_its_last_good_window(tmp_path, drain_tank_fmu):
