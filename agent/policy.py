@@ -4,29 +4,24 @@ Batch-first: one row per seed, all seeds stepping in lockstep through one batche
 agent. The master speaks in the ORIGINAL level indices of each action factor, before and
 after model reduction; the agent's reduced indices never leave this class.
 
-Report keys of ``act`` (every array ``(B, ...)``; documented in docs/agent.md):
-``obs_context_cluster``, ``obs_signal_norm`` (1..6), ``obs_<factor>`` for identity
-observations, ``signal_energy``, ``belief_<factor>`` for every factor (``context`` too),
-``action_posterior_<factor>``, ``efe_utility`` / ``efe_state_info_gain`` /
-``efe_parameter_info_gain`` / ``efe`` per policy (NaN for pruned policies),
-``chosen_<same>`` for the sampled policy, ``a_entropy_<modality>`` per learned modality.
+The report of ``act`` is built in ``agent/step_report.py``; its keys are in docs/agent.md.
 """
 
 from __future__ import annotations
 
-import warnings
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from agent.clustering import ContextClusters
 from agent.generative_model import GenerativeModel
-from agent.metrics import observation_model_entropy
+from agent.levels import RetainedLevels
 from agent.model_reduction import best_reduction, prune_factor
 from agent.reservoir import EchoStateReservoir
 from agent.settings import parse_settings
 from agent.signal_norm import SignalNormLevels, signal_energy
 from agent.standardizer import ChannelStandardizer
+from agent.step_report import step_report
 from agent.variants import variant as find_variant
 
 
@@ -60,12 +55,10 @@ class ActiveInferencePolicy:
                                                    self.settings.encoder.signal_levels)
         batch = len(self.seeds)
         n_controlled = len(self.action_levels)
-        # kept original levels per seed and controlled factor, (B, n_current)
-        self.retained = [np.tile(np.arange(n), (batch, 1)) for n in self.action_levels]
+        self.levels = RetainedLevels(self.action_levels, batch)
         self.steps_done = 0
         self.reduced = False
         self._prelearned = False
-        self._warned_removed = False
         A = self.model.observation_model(self.seeds)
         self._arrays = dict(
             A=A, pA=self.model.observation_prior(A),
@@ -120,20 +113,21 @@ class ActiveInferencePolicy:
             raise ValueError(f"act: expected windows ({batch}, {self.samples_per_window}, {self.n_sensors}), got {windows.shape}")
         actions = self._check_actions(np.asarray(actions), "act")
         cluster, level, energy = self.encode(windows)
-        reduced_actions = self._to_reduced(actions)
+        reduced_actions = self.levels.to_reduced(actions, self.seeds, [f.name for f in self.model.factors])
         observations = [cluster, level - 1] + [
             actions[:, self.model.factor_index(m.name)] for m in self.model.modalities[2:]
         ]
         result = self._step(observations, reduced_actions)
         self.steps_done += 1
-        report = self._report(result, cluster, level, energy, actions)
+        report = step_report(self.model, self.levels, self.variant, result, self._policies(),
+                             cluster, level, energy, actions)
         reduction = self.settings.schedule.model_reduction
         if reduction and not self.reduced and self.steps_done == reduction.step:
             self._reduce(reduction)
             next_reduced = self._replan()
         else:
             next_reduced = np.asarray(result.action)[:, : self._n_controlled]
-        return self._to_original(next_reduced), report
+        return self.levels.to_original(next_reduced), report
 
     def snapshot(self) -> dict[str, np.ndarray]:
         """The observation model in original level indices (NaN where a state was pruned)."""
@@ -141,10 +135,10 @@ class ActiveInferencePolicy:
         A = [np.asarray(a) for a in self._agent.A]
         pA = [np.asarray(p) for p in self._agent.pA]
         for m, modality in enumerate(self.model.modalities):
-            out[f"A_{modality.name}"] = self._expand_states(A[m], list(modality.factors), offset=2)
-            out[f"pA_{modality.name}"] = self._expand_states(pA[m], list(modality.factors), offset=2)
+            out[f"A_{modality.name}"] = self.levels.expand(A[m], list(modality.factors), offset=2)
+            out[f"pA_{modality.name}"] = self.levels.expand(pA[m], list(modality.factors), offset=2)
         for f in self.model.controlled_factors:
-            out[f"retained_{self.model.factors[f].name}"] = self.retained[f].copy()
+            out[f"retained_{self.model.factors[f].name}"] = self.levels.kept[f].copy()
         return out
 
     # ---- encoding ---------------------------------------------------------------------
@@ -167,7 +161,6 @@ class ActiveInferencePolicy:
         self._agent = build_agent(a["A"], a["pA"], a["B"], a["C"], a["D"], self.model.A_dependencies,
                                   self.variant, self.settings.agent.gamma,
                                   self.settings.agent.inference_iterations, len(self.seeds))
-        self._policy_index = self._original_policy_index()
 
     def _step(self, observations: list[np.ndarray], reduced_actions: np.ndarray):
         import jax.numpy as jnp
@@ -214,12 +207,10 @@ class ActiveInferencePolicy:
         A, pA, B, D, self._qs, self._pD = prune_factor(
             f, kept, current["A"], current["pA"], self.model.A_dependencies, current["B"], current["D"],
             self._qs, self._pD)
-        self.retained[f] = np.take_along_axis(self.retained[f], kept, axis=1)
+        self.levels.keep(f, kept)
         self._arrays = dict(A=A, pA=pA, B=B, C=[np.asarray(c) for c in self._agent.C], D=D)
         self.reduced = True
         self._build_agent()
-
-    # ---- index bookkeeping ------------------------------------------------------------
 
     def _check_actions(self, actions: np.ndarray, where: str) -> np.ndarray:
         batch = len(self.seeds)
@@ -230,90 +221,6 @@ class ActiveInferencePolicy:
                 raise ValueError(f"{where}: actions[:, {f}] must be level indices in [0, {n}), got {actions[:, f]}")
         return actions.astype(np.int64)
 
-    def _to_reduced(self, actions: np.ndarray) -> np.ndarray:
-        """Reduced indices of original levels; a removed level maps to the nearest kept one.
-
-        The master applies the actions this policy returns, so a removed level only arrives
-        for a seed whose FMU failed earlier (its actions are frozen); it must not stop the batch.
-        """
-        reduced = np.empty_like(actions)
-        for f in range(self._n_controlled):
-            distance = np.abs(self.retained[f] - actions[:, f : f + 1])
-            if not (distance == 0).any(axis=1).all() and not self._warned_removed:
-                bad = np.flatnonzero(~(distance == 0).any(axis=1))
-                warnings.warn(
-                    f"act: seeds {[self.seeds[b] for b in bad]} report level(s) {actions[bad, f].tolist()} of "
-                    f"{self.model.factors[f].name}, removed by model reduction; using the nearest kept level",
-                    RuntimeWarning, stacklevel=3)
-                self._warned_removed = True
-            reduced[:, f] = distance.argmin(axis=1)
-        return reduced
-
-    def _to_original(self, reduced: np.ndarray) -> np.ndarray:
-        return np.stack([np.take_along_axis(self.retained[f], reduced[:, f : f + 1], axis=1)[:, 0]
-                         for f in range(self._n_controlled)], axis=1).astype(np.int64)
-
-    def _original_policy_index(self) -> np.ndarray:
-        """Flat index in the original action grid of each current policy, ``(B, P)``."""
-        policies = np.asarray(self._agent.policies.policy_arr)[:, 0, : self._n_controlled]  # (P, F)
-        original = np.stack([self.retained[f][:, policies[:, f]] for f in range(self._n_controlled)], axis=-1)
-        return np.ravel_multi_index(tuple(np.moveaxis(original, -1, 0)), self.action_levels)
-
-    def _expand_states(self, array: np.ndarray, factors: list[int], offset: int) -> np.ndarray:
-        """Scatter the reduced state axes of ``array`` back to the original levels, NaN elsewhere."""
-        out = array
-        for position, f in enumerate(factors):
-            if f >= self._n_controlled or self.retained[f].shape[1] == self.action_levels[f]:
-                continue
-            axis = offset + position
-            shape = list(out.shape)
-            shape[axis] = self.action_levels[f]
-            full = np.full(shape, np.nan if np.issubdtype(out.dtype, np.floating) else 0, dtype=out.dtype)
-            index_shape = [1] * out.ndim
-            index_shape[0], index_shape[axis] = self.retained[f].shape
-            index = np.broadcast_to(self.retained[f].reshape(index_shape), out.shape)
-            np.put_along_axis(full, index, out, axis=axis)
-            out = full
-        return out
-
-    def _report(self, result, cluster, level, energy, actions) -> dict[str, np.ndarray]:
-        batch = len(self.seeds)
-        report = {"obs_context_cluster": cluster.astype(np.int64), "obs_signal_norm": level.astype(np.int64),
-                  "signal_energy": energy}
-        for m in self.model.modalities[2:]:
-            report[f"obs_{m.name}"] = actions[:, self.model.factor_index(m.name)].copy()
-        for f, factor in enumerate(self.model.factors):
-            belief = self._qs[f]
-            if factor.controlled:
-                belief = np.nan_to_num(self._expand_states(belief, [f], offset=1), nan=0.0)
-            report[f"belief_{factor.name}"] = belief
-        q_pi = np.asarray(result.q_pi)
-        n_original = int(np.prod(self.action_levels))
-        rows = np.arange(batch)[:, None]
-        grid = np.zeros((batch, n_original))
-        grid[rows, self._policy_index] = q_pi
-        grid = grid.reshape((batch,) + self.action_levels)
-        for f in range(self._n_controlled):
-            other = tuple(a for a in range(1, self._n_controlled + 1) if a != f + 1)
-            report[f"action_posterior_{self.model.factors[f].name}"] = grid.sum(axis=other)
-        v = self.variant
-        terms = {"utility": np.asarray(result.utility), "state_info_gain": np.asarray(result.state_info_gain),
-                 "parameter_info_gain": np.asarray(result.parameter_info_gain)}
-        used = [terms["utility"] * v.use_utility, terms["state_info_gain"] * v.use_states_info_gain,
-                terms["parameter_info_gain"] * v.use_param_info_gain]
-        terms["efe"] = -(used[0] + used[1] + used[2])
-        chosen = self._chosen_policy(np.asarray(result.action)[:, : self._n_controlled])
-        for name, values in terms.items():
-            full = np.full((batch, n_original), np.nan)
-            full[rows, self._policy_index] = values
-            report[f"efe_{name}" if name != "efe" else "efe"] = full
-            report[f"chosen_{'efe_' + name if name != 'efe' else 'efe'}"] = values[np.arange(batch), chosen]
-        A = [np.asarray(a) for a in result.agent.A]
-        for m, modality in enumerate(self.model.modalities):
-            if modality.learned:
-                report[f"a_entropy_{modality.name}"] = observation_model_entropy(A[m])
-        return report
-
-    def _chosen_policy(self, reduced_action: np.ndarray) -> np.ndarray:
-        policies = np.asarray(self._agent.policies.policy_arr)[:, 0, : self._n_controlled]
-        return np.argmax((policies[None] == reduced_action[:, None, :]).all(-1), axis=1)
+    def _policies(self) -> np.ndarray:
+        """The agent's policies as reduced levels of the controlled factors, ``(P, F)``."""
+        return np.asarray(self._agent.policies.policy_arr)[:, 0, : self._n_controlled]

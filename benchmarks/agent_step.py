@@ -3,7 +3,7 @@
 Run by hand (not a test):  .venv/bin/python benchmarks/agent_step.py [--repeats 30]
 
 For each case it reports, as medians over ``--repeats`` calls after a warm-up call that
-compiles: ``step`` (the jitted perception-policy-learning-action step alone),
+compiles: ``prelearn`` (fitting the encoder on ``--prelearning`` windows, once), ``step`` (the jitted perception-policy-learning-action step alone),
 ``encode`` (standardiser + 400-neuron reservoir + clusters + signal norm) and ``act``
 (everything the master waits for, report included). Timings on a shared machine are noisy.
 
@@ -50,7 +50,9 @@ def bench(case: str, batch: int, repeats: int, prelearning: int) -> dict[str, fl
     policy = ActiveInferencePolicy(levels, 3, spec["samples"], spec["settings"], "aif", list(range(batch)))
     actions = np.stack([rng.integers(0, n, (prelearning, batch)) for n in levels], axis=-1)
     gain = 1.0 + actions.sum(-1)[..., None, None]
+    start = time.perf_counter()
     policy.prelearn(gain * rng.standard_normal((prelearning, batch, spec["samples"], 3)), actions)
+    prelearn_seconds = time.perf_counter() - start
     window = rng.standard_normal((batch, spec["samples"], 3))
     state = {"action": policy.initial_actions()}
 
@@ -73,7 +75,7 @@ def bench(case: str, batch: int, repeats: int, prelearning: int) -> dict[str, fl
                       policy._next_keys(), jnp.asarray(0.6), jnp.asarray(1.0), variant=policy.variant)
         result.action.block_until_ready()
 
-    return {"step": _median_seconds(jitted_step, repeats),
+    return {"prelearn": prelearn_seconds, "step": _median_seconds(jitted_step, repeats),
             "encode": _median_seconds(lambda: policy.encode(window), repeats),
             "act": _median_seconds(act, repeats)}
 
@@ -83,12 +85,14 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=30)
     parser.add_argument("--prelearning", type=int, default=100, help="pre-learning windows to fit the encoder")
     parser.add_argument("--batches", default="1,64")
+    parser.add_argument("--cases", default="beam,frame")
     args = parser.parse_args()
-    print(f"{'case':6} {'batch':>5} {'step ms':>9} {'encode ms':>10} {'act ms':>8}")
-    for case in CASES:
+    print(f"{'case':6} {'batch':>5} {'step ms':>9} {'encode ms':>10} {'act ms':>8} {'prelearn s':>11}  (T = {args.prelearning})")
+    for case in args.cases.split(","):
         for batch in (int(b) for b in args.batches.split(",")):
             t = bench(case, batch, args.repeats, args.prelearning)
-            print(f"{case:6} {batch:5d} {1e3 * t['step']:9.2f} {1e3 * t['encode']:10.2f} {1e3 * t['act']:8.2f}", flush=True)
+            print(f"{case:6} {batch:5d} {1e3 * t['step']:9.2f} {1e3 * t['encode']:10.2f} {1e3 * t['act']:8.2f} "
+                  f"{t['prelearn']:11.1f}", flush=True)
 
 
 if __name__ == "__main__":
