@@ -113,7 +113,8 @@ def main() -> None:
     args = parser.parse_args()
 
     # locking follows the cells' length-to-thickness ratio, so refinement goes along x first
-    beam_cases = [((20, 4, 3), 1), ((40, 8, 6), 1), ((80, 8, 6), 1), ((160, 8, 6), 1), ((20, 4, 3), 2), ((40, 4, 3), 2), ((80, 4, 3), 2)]
+    beam_cases = [((20, 4, 3), 1), ((40, 8, 6), 1), ((80, 8, 6), 1), ((160, 8, 6), 1)]
+    beam_cases += [((20, 4, 3), 2), ((40, 4, 3), 2), ((80, 4, 3), 2)]
     frame_cases = [(0.055, 1), (0.04, 1), (0.03, 1), (0.02, 1), (0.012, 1), (0.055, 2), (0.04, 2), (0.03, 2), (0.02, 2)]
     if args.quick:
         beam_cases = [c for c in beam_cases if np.prod(c[0]) * c[1] ** 3 <= 4000]
@@ -137,11 +138,12 @@ def main() -> None:
     finest = frame[-1]
     print("\nframe (relative to the finest model, "
           f"h = {finest['mesh_size_m']} m, degree {finest['degree']}, {finest['dofs']} DOFs)")
-    print("| h (m) | degree | DOFs | f1, f2 (Hz) | in-plane f1, f2 (Hz) | 10 Hz amplitude / finest (q_L, q_D, q_R at their main sensor) |")
+    print("| h (m) | degree | DOFs | f1, f2 (Hz) | in-plane f1, f2 (Hz) | 10 Hz amplitude / finest (q_L, q_D, q_R) |")
     print("|---|---|---|---|---|---|")
     main_sensor = [(0, 0), (1, 1), (2, 2)]  # (sensor, load): left column for q_L, beam for q_D, right column for q_R
     for row in frame:
-        ratios = [row["acceleration_amplitude_10hz"][s][j] / finest["acceleration_amplitude_10hz"][s][j] for s, j in main_sensor]
+        amplitude, reference = row["acceleration_amplitude_10hz"], finest["acceleration_amplitude_10hz"]
+        ratios = [amplitude[s][j] / reference[s][j] for s, j in main_sensor]
         row["amplitude_over_finest"] = ratios
         print(
             f"| {row['mesh_size_m']} | {row['degree']} | {row['dofs']} | "

@@ -154,7 +154,9 @@ class NewmarkIntegrator:
             v = v_pred + (h / 2) * a
         return NewmarkStates(state.t + count * h, u, v, a)
 
-    def window(self, state: NewmarkStates, sample_step: float, n_samples: int, output_rows) -> tuple[np.ndarray, NewmarkStates]:
+    def window(
+        self, state: NewmarkStates, sample_step: float, n_samples: int, output_rows
+    ) -> tuple[np.ndarray, NewmarkStates]:
         """Samples (cases, n_samples, m) of ``output_rows @ a`` at the ends of n_samples steps."""
         samples = []
         for _ in range(n_samples):

@@ -211,7 +211,8 @@ def channels(options: BeamOptions) -> tuple[Channel, ...]:
         Channel(
             f"displacement_x{round(100 * x):03d}",
             "m",
-            f"vertical displacement (positive upward) of the lower surface at x = {x} m on the centre line y = {o.width / 2} m",
+            f"vertical displacement (positive upward) of the lower surface at x = {x} m "
+            f"on the centre line y = {o.width / 2} m",
         )
         for x in o.sensor_positions
     )

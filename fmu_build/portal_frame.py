@@ -173,11 +173,14 @@ def reduced_basis(fom: FrameFOM, modes_per_point: int) -> np.ndarray:
 
 
 def channels(options: FrameOptions) -> tuple[Channel, ...]:
-    p = options.sensor_points
-    return (
-        Channel(OUTPUT_NAMES[0], "m/s2", f"horizontal (x) acceleration of the left column axis at mid-height, point {p[0].tolist()} m"),
-        Channel(OUTPUT_NAMES[1], "m/s2", f"vertical (y, up) acceleration of the beam axis at a quarter span from the left, point {p[1].tolist()} m"),
-        Channel(OUTPUT_NAMES[2], "m/s2", f"horizontal (x) acceleration of the right column axis at mid-height, point {p[2].tolist()} m"),
+    what = (
+        "horizontal (x) acceleration of the left column axis at mid-height",
+        "vertical (y, up) acceleration of the beam axis at a quarter span from the left",
+        "horizontal (x) acceleration of the right column axis at mid-height",
+    )
+    return tuple(
+        Channel(name, "m/s2", f"{text}, point {point.tolist()} m")
+        for name, text, point in zip(OUTPUT_NAMES, what, options.sensor_points)
     )
 
 
@@ -249,7 +252,9 @@ def build_rom(options: FrameOptions | None = None) -> tuple[NewmarkModalROM, dic
     for count in options.modes_per_point:
         rom = project(fom, reduced_basis(fom, count))
         report = frame_report(rom, reference)
-        tried.append({"modes_per_point": count, "basis_size": rom.n_modes, "max_relative_error": report["max_relative_error"]})
+        tried.append(
+            {"modes_per_point": count, "basis_size": rom.n_modes, "max_relative_error": report["max_relative_error"]}
+        )
         if report["passed"]:
             break
     else:

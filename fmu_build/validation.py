@@ -158,7 +158,9 @@ def rom_windows(rom, reference: FrameReference) -> np.ndarray:
     loads = rom.load_shapes.T * reference.amplitudes[None, :]
     return np.stack(
         [
-            simulate_windows(identity, rom.damping(k_c, k_b), rom.stiffness(k_c, k_b), loads, rom.output_matrix, reference.options)
+            simulate_windows(
+                identity, rom.damping(k_c, k_b), rom.stiffness(k_c, k_b), loads, rom.output_matrix, reference.options
+            )
             for k_c, k_b in reference.points
         ]
     )

@@ -158,7 +158,11 @@ def test_supports_mirror_each_other(paper_beam):
 def test_clamping_removes_the_end_face_dofs(paper_beam):
     nodes_per_face = 5 * 4  # (ny + 1) x (nz + 1)
     sizes = {s: len(paper_beam.clamped[s]) for s in SUPPORTS}
-    assert sizes == {"left_clamped": 3 * nodes_per_face, "doubly_clamped": 6 * nodes_per_face, "right_clamped": 3 * nodes_per_face}
+    assert sizes == {
+        "left_clamped": 3 * nodes_per_face,
+        "doubly_clamped": 6 * nodes_per_face,
+        "right_clamped": 3 * nodes_per_face,
+    }
     # a cantilever's free part carries no moment: sensors beyond the load read no strain
     strain = paper_beam.sensor_response("left_clamped", [0.05])[0, 3:]
     loaded = paper_beam.sensor_response("left_clamped", [0.95])[0, 3:]
