@@ -44,6 +44,7 @@ def run_experiment(
     progress: bool = False,
     separate_processes: bool | None = None,
     policy_factory: PolicyFactory = make_policy,
+    store_windows: bool | None = None,
 ) -> Path:
     """Run the experiment file for ``seeds``; return the run directory.
 
@@ -51,7 +52,8 @@ def run_experiment(
     ``separate_processes`` forces (or forbids) one worker process per seed, by default
     only FMUs that declare canBeInstantiatedOnlyOncePerProcess get them.
     ``policy_factory(name, spec, seeds)`` builds the policy; the default is the registry
-    (``cosim.policies``), a script may pass its own decision maker.
+    (``cosim.policies``), a script may pass its own decision maker. ``store_windows``
+    overrides the experiment's ``results.windows`` (sweeps leave the windows out).
     """
     experiment_path = Path(experiment_path)
     experiment, _ = load_experiment(experiment_path)
@@ -59,6 +61,8 @@ def run_experiment(
     experiment.window.step = bindings.step
     if policy:
         experiment.policy = policy
+    if store_windows is not None:
+        experiment.results.windows = store_windows
     if not seeds or len(set(seeds)) != len(seeds):
         raise ValueError(f"seeds must be distinct and at least one, got {seeds}")
     if out is None:

@@ -37,6 +37,7 @@ class BatchTask:
     index: int
     seeds: tuple[int, ...]
     sweep_dir: str
+    store_windows: bool = False  # the noisy windows are most of a step log's size
 
     @property
     def name(self) -> str:
@@ -51,8 +52,8 @@ class BatchTask:
         return Path(self.sweep_dir) / STEPS / f"agent={self.agent}" / f"batch={self.index:04d}"
 
 
-def plan(experiment: str | Path, seeds: list[int], agents: list[str], batch_size: int, sweep_dir: str | Path
-         ) -> list[BatchTask]:
+def plan(experiment: str | Path, seeds: list[int], agents: list[str], batch_size: int, sweep_dir: str | Path,
+         store_windows: bool = False) -> list[BatchTask]:
     """Batches of at most ``batch_size`` consecutive seeds, for every agent."""
     if batch_size < 1:
         raise ValueError(f"batch size must be at least 1, got {batch_size}")
@@ -63,7 +64,8 @@ def plan(experiment: str | Path, seeds: list[int], agents: list[str], batch_size
     experiment = str(Path(experiment).resolve())
     sweep_dir = str(Path(sweep_dir).resolve())
     chunks = [tuple(seeds[i:i + batch_size]) for i in range(0, len(seeds), batch_size)]
-    return [BatchTask(experiment, agent, k, chunk, sweep_dir) for agent in agents for k, chunk in enumerate(chunks)]
+    return [BatchTask(experiment, agent, k, chunk, sweep_dir, store_windows)
+            for agent in agents for k, chunk in enumerate(chunks)]
 
 
 def is_published(task: BatchTask) -> bool:
@@ -83,7 +85,8 @@ def run_batch(task: BatchTask) -> dict:
     (task.run_dir / "worker.json").write_text(
         json.dumps({"host": socket.gethostname(), "pid": os.getpid(), "started": time.time()})
     )
-    run_experiment(task.experiment, list(task.seeds), policy=task.agent, out=task.run_dir)
+    run_experiment(task.experiment, list(task.seeds), policy=task.agent, out=task.run_dir,
+                   store_windows=task.store_windows)
     summary = read_summary(task.run_dir)
     if summary["status"] not in ("complete", "failed"):
         raise RuntimeError(f"{task.name}: run ended with status {summary['status']!r}; see {task.run_dir}")
@@ -110,6 +113,7 @@ def run_sweep(
     scheduler: str | None = None,
     workers: int = 2,
     progress: bool = True,
+    store_windows: bool = False,
 ) -> dict:
     """Run every unpublished batch on Dask; return the sweep record (also in sweep.json).
 
@@ -123,7 +127,7 @@ def run_sweep(
 
     load_experiment(experiment)  # a bad file fails here, before any worker starts
     sweep_dir = Path(sweep_dir)
-    tasks = plan(experiment, seeds, agents, batch_size, sweep_dir)
+    tasks = plan(experiment, seeds, agents, batch_size, sweep_dir, store_windows)
     sweep_dir.mkdir(parents=True, exist_ok=True)
     record_path = sweep_dir / "sweep.json"
     record = _load_record(record_path, tasks, batch_size)

@@ -29,6 +29,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="address of a running Dask scheduler (default: an embedded local cluster)")
     parser.add_argument("--workers", type=int, default=2, help="worker processes of the local cluster (default 2)")
     parser.add_argument("--out", default=None, help="sweep directory (default: results/<experiment> beside it)")
+    parser.add_argument("--windows", action="store_true",
+                        help="keep every noisy window in the step log (large; off by default in sweeps)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -49,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else experiment.parent / "results" / experiment.stem
     try:
         record = run_sweep(experiment, args.seeds, agents, out, args.batch_size, args.scheduler, args.workers,
-                           progress=not args.no_progress)
+                           progress=not args.no_progress, store_windows=args.windows)
     except (ExperimentError, ValueError, FileNotFoundError) as error:
         print(f"cogmech sweep: {error}", file=sys.stderr)
         return 2

@@ -58,7 +58,8 @@ def test_plan_batches_every_agent_over_consecutive_seeds(tmp_path):
 def test_local_cluster_sweep_equals_single_runs_and_reruns_skip(tmp_path, beam_fmu):
     experiment = _experiment(tmp_path, beam_fmu, prelearning=5, active=5)
     sweep_dir = tmp_path / "sweep"
-    record = run_sweep(experiment, [0, 1, 2], ["random"], sweep_dir, batch_size=2, workers=2, progress=False)
+    record = run_sweep(experiment, [0, 1, 2], ["random"], sweep_dir, batch_size=2, workers=2, progress=False,
+                       store_windows=True)
     assert record["skipped"] == 0 and len(record["batches"]) == 2
     _assert_complete(sweep_dir, ["random"], [0, 1, 2], 10)
 
@@ -72,7 +73,8 @@ def test_local_cluster_sweep_equals_single_runs_and_reruns_skip(tmp_path, beam_f
     np.testing.assert_array_equal(np.stack(swept["window"]), np.stack(alone["window"]))
 
     before = {p: p.stat().st_mtime_ns for p in (sweep_dir / "steps").rglob("*.parquet")}
-    again = run_sweep(experiment, [0, 1, 2], ["random"], sweep_dir, batch_size=2, workers=2, progress=False)
+    again = run_sweep(experiment, [0, 1, 2], ["random"], sweep_dir, batch_size=2, workers=2, progress=False,
+                      store_windows=True)
     assert again["skipped"] == 2
     assert {p: p.stat().st_mtime_ns for p in (sweep_dir / "steps").rglob("*.parquet")} == before
 

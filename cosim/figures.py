@@ -1,0 +1,151 @@
+"""The paper's figure types, drawn with matplotlib from arrays (no file reading here).
+
+Figures 3-5 of the paper: the perception-action loop of one seed; temporal curves with
++-2 SEM bands (seed mean, 6-step moving average); violins per agent; slices of the
+observation model; the entropy of A over time; the reservoir space by PCA with the
+k-means partition.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from agent import metrics
+
+AGENT_COLOURS = {"aif": "tab:blue", "utility_learning": "tab:orange", "random_learning": "tab:green",
+                 "utility_only": "tab:red", "random": "tab:gray"}
+AGENT_LABELS = {"aif": "AIF", "utility_learning": "utility + learning", "random_learning": "random + learning",
+                "utility_only": "utility only", "random": "random"}
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=130, bbox_inches="tight")
+    _pyplot().close(fig)
+    return path
+
+
+def perception_action(path: Path, context: np.ndarray, context_names: list[str], context_beliefs: np.ndarray,
+                      signal_level: np.ndarray, action_posteriors: dict[str, np.ndarray],
+                      actions: dict[str, np.ndarray], action_levels: dict[str, list[float]],
+                      title: str = "", reduction_step: int | None = None) -> Path:
+    """Fig. 3b / 4a / 5b: from bottom to top, true context, context beliefs, observed level, action posteriors."""
+    plt = _pyplot()
+    T = len(context)
+    n_actions = len(action_posteriors)
+    heights = [1.2] * n_actions + [1.0, 1.4, 0.8]
+    fig, axes = plt.subplots(len(heights), 1, figsize=(11, 1.3 * sum(heights)), sharex=True,
+                             gridspec_kw={"height_ratios": heights})
+    steps = np.arange(T)
+    for ax, (name, posterior) in zip(axes[:n_actions], action_posteriors.items()):
+        levels = action_levels[name]
+        ax.imshow(posterior.T, aspect="auto", origin="lower", cmap="Blues", vmin=0, vmax=1,
+                  extent=(-0.5, T - 0.5, -0.5, len(levels) - 0.5), interpolation="nearest")
+        ax.scatter(steps, actions[name], s=4, color="gold", edgecolors="none", label="chosen")
+        ax.set_yticks(range(len(levels)), [f"{v:g}" for v in levels], fontsize=6)
+        ax.set_ylabel(f"q({name})", fontsize=8)
+    ax = axes[n_actions]
+    ax.step(steps, signal_level, where="mid", lw=0.6, color="k")
+    ax.set_ylim(0.5, 6.5)
+    ax.set_ylabel("o_E", fontsize=8)
+    ax = axes[n_actions + 1]
+    ax.imshow(context_beliefs.T, aspect="auto", origin="lower", cmap="Purples", vmin=0, vmax=1,
+              extent=(-0.5, T - 0.5, -0.5, context_beliefs.shape[1] - 0.5), interpolation="nearest")
+    ax.set_ylabel("q(context slot)", fontsize=8)
+    ax = axes[-1]
+    ax.step(steps, context, where="mid", lw=1.0, color="tab:purple")
+    ax.set_yticks(range(len(context_names)), context_names, fontsize=7)
+    ax.set_ylabel("true context", fontsize=8)
+    ax.set_xlabel("active interaction")
+    if reduction_step is not None:
+        for ax in axes:
+            ax.axvline(reduction_step, color="crimson", lw=0.8, ls="--")
+    fig.suptitle(title, fontsize=10)
+    return _save(fig, path)
+
+
+def temporal(path: Path, curves: dict[str, np.ndarray], ylabel: str, title: str = "") -> Path:
+    """Seed mean +- 2 SEM, both smoothed over 6 steps, one line per agent; ``curves[agent]`` is (seeds, T)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 3.4))
+    for agent, values in curves.items():
+        mean, sem = metrics.temporal(values)
+        steps = np.arange(len(mean))
+        colour = AGENT_COLOURS.get(agent)
+        ax.plot(steps, mean, lw=1.0, color=colour, label=AGENT_LABELS.get(agent, agent))
+        ax.fill_between(steps, mean - 2 * sem, mean + 2 * sem, color=colour, alpha=0.2, lw=0)
+    ax.set_xlabel("active interaction")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=7, frameon=False)
+    return _save(fig, path)
+
+
+def violins(path: Path, per_seed: dict[str, np.ndarray], ylabel: str, title: str = "") -> Path:
+    """Distribution over seeds of a time-averaged score, one violin per agent."""
+    plt = _pyplot()
+    agents = list(per_seed)
+    fig, ax = plt.subplots(figsize=(1.3 * len(agents) + 1.5, 3.4))
+    parts = ax.violinplot([per_seed[a] for a in agents], showmeans=True, showextrema=True)
+    for body, agent in zip(parts["bodies"], agents):
+        body.set_facecolor(AGENT_COLOURS.get(agent, "tab:gray"))
+        body.set_alpha(0.5)
+    ax.set_xticks(range(1, len(agents) + 1), [AGENT_LABELS.get(a, a) for a in agents], fontsize=7, rotation=15)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=10)
+    return _save(fig, path)
+
+
+def observation_model(path: Path, slices: dict[str, np.ndarray], xlabel: str, ylabel: str, title: str = "") -> Path:
+    """Heatmaps of A slices side by side (e.g. before / after learning); each slice (outcomes, states)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, len(slices), figsize=(3.2 * len(slices), 3.0), squeeze=False)
+    for ax, (name, matrix) in zip(axes[0], slices.items()):
+        image = ax.imshow(np.ma.masked_invalid(matrix), origin="lower", aspect="auto", cmap="viridis", vmin=0,
+                          vmax=max(float(np.nanmax(matrix)), 1e-9))
+        ax.set_title(name, fontsize=8)
+        ax.set_xlabel(xlabel, fontsize=8)
+        ax.set_ylabel(ylabel, fontsize=8)
+        fig.colorbar(image, ax=ax, fraction=0.046)
+    fig.suptitle(title, fontsize=10)
+    return _save(fig, path)
+
+
+def reservoir_space(path: Path, features: np.ndarray, context: np.ndarray, context_names: list[str],
+                    centroids: np.ndarray, title: str = "") -> Path:
+    """Fig. 5c: reservoir features by PCA coloured by true context, the k-means partition shaded."""
+    plt = _pyplot()
+    mean = features.mean(axis=0)
+    _, _, vt = np.linalg.svd(features - mean, full_matrices=False)
+    basis = vt[:2].T
+    points = (features - mean) @ basis
+    centres = (centroids - mean) @ basis
+    fig, ax = plt.subplots(figsize=(5, 4))
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    pad = 0.05 * (hi - lo)
+    gx, gy = np.meshgrid(np.linspace(lo[0] - pad[0], hi[0] + pad[0], 300),
+                         np.linspace(lo[1] - pad[1], hi[1] + pad[1], 300))
+    grid = np.stack([gx.ravel(), gy.ravel()], axis=1)
+    # the partition as seen in the PCA plane: nearest projected centroid
+    nearest = np.argmin(((grid[:, None, :] - centres[None]) ** 2).sum(-1), axis=1).reshape(gx.shape)
+    ax.contourf(gx, gy, nearest, levels=np.arange(len(centres) + 1) - 0.5, cmap="Pastel2", alpha=0.6)
+    for c, name in enumerate(context_names):
+        mask = context == c
+        ax.scatter(points[mask, 0], points[mask, 1], s=5, label=name)
+    ax.scatter(centres[:, 0], centres[:, 1], marker="x", s=60, color="k", label="centroids")
+    ax.set_xlabel("PC 1")
+    ax.set_ylabel("PC 2")
+    ax.legend(fontsize=7, frameon=False)
+    ax.set_title(title, fontsize=10)
+    return _save(fig, path)

@@ -1,0 +1,270 @@
+"""`cogmech report`: figures, tables and a Markdown summary of a sweep or of a single run.
+
+Reads only what the runs wrote (the step log, the resolved experiment, the snapshots),
+computes the paper's metrics per agent and seed (``cosim.case_metrics``), draws the
+paper's figure types (``cosim.figures``) and writes ``report.json`` and ``report.md``
+into the output directory.
+"""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from cosim import case_metrics, figures
+from cosim.results import read_snapshots, read_step_log, read_summary
+
+AGENT_ORDER = ("aif", "utility_learning", "random_learning", "utility_only", "random")
+
+
+class Results:
+    """A sweep directory or a run directory, seen the same way: run directories per agent."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        if (self.path / "sweep.json").exists():
+            self.sweep = json.loads((self.path / "sweep.json").read_text())
+            self.run_dirs = {}
+            for task in self.sweep["tasks"]:
+                run_dir = self.path / "runs" / task["agent"] / f"batch-{task['index']:04d}"
+                if (self.path / "steps" / f"agent={task['agent']}" / f"batch={task['index']:04d}").is_dir():
+                    self.run_dirs.setdefault(task["agent"], []).append(run_dir)
+        elif (self.path / "summary.json").exists():
+            self.sweep = None
+            self.run_dirs = {read_summary(self.path)["policy"]: [self.path]}
+        else:
+            raise FileNotFoundError(f"{self.path} is neither a sweep directory (sweep.json) nor a run directory "
+                                    f"(summary.json)")
+        if not self.run_dirs:
+            raise FileNotFoundError(f"{self.path}: no finished batches yet")
+        self.agents = [a for a in AGENT_ORDER if a in self.run_dirs] + sorted(set(self.run_dirs) - set(AGENT_ORDER))
+        first = self.run_dirs[self.agents[0]][0]
+        self.experiment = tomllib.loads((first / "experiment.toml").read_text())
+
+    def step_log(self, columns: list[str] | None = None, seed: int | None = None):
+        import pyarrow.dataset as ds
+
+        if self.sweep is not None:
+            from cosim.sweep import read_sweep
+
+            return read_sweep(self.path, columns=columns, filters=None if seed is None else ds.field("seed") == seed)
+        log = read_step_log(self.path)
+        log["agent"] = self.agents[0]
+        if seed is not None:
+            log = log[log["seed"] == seed]
+        return log if columns is None else log[[c for c in columns if c in log.columns]]
+
+    def available_columns(self) -> list[str]:
+        import pyarrow.parquet as pq
+
+        agent = self.agents[0]
+        part = sorted((self.run_dirs[agent][0] / "steps").glob("*.parquet"))[-1]
+        return list(pq.read_schema(part).names) + ["agent"]
+
+    def summaries(self) -> dict[str, list[dict]]:
+        return {agent: [read_summary(d) for d in dirs] for agent, dirs in self.run_dirs.items()}
+
+
+def build_report(results_path: str | Path, out: str | Path | None = None, panel_seed: int | None = None,
+                 final_steps: int = 100) -> Path:
+    """Write figures, report.json and report.md for the results at ``results_path``; return ``out``."""
+    results = Results(results_path)
+    out = Path(out) if out else results.path / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    experiment = results.experiment
+    spec = case_metrics.MetricSpec.from_experiment(experiment)
+    context_names = list(experiment.get("context", {}).get("values", {"none": {}}))
+    action_names = [a["name"] for a in experiment["action"]]
+    action_levels = {a["name"]: list(a["levels"]) for a in experiment["action"]}
+    columns = [c for c in results.available_columns()
+               if c in ("agent", "seed", "step", "phase", "context_index", "belief_context", "obs_signal_norm")
+               or c.startswith("action_") and not c.startswith("action_posterior_") or c.startswith("a_entropy_")]
+    log = results.step_log(columns)
+    runs = {agent: case_metrics.trajectories(log, agent, spec, len(context_names), action_names)
+            for agent in results.agents}
+    del log
+    per_seed = {agent: case_metrics.scores(run, final_steps) for agent, run in runs.items()}
+    score_label = "signal-norm level o_E" if spec.kind == "performance" else "efficiency eta"
+    made = {}
+    made["temporal_cross_entropy"] = figures.temporal(
+        out / "temporal_cross_entropy.png", {a: r.cross_entropy for a, r in runs.items()},
+        "contextual cross-entropy (nats)", "contextual cross-entropy, mean +- 2 SEM")
+    made["temporal_score"] = figures.temporal(
+        out / "temporal_score.png", {a: r.score for a, r in runs.items()}, score_label, f"{score_label}, mean +- 2 SEM")
+    made["violin_cross_entropy"] = figures.violins(
+        out / "violin_cross_entropy.png", {a: s["J_H"] for a, s in per_seed.items()}, "J_H (nats)")
+    made["violin_score"] = figures.violins(
+        out / "violin_score.png", {a: s["score"] for a, s in per_seed.items()}, spec.score_name)
+    for modality in sorted({m for r in runs.values() for m in r.a_entropy}):
+        curves = {a: r.a_entropy[modality] for a, r in runs.items() if modality in r.a_entropy}
+        made[f"a_entropy_{modality}"] = figures.temporal(
+            out / f"a_entropy_{modality}.png", curves, "normalised entropy of A", f"A entropy: {modality}")
+
+    panel_agent = "aif" if "aif" in runs else results.agents[0]
+    seed = int(runs[panel_agent].seeds[0]) if panel_seed is None else panel_seed
+    made.update(_panel(results, panel_agent, seed, context_names, action_names, action_levels, out))
+    made.update(_observation_model_figures(results, panel_agent, seed, action_names, out))
+
+    tables = _tables(per_seed, spec)
+    report = {
+        "results": str(results.path),
+        "experiment": experiment.get("fmu", [{}])[0].get("path"),
+        "metric": spec.kind,
+        "score": spec.score_name,
+        "final_steps": final_steps,
+        "agents": tables,
+        "comparisons": _comparisons(per_seed),
+        "seeds": {a: int(len(r.seeds)) for a, r in runs.items()},
+        "active_steps": {a: int(r.context.shape[1]) for a, r in runs.items()},
+        "wall_seconds": _wall_seconds(results),
+        "figures": {k: str(Path(v).relative_to(out)) for k, v in made.items()},
+    }
+    if spec.kind == "efficiency":
+        report["strategies"] = {a: case_metrics.strategies(r, context_names) for a, r in runs.items()}
+    entropy_change = {}
+    for agent, run in runs.items():
+        entropy_change[agent] = {m: [float(v[:, 0].mean()), float(v[:, -1].mean())] for m, v in run.a_entropy.items()}
+    report["a_entropy_first_last"] = entropy_change
+    (out / "report.json").write_text(json.dumps(report, indent=2))
+    (out / "report.md").write_text(markdown(report))
+    return out
+
+
+def _panel(results: Results, agent: str, seed: int, context_names, action_names, action_levels, out: Path) -> dict:
+    wanted = ["agent", "seed", "step", "phase", "context_index", "belief_context", "obs_signal_norm"]
+    wanted += [f"action_{n}" for n in action_names] + [f"action_posterior_{n}" for n in action_names]
+    available = set(results.available_columns())
+    if not all(c in available for c in wanted):
+        return {}
+    log = results.step_log([c for c in wanted if c in available], seed=seed)
+    log = log[(log["agent"] == agent) & (log["phase"] == "active")].sort_values("step")
+    if log.empty:
+        return {}
+    reduction = results.experiment.get("schedule", {}).get("model_reduction")
+    path = figures.perception_action(
+        out / f"perception_action_{agent}_seed{seed}.png",
+        context=log["context_index"].to_numpy(), context_names=context_names,
+        context_beliefs=np.stack(log["belief_context"].to_numpy()),
+        signal_level=log["obs_signal_norm"].to_numpy(),
+        action_posteriors={n: np.stack(log[f"action_posterior_{n}"].to_numpy()) for n in action_names},
+        actions={n: log[f"action_{n}"].to_numpy() for n in action_names}, action_levels=action_levels,
+        title=f"perception-action loop, {agent}, seed {seed}",
+        reduction_step=reduction["step"] if reduction else None)
+    return {"perception_action": path}
+
+
+def _observation_model_figures(results: Results, agent: str, seed: int, action_names, out: Path) -> dict:
+    """Slices of the signal-norm A of one seed: first vs last snapshot (and around the reduction)."""
+    for run_dir in results.run_dirs.get(agent, []):
+        seeds = read_summary(run_dir)["seeds"]
+        if seed in seeds:
+            break
+    else:
+        return {}
+    snapshots = read_snapshots(run_dir)
+    key = "A_signal_norm"
+    steps = [s for s in sorted(snapshots) if key in snapshots[s]]
+    if len(steps) < 2:
+        return {}
+    row = seeds.index(seed)
+    made = {}
+    # A_signal_norm is (B, levels, *controlled factors, context): slice the first controlled factor x level
+    # for each context slot, as in Fig. 3g (levels x positions per slot).
+    first, last = snapshots[steps[0]][key][row], snapshots[steps[-1]][key][row]
+    n_slots = first.shape[-1]
+
+    def slot_slices(A):
+        reduced = A if A.ndim == 3 else np.nanmean(A.reshape(A.shape[0], A.shape[1], -1, n_slots), axis=2)
+        return {f"slot {c}": reduced[:, :, c] for c in range(n_slots)}
+
+    for label, A in (("first", first), ("last", last)):
+        slices = {f"{label} snapshot (step {steps[0] if label == 'first' else steps[-1]}), {k}": v
+                  for k, v in slot_slices(A).items()}
+        made[f"observation_model_{label}"] = figures.observation_model(
+            out / f"observation_model_{label}.png", slices, action_names[0], "o_E level - 1",
+            f"A(signal_norm), {agent}, seed {seed}")
+    before = [s for s in steps if "A_signal_norm_before_reduction" in snapshots[s]]
+    if before:
+        snap = snapshots[before[0]]
+        made["observation_model_reduction"] = figures.observation_model(
+            out / "observation_model_reduction.png",
+            {"before reduction": np.nansum(snap["A_signal_norm_before_reduction"][row], axis=-1) / n_slots,
+             "after reduction": np.nansum(snap[key][row], axis=-1) / n_slots},
+            action_names[0], "o_E level - 1", f"A(signal_norm) averaged over slots, {agent}, seed {seed}")
+    return made
+
+
+def _tables(per_seed: dict[str, dict[str, np.ndarray]], spec) -> dict:
+    table = {}
+    for agent, values in per_seed.items():
+        table[agent] = {}
+        for name, array in values.items():
+            mean, lo, hi = case_metrics.confidence_interval(array)
+            label = name.replace("score", spec.score_name)
+            table[agent][label] = {"mean": mean, "ci95": [lo, hi], "n": int(len(array))}
+    return table
+
+
+def _comparisons(per_seed: dict[str, dict[str, np.ndarray]]) -> dict:
+    """AIF against each other agent: relative difference of the means, and Welch's t-test p-value."""
+    from scipy import stats
+
+    if "aif" not in per_seed:
+        return {}
+    out = {}
+    for other in per_seed:
+        if other == "aif":
+            continue
+        out[other] = {}
+        for name in per_seed["aif"]:
+            a, b = per_seed["aif"][name], per_seed[other][name]
+            relative = float(a.mean() / b.mean() - 1.0) if b.mean() != 0 else float("nan")
+            p = float(stats.ttest_ind(a, b, equal_var=False).pvalue) if len(a) > 1 and len(b) > 1 else float("nan")
+            out[other][name] = {"aif_over_other_minus_1": relative, "welch_p": p}
+    return out
+
+
+def _wall_seconds(results: Results) -> dict:
+    return {agent: float(sum(s["wall_seconds"] for s in summaries)) for agent, summaries in results.summaries().items()}
+
+
+def markdown(report: dict) -> str:
+    score = report["score"]
+    lines = [f"# Results: {Path(report['results']).name}", "",
+             f"Active phase only; CIs are 95 % t-intervals over seeds; `_final` = last {report['final_steps']} "
+             f"active steps.", "",
+             f"| agent | seeds | {score} | {score} final | J_H (nats) | J_H final | wall s |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+
+    def cell(entry):
+        return f"{entry['mean']:.3f} [{entry['ci95'][0]:.3f}, {entry['ci95'][1]:.3f}]"
+
+    for agent, table in report["agents"].items():
+        lines.append(f"| {agent} | {report['seeds'][agent]} | {cell(table[score])} | {cell(table[score + '_final'])} "
+                     f"| {cell(table['J_H'])} | {cell(table['J_H_final'])} | {report['wall_seconds'][agent]:.0f} |")
+    if report["comparisons"]:
+        lines += ["", "AIF against the others (mean of AIF / mean of the other - 1; Welch p-value):", "",
+                  f"| other | {score} | {score} final | J_H | J_H final |", "| --- | --- | --- | --- | --- |"]
+        for other, values in report["comparisons"].items():
+            row = [f"{values[k]['aif_over_other_minus_1']:+.1%} (p={values[k]['welch_p']:.2g})"
+                   for k in ("score", "score_final", "J_H", "J_H_final")]
+            lines.append(f"| {other} | " + " | ".join(row) + " |")
+    if report.get("a_entropy_first_last"):
+        lines += ["", "Normalised A entropy, first -> last active step (seed mean):", ""]
+        for agent, modalities in report["a_entropy_first_last"].items():
+            text = ", ".join(f"{m} {v[0]:.3f} -> {v[1]:.3f}" for m, v in modalities.items())
+            if text:
+                lines.append(f"- {agent}: {text}")
+    if report.get("strategies"):
+        lines += ["", "Settled strategies (last quarter of the active phase), per true context:", "",
+                  "| agent | context | mean values | most frequent (share) |", "| --- | --- | --- | --- |"]
+        for agent, contexts in report["strategies"].items():
+            for context, s in contexts.items():
+                mean = ", ".join(f"{k}={v:.2f}" for k, v in s["mean"].items())
+                best = ", ".join(f"{k}={v:g}" for k, v in s["most_frequent"].items())
+                lines.append(f"| {agent} | {context} | {mean} | {best} ({s['most_frequent_share']:.0%}) |")
+    lines += ["", "Figures:", ""] + [f"- `{name}`: {path}" for name, path in report["figures"].items()]
+    return "\n".join(lines) + "\n"
