@@ -89,6 +89,11 @@ class ActiveInferencePolicy:
         expected = (len(self.seeds), self.samples_per_window, self.n_sensors)
         if windows.ndim != 4 or windows.shape[1:] != expected:
             raise ValueError(f"prelearn: expected windows (T, {expected[0]}, {expected[1]}, {expected[2]}), got {windows.shape}")
+        actions = np.asarray(actions)
+        if actions.shape != windows.shape[:2] + (self._n_controlled,):
+            raise ValueError(f"prelearn: expected actions {windows.shape[:2] + (self._n_controlled,)} "
+                             f"(T, B, F) for windows {windows.shape}, got {actions.shape}")
+        # the encoder is fitted on the windows alone: actions only vary the responses it sees
         per_seed = np.swapaxes(windows, 0, 1)  # (B, T, N_l, N_s)
         encoder = self.settings.encoder
         self.standardizer = ChannelStandardizer().fit(per_seed)
