@@ -147,3 +147,24 @@ def test_the_split_terms_add_up_to_pymdp_agents_own_efe(model_arrays):
     utility, state_gain, parameter_gain = efe_terms(agent, result.qs)
     np.testing.assert_allclose(np.asarray(utility + state_gain + parameter_gain), np.asarray(neg_efe), atol=1e-5)
     np.testing.assert_allclose(np.asarray(result.q_pi), np.asarray(q_pi), atol=1e-6)
+
+
+def test_the_split_terms_add_up_to_pymdp_agents_own_efe_for_the_frame():
+    # two controlled factors, identity observations, 25 policies
+    settings = parse_settings({"agent": {"controlled_factors": ["k_c", "k_b"], "initial_levels": [2, 2],
+                                         "identity_observations": ["k_c", "k_b"],
+                                         "preferences": {"signal_norm": {"scale": -1.0, "exponent": 1.3},
+                                                         "k_c": {"scale": -1.0, "exponent": 0.6}}}}, (5, 5))
+    model = GenerativeModel.from_settings(settings.agent, (5, 5), 6)
+    A = model.observation_model([0, 1])
+    pA = [p + np.random.default_rng(2).uniform(0, 2, p.shape) * m.learned for p, m in zip(A, model.modalities)]
+    A = [p / p.sum(1, keepdims=True) for p in pA]
+    batch = lambda xs: [np.broadcast_to(x, (2,) + x.shape).copy() for x in xs]
+    agent = build_agent(A, pA, batch(model.transition_model()), batch(model.preferences()),
+                        batch(model.initial_beliefs()), model.A_dependencies, variant("aif"), 16.0, 16, 2)
+    qs = [q[:, -1] for q in agent.infer_states([jnp.asarray([1, 0]), jnp.asarray([3, 5]),
+                                                 jnp.asarray([2, 2]), jnp.asarray([2, 2])], agent.D)]
+    q_pi, neg_efe = agent.infer_policies([q[:, None] for q in qs])
+    utility, state_gain, parameter_gain = efe_terms(agent, qs)
+    assert neg_efe.shape == (2, 25)
+    np.testing.assert_allclose(np.asarray(utility + state_gain + parameter_gain), np.asarray(neg_efe), atol=1e-5)
