@@ -58,11 +58,15 @@ class Results:
         return log if columns is None else log[[c for c in columns if c in log.columns]]
 
     def available_columns(self) -> list[str]:
+        if self.sweep is not None:
+            from cosim.sweep import sweep_columns
+
+            return sweep_columns(self.path)
+        import pyarrow as pa
         import pyarrow.parquet as pq
 
-        agent = self.agents[0]
-        part = sorted((self.run_dirs[agent][0] / "steps").glob("*.parquet"))[-1]
-        return list(pq.read_schema(part).names) + ["agent"]
+        parts = sorted((self.path / "steps").glob("*.parquet"))
+        return list(pa.unify_schemas([pq.read_schema(p) for p in parts]).names) + ["agent"]
 
     def summaries(self) -> dict[str, list[dict]]:
         return {agent: [read_summary(d) for d in dirs] for agent, dirs in self.run_dirs.items()}

@@ -202,13 +202,31 @@ def _write_record(path: Path, record: dict) -> None:
     os.replace(temporary, path)
 
 
-def read_sweep(sweep_dir: str | Path, columns: list[str] | None = None, filters=None):
-    """The published step logs of a sweep as one pandas DataFrame (with ``agent`` and ``batch`` columns)."""
+def _dataset(sweep_dir: str | Path):
+    """The published parts as one pyarrow dataset, with the union of their columns.
+
+    Pre-learning parts have no policy-report columns, so every part's schema is read
+    and unified (DuckDB: ``read_parquet('steps/**/*.parquet', hive_partitioning=true,
+    union_by_name=true)``).
+    """
+    import pyarrow as pa
     import pyarrow.dataset as ds
+    import pyarrow.parquet as pq
 
     root = Path(sweep_dir) / STEPS
-    if not root.is_dir():
+    files = sorted(str(p) for p in root.glob("agent=*/batch=*/*.parquet"))
+    if not files:
         raise FileNotFoundError(f"{root}: no published batches (is {sweep_dir} a sweep directory?)")
-    dataset = ds.dataset(root, format="parquet", partitioning="hive")
-    table = dataset.to_table(columns=columns, filter=filters)
-    return table.to_pandas()
+    partitions = pa.schema([("agent", pa.string()), ("batch", pa.int32())])
+    schema = pa.unify_schemas([pq.read_schema(f) for f in files] + [partitions])
+    return ds.dataset(files, schema=schema, format="parquet", partition_base_dir=str(root),
+                      partitioning=ds.partitioning(partitions, flavor="hive"))
+
+
+def sweep_columns(sweep_dir: str | Path) -> list[str]:
+    return list(_dataset(sweep_dir).schema.names)
+
+
+def read_sweep(sweep_dir: str | Path, columns: list[str] | None = None, filters=None):
+    """The published step logs of a sweep as one pandas DataFrame (with ``agent`` and ``batch`` columns)."""
+    return _dataset(sweep_dir).to_table(columns=columns, filter=filters).to_pandas()
