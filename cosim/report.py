@@ -111,6 +111,7 @@ def build_report(results_path: str | Path, out: str | Path | None = None, panel_
     seed = int(runs[panel_agent].seeds[0]) if panel_seed is None else panel_seed
     made.update(_panel(results, panel_agent, seed, context_names, action_names, action_levels, out))
     made.update(_observation_model_figures(results, panel_agent, seed, action_names, out))
+    made.update(_reservoir_figure(results, panel_agent, seed, context_names, action_names, out))
 
     tables = _tables(per_seed, spec)
     report = {
@@ -199,6 +200,39 @@ def _observation_model_figures(results: Results, agent: str, seed: int, action_n
              "after reduction": np.nansum(snap[key][row], axis=-1) / n_slots},
             action_names[0], "o_E level - 1", f"A(signal_norm) averaged over slots, {agent}, seed {seed}")
     return made
+
+
+def _reservoir_figure(results: Results, agent: str, seed: int, context_names, action_names, out: Path) -> dict:
+    """Fig. 5c: the seed's pre-learning windows through its own reservoir, PCA, k-means partition.
+
+    Needs the windows in the step log (``cogmech run`` keeps them; sweeps do not). The
+    encoder is rebuilt from the seed exactly as the agent built it during the run.
+    """
+    if "window" not in results.available_columns() or agent not in ("aif", "utility_learning", "random_learning",
+                                                                     "utility_only"):
+        return {}
+    from agent import ActiveInferencePolicy
+
+    from cosim.results import windows as window_array
+
+    log = results.step_log(seed=seed)
+    log = log[(log["agent"] == agent) & (log["phase"] == "prelearning")].sort_values("step")
+    if log.empty or log["window"].isna().any():
+        return {}
+    run_dir = next(d for d in results.run_dirs[agent] if seed in read_summary(d)["seeds"])
+    recorded = window_array(log, run_dir)  # (T, N_l, N_s)
+    taken = np.stack([log[f"action_{n}"].to_numpy() for n in action_names], axis=-1)
+    experiment = results.experiment
+    settings = {key: experiment.get(key, {}) for key in ("encoder", "agent", "schedule", "metric")}
+    levels = tuple(len(a["levels"]) for a in experiment["action"])
+    policy = ActiveInferencePolicy(levels, recorded.shape[2], recorded.shape[1], settings, agent, [seed])
+    policy.prelearn(recorded[:, None], taken[:, None])
+    features = policy.reservoir.transform(policy.standardizer.transform(recorded[None]))[0]
+    path = figures.reservoir_space(out / f"reservoir_space_seed{seed}.png", features,
+                                   log["context_index"].to_numpy(), context_names,
+                                   policy.clusters.centroids_[0],
+                                   f"reservoir features of the pre-learning windows, seed {seed}")
+    return {"reservoir_space": path}
 
 
 def _tables(per_seed: dict[str, dict[str, np.ndarray]], spec) -> dict:
