@@ -196,3 +196,13 @@ def test_unknown_variant_is_refused():
     with pytest.raises(ValueError, match="expected one of"):
         ActiveInferencePolicy((10,), 3, 10, BEAM, "greedy", [0])
     assert VARIANTS == ("aif", "utility_learning", "random_learning", "utility_only")
+
+
+def test_the_step_compiles_once_per_shape():
+    from agent.aif_step import step
+
+    policy, world = _beam_policy(seeds=(11, 12, 13, 14))
+    before = step._cache_size()
+    _drive(policy, world, 8)
+    # eight steps, one compilation at most (none if another test compiled this shape already)
+    assert step._cache_size() <= before + 1
