@@ -168,3 +168,21 @@ def test_the_split_terms_add_up_to_pymdp_agents_own_efe_for_the_frame():
     utility, state_gain, parameter_gain = efe_terms(agent, qs)
     assert neg_efe.shape == (2, 25)
     np.testing.assert_allclose(np.asarray(utility + state_gain + parameter_gain), np.asarray(neg_efe), atol=1e-5)
+
+
+def test_a_second_step_from_the_empirical_prior_agrees(model_arrays):
+    # after moving to level 3, the prior is B[u = 3] applied to the first posterior
+    model, arrays = model_arrays
+    agent, first = _jax_step(model, arrays, "aif")
+    second = step(first.agent, first.qs, jnp.asarray([[3, 0]]), jnp.asarray(False),
+                  [jnp.asarray([0]), jnp.asarray([1])], first.pD, jr.PRNGKey(1)[None],
+                  jnp.asarray(LEARNING_RATE), jnp.asarray(1.0), variant=variant("aif"))
+    legacy, _, _, _ = _legacy(model, arrays)
+    legacy.update_A(OBSERVATION)
+    legacy.action = np.array([3.0, 0.0])
+    qs = legacy.infer_states([0, 1])
+    for f in range(len(model.factors)):
+        np.testing.assert_allclose(np.asarray(second.qs[f][0]), qs[f], atol=1e-4)
+    assert float(second.qs[0][0, 3]) > 0.99  # the deterministic B put the position at level 3
+    # the initial-state counts grew by one posterior per step (learning rate 1)
+    np.testing.assert_allclose(np.asarray(second.pD[1][0]), 1.0 + np.asarray(first.qs[1][0]) + qs[1], atol=1e-4)
