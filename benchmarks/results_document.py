@@ -1,0 +1,63 @@
+"""Fill docs/results.md with the numbers and figures of the case-study sweeps.
+
+    .venv/bin/python benchmarks/results_document.py results/   # after the four sweeps
+
+For each case whose sweep directory exists under RESULTS (results/pinball_beam, ...),
+`cogmech report` is run, its Markdown table replaces the block between
+``<!-- generated: CASE -->`` and ``<!-- end: CASE -->`` in docs/results.md, and the
+main figures are copied to docs/figures/CASE/. The text around the blocks (the
+comparison with the paper) is written by hand and left untouched.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import shutil
+from pathlib import Path
+
+from cosim.report import build_report
+
+REPO = Path(__file__).resolve().parents[1]
+CASES = ("pinball_beam", "pinball_beam_reserve_bmr", "pinball_beam_strain", "portal_frame")
+FIGURES = ("temporal_cross_entropy", "temporal_score", "violin_cross_entropy", "violin_score",
+           "a_entropy_context_cluster", "a_entropy_signal_norm", "perception_action", "observation_model_first",
+           "observation_model_last", "observation_model_reduction")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("results", type=Path, help="directory holding one sweep directory per case")
+    parser.add_argument("--document", type=Path, default=REPO / "docs" / "results.md")
+    args = parser.parse_args()
+    document = args.document.read_text()
+    for case in CASES:
+        sweep = args.results / case
+        if not (sweep / "sweep.json").exists():
+            print(f"{case}: no sweep at {sweep}, left as it is")
+            continue
+        out = build_report(sweep, sweep / "report")
+        figures_dir = args.document.parent / "figures" / case
+        figures_dir.mkdir(parents=True, exist_ok=True)
+        import json
+
+        report = json.loads((out / "report.json").read_text())
+        lines = (out / "report.md").read_text().split("\n")
+        table = "\n".join(line for line in lines[1:] if not line.startswith("- `") and line != "Figures:").strip()
+        links = []
+        for name in FIGURES:
+            if name in report["figures"]:
+                target = figures_dir / Path(report["figures"][name]).name
+                shutil.copy2(out / report["figures"][name], target)
+                links.append(f"![{name}](figures/{case}/{target.name})")
+        block = f"<!-- generated: {case} -->\n{table}\n\n" + "\n".join(links) + f"\n<!-- end: {case} -->"
+        pattern = re.compile(rf"<!-- generated: {case} -->.*?<!-- end: {case} -->", re.S)
+        if not pattern.search(document):
+            raise SystemExit(f"{args.document}: no <!-- generated: {case} --> ... <!-- end: {case} --> block")
+        document = pattern.sub(lambda _: block, document)
+        print(f"{case}: {report['seeds']} seeds, report in {out}")
+    args.document.write_text(document)
+
+
+if __name__ == "__main__":
+    main()
