@@ -121,7 +121,7 @@ def build_report(results_path: str | Path, out: str | Path | None = None, panel_
         "score": spec.score_name,
         "final_steps": final_steps,
         "agents": tables,
-        "comparisons": _comparisons(per_seed),
+        "comparisons": _comparisons(per_seed, {a: r.seeds for a, r in runs.items()}),
         "seeds": {a: int(len(r.seeds)) for a, r in runs.items()},
         "active_steps": {a: int(r.context.shape[1]) for a, r in runs.items()},
         "wall_seconds": _wall_seconds(results),
@@ -246,8 +246,12 @@ def _tables(per_seed: dict[str, dict[str, np.ndarray]], spec) -> dict:
     return table
 
 
-def _comparisons(per_seed: dict[str, dict[str, np.ndarray]]) -> dict:
-    """AIF against each other agent: relative difference of the means, and Welch's t-test p-value."""
+def _comparisons(per_seed: dict[str, dict[str, np.ndarray]], seeds: dict[str, np.ndarray]) -> dict:
+    """AIF against each other agent: relative difference of the means, with a p-value.
+
+    Agents run with the same seeds see the same context chains and sensor-noise streams,
+    so the comparison is paired (t-test on the per-seed differences); otherwise Welch's.
+    """
     from scipy import stats
 
     if "aif" not in per_seed:
@@ -256,12 +260,18 @@ def _comparisons(per_seed: dict[str, dict[str, np.ndarray]]) -> dict:
     for other in per_seed:
         if other == "aif":
             continue
+        paired = np.array_equal(seeds["aif"], seeds[other])
         out[other] = {}
         for name in per_seed["aif"]:
             a, b = per_seed["aif"][name], per_seed[other][name]
             relative = float(a.mean() / b.mean() - 1.0) if b.mean() != 0 else float("nan")
-            p = float(stats.ttest_ind(a, b, equal_var=False).pvalue) if len(a) > 1 and len(b) > 1 else float("nan")
-            out[other][name] = {"aif_over_other_minus_1": relative, "welch_p": p}
+            if len(a) < 2 or len(b) < 2:
+                p = float("nan")
+            elif paired:
+                p = float(stats.ttest_rel(a, b).pvalue)
+            else:
+                p = float(stats.ttest_ind(a, b, equal_var=False).pvalue)
+            out[other][name] = {"aif_over_other_minus_1": relative, "p": p, "test": "paired t" if paired else "Welch t"}
     return out
 
 
@@ -284,10 +294,11 @@ def markdown(report: dict) -> str:
         lines.append(f"| {agent} | {report['seeds'][agent]} | {cell(table[score])} | {cell(table[score + '_final'])} "
                      f"| {cell(table['J_H'])} | {cell(table['J_H_final'])} | {report['wall_seconds'][agent]:.0f} |")
     if report["comparisons"]:
-        lines += ["", "AIF against the others (mean of AIF / mean of the other - 1; Welch p-value):", "",
+        test = next(iter(next(iter(report["comparisons"].values())).values()))["test"]
+        lines += ["", f"AIF against the others (mean of AIF / mean of the other - 1; {test}-test p-value):", "",
                   f"| other | {score} | {score} final | J_H | J_H final |", "| --- | --- | --- | --- | --- |"]
         for other, values in report["comparisons"].items():
-            row = [f"{values[k]['aif_over_other_minus_1']:+.1%} (p={values[k]['welch_p']:.2g})"
+            row = [f"{values[k]['aif_over_other_minus_1']:+.1%} (p={values[k]['p']:.2g})"
                    for k in ("score", "score_final", "J_H", "J_H_final")]
             lines.append(f"| {other} | " + " | ".join(row) + " |")
     if report.get("a_entropy_first_last"):
