@@ -11,6 +11,7 @@ from typing import Sequence
 
 import numpy as np
 from sklearn.cluster import MiniBatchKMeans
+from threadpoolctl import threadpool_limits
 
 
 class ContextClusters:
@@ -41,10 +42,13 @@ class ContextClusters:
                 f"{self.n_clusters} clusters; record at least as many windows as context slots"
             )
         centroids = []
-        for seed, seed_features in zip(seeds, features):
-            kmeans = MiniBatchKMeans(n_clusters=self.n_clusters, batch_size=self.batch_size,
-                                     n_init=self.n_init, random_state=seed)
-            centroids.append(kmeans.fit(seed_features).cluster_centers_)
+        # one thread per fit: with other processes on the cores, OpenMP/BLAS threads
+        # spinning against them made each fit 30x slower; the seeds are many, the fits small
+        with threadpool_limits(limits=1):
+            for seed, seed_features in zip(seeds, features):
+                kmeans = MiniBatchKMeans(n_clusters=self.n_clusters, batch_size=self.batch_size,
+                                         n_init=self.n_init, random_state=seed)
+                centroids.append(kmeans.fit(seed_features).cluster_centers_)
         self.centroids_ = np.stack(centroids)
         return self
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 
 def _random_states(random_state: int | Sequence[int]) -> list[int]:
@@ -54,23 +55,31 @@ class EchoStateReservoir:
             )
         n_sensors = windows.shape[3]
         inputs, recurrent = [], []
-        for seed in seeds:
-            rng = np.random.default_rng(seed)
-            w_in = rng.uniform(-1.0, 1.0, (self.n_neurons, n_sensors))
-            w_rec = rng.uniform(-1.0, 1.0, (self.n_neurons, self.n_neurons))
-            w_rec *= rng.random((self.n_neurons, self.n_neurons)) < self.density
-            radius = np.max(np.abs(np.linalg.eigvals(w_rec)))
-            if radius == 0.0:
-                raise ValueError(
-                    f"EchoStateReservoir.fit: seed {seed} drew a nilpotent W_r (density {self.density} "
-                    f"is too low for {self.n_neurons} neurons); raise encoder.density"
-                )
-            inputs.append(w_in)
-            recurrent.append(w_rec * (self.spectral_radius / radius))
+        # one BLAS thread: on 2 shared cores, OpenBLAS threads spinning against other
+        # processes made each 400 x 400 eigenvalue problem 50x slower
+        with threadpool_limits(limits=1):
+            for seed in seeds:
+                w_in, w_rec = self._draw(seed, n_sensors)
+                inputs.append(w_in)
+                recurrent.append(w_rec)
         self.input_weights_ = np.stack(inputs).astype(np.float32)
         self.recurrent_weights_ = np.stack(recurrent).astype(np.float32)
         self.n_sensors_ = n_sensors
         return self
+
+    def _draw(self, seed: int, n_sensors: int) -> tuple[np.ndarray, np.ndarray]:
+        """W_i and W_r of one seed, W_r rescaled to the spectral radius."""
+        rng = np.random.default_rng(seed)
+        w_in = rng.uniform(-1.0, 1.0, (self.n_neurons, n_sensors))
+        w_rec = rng.uniform(-1.0, 1.0, (self.n_neurons, self.n_neurons))
+        w_rec *= rng.random((self.n_neurons, self.n_neurons)) < self.density
+        radius = np.max(np.abs(np.linalg.eigvals(w_rec)))
+        if radius == 0.0:
+            raise ValueError(
+                f"EchoStateReservoir.fit: seed {seed} drew a nilpotent W_r (density {self.density} "
+                f"is too low for {self.n_neurons} neurons); raise encoder.density"
+            )
+        return w_in, w_rec * (self.spectral_radius / radius)
 
     def states(self, windows: np.ndarray, initial_state: np.ndarray | None = None) -> np.ndarray:
         """Reservoir trajectories ``(B, W, N_l, N_n)``, from ``initial_state`` ``(B, W, N_n)`` (default 0)."""
