@@ -206,3 +206,12 @@ def test_the_step_compiles_once_per_shape():
     _drive(policy, world, 8)
     # eight steps, one compilation at most (none if another test compiled this shape already)
     assert step._cache_size() <= before + 1
+
+
+def test_importing_the_package_loads_no_heavy_library():
+    import subprocess
+    import sys
+
+    code = "import agent, sys; print(sorted(m for m in ('jax', 'pymdp', 'sklearn', 'scipy') if m in sys.modules))"
+    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert loaded.strip() == "[]"
