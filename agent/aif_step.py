@@ -14,7 +14,8 @@ utility ``E_q(o)[C]`` with C = ln softmax(log-preferences); state information ga
 novelty ``E_q(o) q(s)[ln a0 - ln a + psi(a + 1) - psi(a0 + 1)]`` (Da Costa et al. 2020,
 eq. D.15), which is the KL divergence between the Dirichlet after one more count of
 (o, s) and the current one. ``pymdp.legacy`` uses SPM's approximation
-``1/a - 1/a0`` instead (see tests/test_agent_legacy_crosscheck.py).
+``1/a - 1/a0`` instead (see tests/test_agent_legacy_crosscheck.py); the setting
+``agent.parameter_info_gain = "spm"`` selects that approximation here too.
 
 Compiled once per (variant, shapes): the agent's static fields (shapes, flags, policies)
 are part of the jit cache key, its arrays are traced.
@@ -31,6 +32,7 @@ import jax.random as jr
 import jax.tree_util as jtu
 from pymdp import control
 from pymdp.agent import Agent
+from pymdp.maths import factor_dot, spm_wnorm
 
 from agent.variants import Variant
 
@@ -61,7 +63,17 @@ def build_agent(A: list, pA: list, B: list, C: list, D: list, A_dependencies: li
     )
 
 
-def efe_terms(agent: Agent, qs: list) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray]:
+def parameter_information_gain(pA: list, qo: list, qs: list, A_dependencies: list[list[int]],
+                               exact: bool) -> jnp.ndarray:
+    """Expected information gain about A's Dirichlet parameters: exact (pymdp 1.x) or SPM's ``1/a - 1/a0``."""
+    gain = 0.0
+    for pa, qo_m, deps in zip(pA, qo, A_dependencies):
+        weights = spm_wnorm(pa, exact_param_info_gain=exact) * (pa > 0.0)
+        gain = gain - qo_m @ factor_dot(weights, [qs[i] for i in deps], keep_dims=(0,))
+    return gain
+
+
+def efe_terms(agent: Agent, qs: list, exact_novelty: bool = True) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray]:
     """Utility, state and parameter information gain of every policy, each ``(B, P)``."""
     policies = agent.policies.policy_arr
 
@@ -71,7 +83,7 @@ def efe_terms(agent: Agent, qs: list) -> tuple[jnp.ndarray, jnp.ndarray, jnp.nda
             qo = control.compute_expected_obs(qs_next, A_b, agent.A_dependencies)
             utility = control.compute_expected_utility(qo, C_b)
             state_gain = control.compute_info_gain(qs_next, qo, A_b, agent.A_dependencies)
-            parameter_gain = -control.calc_negative_pA_info_gain(pA_b, qo, qs_next, agent.A_dependencies)
+            parameter_gain = parameter_information_gain(pA_b, qo, qs_next, agent.A_dependencies, exact_novelty)
             return utility, state_gain, parameter_gain
 
         return jax.vmap(per_policy)(policies)
@@ -107,22 +119,22 @@ def split_keys(keys: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
     return split[:, 0], split[:, 1]
 
 
-@partial(jax.jit, static_argnames=("variant",))
-def plan(agent: Agent, qs: list, keys: jnp.ndarray, variant: Variant):
+@partial(jax.jit, static_argnames=("variant", "exact_novelty"))
+def plan(agent: Agent, qs: list, keys: jnp.ndarray, variant: Variant, exact_novelty: bool = True):
     """Policy evaluation and action choice from the posterior ``qs``; ``keys`` is one PRNG key per seed."""
-    utility, state_gain, parameter_gain = efe_terms(agent, qs)
+    utility, state_gain, parameter_gain = efe_terms(agent, qs, exact_novelty)
     q_pi = policy_posterior(agent, variant, utility, state_gain, parameter_gain)
     return q_pi, utility, state_gain, parameter_gain, choose_action(agent, variant, q_pi, keys)
 
 
-@partial(jax.jit, static_argnames=("variant",))
+@partial(jax.jit, static_argnames=("variant", "exact_novelty"))
 def step(agent: Agent, qs_prev: list, actions_prev: jnp.ndarray, first: jnp.ndarray,
          observations: list, pD: list, keys: jnp.ndarray, learning_rate: jnp.ndarray,
-         initial_state_learning_rate: jnp.ndarray, variant: Variant) -> StepResult:
+         initial_state_learning_rate: jnp.ndarray, variant: Variant, exact_novelty: bool = True) -> StepResult:
     predicted = agent.update_empirical_prior(actions_prev, [q[:, None] for q in qs_prev])
     prior = jtu.tree_map(lambda d, p: jnp.where(first, d, p), agent.D, predicted)
     qs = [q[:, -1] for q in agent.infer_states(observations, prior)]
-    q_pi, utility, state_gain, parameter_gain, action = plan(agent, qs, keys, variant)
+    q_pi, utility, state_gain, parameter_gain, action = plan(agent, qs, keys, variant, exact_novelty)
     if variant.learn:
         agent = agent.infer_parameters([q[:, None] for q in qs], [o[:, None] for o in observations],
                                        action, lr_pA=learning_rate)

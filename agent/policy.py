@@ -182,7 +182,7 @@ class ActiveInferencePolicy:
             [jnp.asarray(p, jnp.float32) for p in self._pD], keys,
             jnp.asarray(self.settings.agent.learning_rate, jnp.float32),
             jnp.asarray(reduction.initial_state_learning_rate if reduction else 1.0, jnp.float32),
-            variant=self.variant,
+            variant=self.variant, exact_novelty=self.settings.agent.parameter_info_gain == "exact",
         )
         self._agent = result.agent
         self._qs = [np.asarray(q) for q in result.qs]
@@ -201,7 +201,7 @@ class ActiveInferencePolicy:
         from agent.aif_step import plan
 
         *_, action = plan(self._agent, [jnp.asarray(q, jnp.float32) for q in self._qs], self._next_keys(),
-                          variant=self.variant)
+                          variant=self.variant, exact_novelty=self.settings.agent.parameter_info_gain == "exact")
         return np.asarray(action)[:, : self._n_controlled]
 
     def _reduce(self, reduction) -> None:

@@ -70,6 +70,8 @@ class AgentSettings:
     initial_prior_amplitude: float = 100.0
     gamma: float = 16.0
     inference_iterations: int = 16
+    # Parameter information gain: pymdp 1.x's exact Dirichlet KL, or SPM's 1/a - 1/a0 ("spm").
+    parameter_info_gain: str = "exact"
 
 
 @dataclass(frozen=True)
@@ -140,6 +142,12 @@ def _section(settings: Mapping[str, Any], name: str) -> Mapping[str, Any]:
     if not isinstance(section, Mapping):
         raise _fail(name, "a table (dict)", section)
     return section
+
+
+def _choice(where: str, value: Any, choices: tuple[str, ...]) -> str:
+    if value not in choices:
+        raise _fail(where, f"one of {list(choices)}", value)
+    return value
 
 
 def _reject_unknown(name: str, section: Mapping[str, Any], known: set[str]) -> None:
@@ -237,6 +245,8 @@ def _agent(section: Mapping[str, Any], action_levels: tuple[int, ...]) -> AgentS
         initial_prior_amplitude=_number("agent.initial_prior_amplitude", s.get("initial_prior_amplitude", d.initial_prior_amplitude), 0.0),
         gamma=_number("agent.gamma", s.get("gamma", d.gamma), 0.0, low_open=True),
         inference_iterations=_positive_int("agent.inference_iterations", s.get("inference_iterations", d.inference_iterations)),
+        parameter_info_gain=_choice("agent.parameter_info_gain", s.get("parameter_info_gain", d.parameter_info_gain),
+                                    ("exact", "spm")),
     )
 
 

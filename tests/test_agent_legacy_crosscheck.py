@@ -186,3 +186,13 @@ def test_a_second_step_from_the_empirical_prior_agrees(model_arrays):
     assert float(second.qs[0][0, 3]) > 0.99  # the deterministic B put the position at level 3
     # the initial-state counts grew by one posterior per step (learning rate 1)
     np.testing.assert_allclose(np.asarray(second.pD[1][0]), 1.0 + np.asarray(first.qs[1][0]) + qs[1], atol=1e-4)
+
+
+def test_spm_novelty_setting_gives_legacys_parameter_information_gain(model_arrays):
+    """With agent.parameter_info_gain = "spm" the novelty term is pymdp.legacy's, policy by policy."""
+    model, arrays = model_arrays
+    agent, result = _jax_step(model, arrays, "aif")
+    _, _, _, without = _legacy(model, arrays, use_param_info_gain=False)
+    _, _, _, with_novelty = _legacy(model, arrays, use_param_info_gain=True)
+    _, _, spm_gain = efe_terms(agent, result.qs, exact_novelty=False)
+    np.testing.assert_allclose(np.asarray(spm_gain[0]), with_novelty - without, atol=1e-4)
