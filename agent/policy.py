@@ -58,6 +58,7 @@ class ActiveInferencePolicy:
         self.levels = RetainedLevels(self.action_levels, batch)
         self.steps_done = 0
         self.reduced = False
+        self._before_reduction: dict[str, np.ndarray] = {}  # A just before model reduction, once done
         self._prelearned = False
         A = self.model.observation_model(self.seeds)
         self._arrays = dict(
@@ -144,6 +145,7 @@ class ActiveInferencePolicy:
             out[f"pA_{modality.name}"] = self.levels.expand(pA[m], list(modality.factors), offset=2)
         for f in self.model.controlled_factors:
             out[f"retained_{self.model.factors[f].name}"] = self.levels.kept[f].copy()
+        out.update(self._before_reduction)
         return out
 
     # ---- encoding ---------------------------------------------------------------------
@@ -209,6 +211,9 @@ class ActiveInferencePolicy:
         kept, _ = best_reduction(self._pD[f], reduction.remove, reduction.prior_concentration,
                                  reduction.removed_concentration)
         current = {k: [np.asarray(x) for x in getattr(self._agent, k)] for k in ("A", "pA", "B", "D")}
+        # kept for the before/after figures (Fig. 4d): snapshot() reports them from now on
+        self._before_reduction = {f"A_{m.name}_before_reduction": self.levels.expand(a, list(m.factors), offset=2)
+                                  for m, a in zip(self.model.modalities, current["A"])}
         A, pA, B, D, self._qs, self._pD = prune_factor(
             f, kept, current["A"], current["pA"], self.model.A_dependencies, current["B"], current["D"],
             self._qs, self._pD)

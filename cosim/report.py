@@ -194,11 +194,17 @@ def _observation_model_figures(results: Results, agent: str, seed: int, action_n
     before = [s for s in steps if "A_signal_norm_before_reduction" in snapshots[s]]
     if before:
         snap = snapshots[before[0]]
+        prior = snap["A_signal_norm_before_reduction"][row]
+        # the three most specialised slots (lowest entropy of their columns), before and after
+        columns = prior.reshape(prior.shape[0], -1, n_slots)
+        entropy = np.nanmean(-(columns * np.log(np.clip(columns, 1e-12, None))).sum(axis=0), axis=0)
+        shown = np.argsort(entropy)[:3]
+        slices = {f"before, slot {c}": prior.reshape(prior.shape[0], -1, n_slots)[:, :, c] for c in shown}
+        after = snap[key][row]
+        slices.update({f"after, slot {c}": after.reshape(after.shape[0], -1, n_slots)[:, :, c] for c in shown})
         made["observation_model_reduction"] = figures.observation_model(
-            out / "observation_model_reduction.png",
-            {"before reduction": np.nansum(snap["A_signal_norm_before_reduction"][row], axis=-1) / n_slots,
-             "after reduction": np.nansum(snap[key][row], axis=-1) / n_slots},
-            action_names[0], "o_E level - 1", f"A(signal_norm) averaged over slots, {agent}, seed {seed}")
+            out / "observation_model_reduction.png", slices, action_names[0], "o_E level - 1",
+            f"A(signal_norm) just before and after model reduction (step {before[0]}), {agent}, seed {seed}")
     return made
 
 

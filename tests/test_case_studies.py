@@ -121,7 +121,13 @@ def test_beam_run_with_model_reduction_reports_before_and_after(tmp_path, beam_f
     report = json.loads((out / "report.json").read_text())
     # J_E is the time mean of the signal-norm levels (Supplementary B)
     assert report["agents"]["aif"]["J_E"]["mean"] == pytest.approx(active["obs_signal_norm"].mean())
-    assert "perception_action" in report["figures"]
+    assert "perception_action" in report["figures"] and "observation_model_reduction" in report["figures"]
+    # the model just before the reduction has every position; after it, the removed ones are NaN
+    final = snapshots[max(snapshots)]
+    before, after = final["A_signal_norm_before_reduction"][0], final["A_signal_norm"][0]
+    removed = sorted(set(range(10)) - set(retained.tolist()))
+    assert not np.isnan(before).any()
+    assert np.isnan(after[:, removed]).all() and not np.isnan(after[:, retained]).any()
 
 
 def test_demo_runs_the_beam_case_and_says_where_the_results_are(tmp_path, beam_fmu, capsys):
