@@ -138,7 +138,7 @@ def run_sweep(
         cluster = None
         if scheduler is None:
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
+                                   dashboard_address=":0")
         client = Client(scheduler or cluster)
         try:
             futures = [client.submit(run_batch, t, key=f"cogmech-{t.agent}-{t.index:04d}-{os.getpid()}",
