@@ -66,6 +66,7 @@ class AgentTrajectories:
     actions: dict[str, np.ndarray]  # level index per action factor
     action_values: dict[str, np.ndarray]
     a_entropy: dict[str, np.ndarray]  # normalised A entropy per learned modality
+    cluster: np.ndarray | None = None  # the reservoir-cluster observation, 0-based
 
 
 def trajectories(log, agent: str, spec: MetricSpec, n_contexts: int, action_names: list[str]) -> AgentTrajectories:
@@ -98,7 +99,24 @@ def trajectories(log, agent: str, spec: MetricSpec, n_contexts: int, action_name
         agent=agent, seeds=seeds, context=context, context_beliefs=beliefs, signal_level=level, score=score,
         cross_entropy=metrics.contextual_cross_entropy(beliefs, context, n_contexts),
         actions=actions, action_values=values, a_entropy=entropy,
+        cluster=grid("obs_context_cluster").astype(int) if "obs_context_cluster" in rows.columns else None,
     )
+
+
+def cluster_purity(run: AgentTrajectories) -> np.ndarray | None:
+    """Per seed, the share of windows whose cluster's most frequent true context is their own.
+
+    1 when every reservoir cluster holds one context only; how well the encoder alone,
+    before any learning, separates the hidden contexts.
+    """
+    if run.cluster is None:
+        return None
+    purity = []
+    for cluster, context in zip(run.cluster, run.context):
+        counts = np.zeros((cluster.max() + 1, context.max() + 1))
+        np.add.at(counts, (cluster, context), 1)
+        purity.append(counts.max(axis=1).sum() / counts.sum())
+    return np.array(purity)
 
 
 def confidence_interval(per_seed: np.ndarray, level: float = 0.95) -> tuple[float, float, float]:

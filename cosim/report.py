@@ -84,7 +84,8 @@ def build_report(results_path: str | Path, out: str | Path | None = None, panel_
     action_names = [a["name"] for a in experiment["action"]]
     action_levels = {a["name"]: list(a["levels"]) for a in experiment["action"]}
     columns = [c for c in results.available_columns()
-               if c in ("agent", "seed", "step", "phase", "context_index", "belief_context", "obs_signal_norm")
+               if c in ("agent", "seed", "step", "phase", "context_index", "belief_context", "obs_signal_norm",
+                        "obs_context_cluster")
                or c.startswith("action_") and not c.startswith("action_posterior_") or c.startswith("a_entropy_")]
     log = results.step_log(columns)
     runs = {agent: case_metrics.trajectories(log, agent, spec, len(context_names), action_names)
@@ -133,6 +134,8 @@ def build_report(results_path: str | Path, out: str | Path | None = None, panel_
     for agent, run in runs.items():
         entropy_change[agent] = {m: [float(v[:, 0].mean()), float(v[:, -1].mean())] for m, v in run.a_entropy.items()}
     report["a_entropy_first_last"] = entropy_change
+    purity = {a: case_metrics.cluster_purity(r) for a, r in runs.items()}
+    report["cluster_purity"] = {a: float(np.median(p)) for a, p in purity.items() if p is not None}
     (out / "report.json").write_text(json.dumps(report, indent=2))
     (out / "report.md").write_text(markdown(report))
     return out
@@ -313,6 +316,10 @@ def markdown(report: dict) -> str:
             text = ", ".join(f"{m} {v[0]:.3f} -> {v[1]:.3f}" for m, v in modalities.items())
             if text:
                 lines.append(f"- {agent}: {text}")
+    if report.get("cluster_purity"):
+        text = ", ".join(f"{a} {p:.2f}" for a, p in report["cluster_purity"].items())
+        lines += ["", f"Reservoir-cluster purity w.r.t. the true context (median over seeds; 1 = every cluster "
+                      f"holds one context): {text}"]
     if report.get("strategies"):
         lines += ["", "Settled strategies (last quarter of the active phase), per true context:", "",
                   "| agent | context | mean values | most frequent (share) |", "| --- | --- | --- | --- |"]

@@ -72,6 +72,16 @@ def test_strategies_pick_the_most_frequent_values_per_context():
     assert out["D"]["mean"]["k_c"] == pytest.approx((1.2 + 1.1 + 1.2) / 3)
 
 
+def test_cluster_purity_counts_windows_in_their_clusters_majority_context():
+    run = case_metrics.AgentTrajectories(
+        agent="aif", seeds=np.array([0, 1]), context=np.array([[0, 0, 1, 1, 2, 2], [0, 1, 2, 0, 1, 2]]),
+        context_beliefs=np.zeros((2, 6, 3)), signal_level=np.ones((2, 6)), score=np.ones((2, 6)),
+        cross_entropy=np.zeros((2, 6)), actions={}, action_values={}, a_entropy={},
+        cluster=np.array([[0, 0, 1, 1, 2, 2], [0, 0, 0, 0, 1, 1]]))
+    # seed 0: a perfect partition; seed 1: cluster 0 holds contexts 0,1,2,0 (2 of 4), cluster 1 holds 1,2 (1 of 2)
+    np.testing.assert_allclose(case_metrics.cluster_purity(run), [1.0, 3 / 6])
+
+
 def test_confidence_interval_is_the_t_interval():
     values = np.array([1.0, 2.0, 3.0, 4.0])
     mean, lo, hi = case_metrics.confidence_interval(values)
