@@ -6,12 +6,17 @@ For each case whose sweep directory exists under RESULTS (results/pinball_beam, 
 `cogmech report` is run, its Markdown table replaces the block between
 ``<!-- generated: CASE -->`` and ``<!-- end: CASE -->`` in docs/results.md, and the
 main figures are copied to docs/figures/CASE/. The text around the blocks (the
-comparison with the paper) is written by hand and left untouched.
+comparison with the paper) is written by hand and left untouched. Figures that need a
+run's windows or its reduction snapshots (the reservoir PCA, A before/after model
+reduction) come from single runs under RESULTS/single/CASE, made by
+
+    cogmech run examples/CASE.toml --seeds 0 --out results/single/CASE
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import re
 import shutil
 from pathlib import Path
@@ -23,6 +28,7 @@ CASES = ("pinball_beam", "pinball_beam_reserve_bmr", "pinball_beam_strain", "por
 FIGURES = ("temporal_cross_entropy", "temporal_score", "violin_cross_entropy", "violin_score",
            "a_entropy_context_cluster", "a_entropy_signal_norm", "perception_action", "observation_model_first",
            "observation_model_last", "observation_model_reduction")
+SINGLE_RUN_FIGURES = ("reservoir_space", "observation_model_reduction")
 
 
 def main() -> None:
@@ -39,8 +45,6 @@ def main() -> None:
         out = build_report(sweep, sweep / "report")
         figures_dir = args.document.parent / "figures" / case
         figures_dir.mkdir(parents=True, exist_ok=True)
-        import json
-
         report = json.loads((out / "report.json").read_text())
         lines = (out / "report.md").read_text().split("\n")
         table = "\n".join(line for line in lines[1:] if not line.startswith("- `") and line != "Figures:").strip()
@@ -50,6 +54,14 @@ def main() -> None:
                 target = figures_dir / Path(report["figures"][name]).name
                 shutil.copy2(out / report["figures"][name], target)
                 links.append(f"![{name}](figures/{case}/{target.name})")
+        single = args.results / "single" / case
+        if (single / "summary.json").exists():
+            single_report = json.loads((build_report(single, single / "report") / "report.json").read_text())
+            for name in SINGLE_RUN_FIGURES:
+                if name in single_report["figures"]:
+                    source = single / "report" / single_report["figures"][name]
+                    shutil.copy2(source, figures_dir / source.name)
+                    links.append(f"![{name} (single run, seed 0)](figures/{case}/{source.name})")
         block = f"<!-- generated: {case} -->\n{table}\n\n" + "\n".join(links) + f"\n<!-- end: {case} -->"
         pattern = re.compile(rf"<!-- generated: {case} -->.*?<!-- end: {case} -->", re.S)
         if not pattern.search(document):

@@ -79,12 +79,16 @@ def temporal(path: Path, curves: dict[str, np.ndarray], ylabel: str, title: str 
     """Seed mean +- 2 SEM, both smoothed over 6 steps, one line per agent; ``curves[agent]`` is (seeds, T)."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 3.4))
+    top = 0.0
     for agent, values in curves.items():
         mean, sem = metrics.temporal(values)
         steps = np.arange(len(mean))
         colour = AGENT_COLOURS.get(agent)
         ax.plot(steps, mean, lw=1.0, color=colour, label=AGENT_LABELS.get(agent, agent))
         ax.fill_between(steps, mean - 2 * sem, mean + 2 * sem, color=colour, alpha=0.2, lw=0)
+        top = max(top, float(np.nanmax((mean + 2 * sem)[min(10, len(mean) - 1):])))
+    if top > 0:  # the first steps (D's arbitrary slot, not yet aligned) may lie off the scale
+        ax.set_ylim(top=1.1 * top)
     ax.set_xlabel("active interaction")
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
