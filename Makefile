@@ -21,13 +21,17 @@ if command -v pyenv >/dev/null 2>&1; then \
 exit 1
 endef
 
-.PHONY: demo test fmus venv clean
+.PHONY: demo test lint fmus venv clean
 
 demo: $(STAMP) $(FMUS)
 	$(VENV)/bin/cogmech demo --fmu-dir $(FMU_DIR)
 
 test: $(STAMP) $(FMUS)
 	$(VPY) -m pytest $(PYTEST_ARGS)
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
 
 fmus: $(FMUS)
 

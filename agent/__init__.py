@@ -7,7 +7,7 @@ Heavy modules (scikit-learn, JAX, pymdp) load on first use of the policy.
 
 from agent.variants import VARIANTS
 
-__all__ = ["ActiveInferencePolicy", "VARIANTS"]
+__all__ = ["VARIANTS", "ActiveInferencePolicy"]
 
 
 def __getattr__(name):

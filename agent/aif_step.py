@@ -48,23 +48,49 @@ class StepResult(NamedTuple):
     pD: list  # initial-state Dirichlet counts per factor, (B, n_states)
 
 
-def build_agent(A: list, pA: list, B: list, C: list, D: list, A_dependencies: list[list[int]],
-                variant: Variant, gamma: float, inference_iterations: int, batch_size: int) -> Agent:
+def build_agent(
+    A: list,
+    pA: list,
+    B: list,
+    C: list,
+    D: list,
+    A_dependencies: list[list[int]],
+    variant: Variant,
+    gamma: float,
+    inference_iterations: int,
+    batch_size: int,
+) -> Agent:
     """The pymdp agent from batched arrays (every array leads with the batch axis)."""
-    as_jax = lambda xs: [jnp.asarray(x, dtype=jnp.float32) for x in xs]
+
+    def as_jax(xs):
+        return [jnp.asarray(x, dtype=jnp.float32) for x in xs]
+
     return Agent(
-        A=as_jax(A), B=as_jax(B), C=as_jax(C), D=as_jax(D), pA=as_jax(pA),
-        A_dependencies=A_dependencies, B_dependencies=[[f] for f in range(len(B))],
-        policy_len=1, gamma=gamma, alpha=1.0, num_iter=inference_iterations,
-        use_utility=variant.use_utility, use_states_info_gain=variant.use_states_info_gain,
-        use_param_info_gain=variant.use_param_info_gain, learn_A=variant.learn,
-        action_selection="stochastic", sampling_mode="full", inference_algo="fpi",
+        A=as_jax(A),
+        B=as_jax(B),
+        C=as_jax(C),
+        D=as_jax(D),
+        pA=as_jax(pA),
+        A_dependencies=A_dependencies,
+        B_dependencies=[[f] for f in range(len(B))],
+        policy_len=1,
+        gamma=gamma,
+        alpha=1.0,
+        num_iter=inference_iterations,
+        use_utility=variant.use_utility,
+        use_states_info_gain=variant.use_states_info_gain,
+        use_param_info_gain=variant.use_param_info_gain,
+        learn_A=variant.learn,
+        action_selection="stochastic",
+        sampling_mode="full",
+        inference_algo="fpi",
         batch_size=batch_size,
     )
 
 
-def parameter_information_gain(pA: list, qo: list, qs: list, A_dependencies: list[list[int]],
-                               exact: bool) -> jnp.ndarray:
+def parameter_information_gain(
+    pA: list, qo: list, qs: list, A_dependencies: list[list[int]], exact: bool
+) -> jnp.ndarray:
     """Expected information gain about A's Dirichlet parameters: exact (pymdp 1.x) or SPM's ``1/a - 1/a0``."""
     gain = 0.0
     for pa, qo_m, deps in zip(pA, qo, A_dependencies):
@@ -105,9 +131,11 @@ def policy_posterior(agent: Agent, variant: Variant, utility, state_gain, parame
 def choose_action(agent: Agent, variant: Variant, q_pi: jnp.ndarray, keys: jnp.ndarray) -> jnp.ndarray:
     """Sample a policy from q_pi (stochastic selection), or a uniformly random action."""
     if variant.random_actions:
+
         def uniform(key):
             factor_keys = jr.split(key, len(agent.num_controls))
             return jnp.stack([jr.randint(k, (), 0, n) for k, n in zip(factor_keys, agent.num_controls)])
+
         return jax.vmap(uniform)(keys)
     return agent.sample_action(q_pi, rng_key=keys)
 
@@ -128,15 +156,26 @@ def plan(agent: Agent, qs: list, keys: jnp.ndarray, variant: Variant, exact_nove
 
 
 @partial(jax.jit, static_argnames=("variant", "exact_novelty"))
-def step(agent: Agent, qs_prev: list, actions_prev: jnp.ndarray, first: jnp.ndarray,
-         observations: list, pD: list, keys: jnp.ndarray, learning_rate: jnp.ndarray,
-         initial_state_learning_rate: jnp.ndarray, variant: Variant, exact_novelty: bool = True) -> StepResult:
+def step(
+    agent: Agent,
+    qs_prev: list,
+    actions_prev: jnp.ndarray,
+    first: jnp.ndarray,
+    observations: list,
+    pD: list,
+    keys: jnp.ndarray,
+    learning_rate: jnp.ndarray,
+    initial_state_learning_rate: jnp.ndarray,
+    variant: Variant,
+    exact_novelty: bool = True,
+) -> StepResult:
     predicted = agent.update_empirical_prior(actions_prev, [q[:, None] for q in qs_prev])
     prior = jtu.tree_map(lambda d, p: jnp.where(first, d, p), agent.D, predicted)
     qs = [q[:, -1] for q in agent.infer_states(observations, prior)]
     q_pi, utility, state_gain, parameter_gain, action = plan(agent, qs, keys, variant, exact_novelty)
     if variant.learn:
-        agent = agent.infer_parameters([q[:, None] for q in qs], [o[:, None] for o in observations],
-                                       action, lr_pA=learning_rate)
+        agent = agent.infer_parameters(
+            [q[:, None] for q in qs], [o[:, None] for o in observations], action, lr_pA=learning_rate
+        )
     pD = [p + initial_state_learning_rate * q for p, q in zip(pD, qs)]
     return StepResult(agent, qs, q_pi, utility, state_gain, parameter_gain, action, pD)

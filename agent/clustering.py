@@ -7,7 +7,7 @@ distances from the feature ``s`` to the centroids.
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from sklearn.cluster import MiniBatchKMeans
@@ -22,20 +22,19 @@ class ContextClusters:
     ``(B, W)`` (0-based), the argmax of those probabilities.
     """
 
-    def __init__(self, n_clusters: int = 3, batch_size: int = 1024, n_init: int = 3,
-                 random_state: int | Sequence[int] = 0):
+    def __init__(
+        self, n_clusters: int = 3, batch_size: int = 1024, n_init: int = 3, random_state: int | Sequence[int] = 0
+    ):
         self.n_clusters = n_clusters
         self.batch_size = batch_size
         self.n_init = n_init
         self.random_state = random_state
 
-    def fit(self, features: np.ndarray) -> "ContextClusters":
+    def fit(self, features: np.ndarray) -> ContextClusters:
         features = np.asarray(features, dtype=np.float64)
         seeds = [int(self.random_state)] if np.isscalar(self.random_state) else [int(s) for s in self.random_state]
         if features.ndim != 3 or features.shape[0] != len(seeds):
-            raise ValueError(
-                f"ContextClusters.fit: expected features (B={len(seeds)}, W, N_n), got {features.shape}"
-            )
+            raise ValueError(f"ContextClusters.fit: expected features (B={len(seeds)}, W, N_n), got {features.shape}")
         if features.shape[1] < self.n_clusters:
             raise ValueError(
                 f"ContextClusters.fit: {features.shape[1]} pre-learning windows cannot make "
@@ -46,16 +45,20 @@ class ContextClusters:
         # spinning against them made each fit 30x slower; the seeds are many, the fits small
         with threadpool_limits(limits=1):
             for seed, seed_features in zip(seeds, features):
-                kmeans = MiniBatchKMeans(n_clusters=self.n_clusters, batch_size=self.batch_size,
-                                         n_init=self.n_init, random_state=seed)
+                kmeans = MiniBatchKMeans(
+                    n_clusters=self.n_clusters, batch_size=self.batch_size, n_init=self.n_init, random_state=seed
+                )
                 centroids.append(kmeans.fit(seed_features).cluster_centers_)
         self.centroids_ = np.stack(centroids)
         return self
 
     def distances(self, features: np.ndarray) -> np.ndarray:
         features = np.asarray(features, dtype=np.float64)
-        if features.ndim != 3 or features.shape[0] != self.centroids_.shape[0] \
-                or features.shape[2] != self.centroids_.shape[2]:
+        if (
+            features.ndim != 3
+            or features.shape[0] != self.centroids_.shape[0]
+            or features.shape[2] != self.centroids_.shape[2]
+        ):
             raise ValueError(
                 f"ContextClusters: expected features (B={self.centroids_.shape[0]}, W, "
                 f"N_n={self.centroids_.shape[2]}), got {features.shape}"

@@ -62,8 +62,9 @@ class GenerativeModel:
     prior_concentration: float
 
     @classmethod
-    def from_settings(cls, settings: AgentSettings, action_levels: tuple[int, ...],
-                      signal_levels: int) -> "GenerativeModel":
+    def from_settings(
+        cls, settings: AgentSettings, action_levels: tuple[int, ...], signal_levels: int
+    ) -> GenerativeModel:
         controlled = tuple(
             Factor(name, int(n), True, int(initial))
             for name, n, initial in zip(settings.controlled_factors, action_levels, settings.initial_levels)
@@ -80,16 +81,32 @@ class GenerativeModel:
             return tuple(sorted(index[n] for n in names)) if names else tuple(range(len(factors)))
 
         modalities = [
-            Modality(CLUSTER_MODALITY, settings.context_slots, dependencies(CLUSTER_MODALITY), True,
-                     preference(CLUSTER_MODALITY, settings.context_slots)),
-            Modality(SIGNAL_NORM_MODALITY, signal_levels, dependencies(SIGNAL_NORM_MODALITY), True,
-                     preference(SIGNAL_NORM_MODALITY, signal_levels)),
+            Modality(
+                CLUSTER_MODALITY,
+                settings.context_slots,
+                dependencies(CLUSTER_MODALITY),
+                True,
+                preference(CLUSTER_MODALITY, settings.context_slots),
+            ),
+            Modality(
+                SIGNAL_NORM_MODALITY,
+                signal_levels,
+                dependencies(SIGNAL_NORM_MODALITY),
+                True,
+                preference(SIGNAL_NORM_MODALITY, signal_levels),
+            ),
         ]
         for name in settings.identity_observations:
             f = index[name]
             modalities.append(Modality(name, factors[f].n_states, (f,), False, preference(name, factors[f].n_states)))
-        return cls(factors, tuple(modalities), settings.context_persistence, settings.initial_prior_amplitude,
-                   settings.prior_noise_variance, settings.prior_concentration)
+        return cls(
+            factors,
+            tuple(modalities),
+            settings.context_persistence,
+            settings.initial_prior_amplitude,
+            settings.prior_noise_variance,
+            settings.prior_concentration,
+        )
 
     @property
     def num_states(self) -> list[int]:

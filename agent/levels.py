@@ -39,15 +39,18 @@ class RetainedLevels:
                 warnings.warn(
                     f"act: seeds {[seeds[b] for b in bad]} report level(s) {actions[bad, f].tolist()} of "
                     f"{factor_names[f]}, removed by model reduction; using the nearest kept level",
-                    RuntimeWarning, stacklevel=3)
+                    RuntimeWarning,
+                    stacklevel=3,
+                )
                 self._warned = True
             reduced[:, f] = distance.argmin(axis=1)
         return reduced
 
     def to_original(self, reduced: np.ndarray) -> np.ndarray:
         """Original level indices ``(B, F)`` of reduced ones."""
-        return np.stack([np.take_along_axis(kept, reduced[:, f : f + 1], axis=1)[:, 0]
-                         for f, kept in enumerate(self.kept)], axis=1).astype(np.int64)
+        return np.stack(
+            [np.take_along_axis(kept, reduced[:, f : f + 1], axis=1)[:, 0] for f, kept in enumerate(self.kept)], axis=1
+        ).astype(np.int64)
 
     def policy_index(self, policies: np.ndarray) -> np.ndarray:
         """Flat index in the original action grid of each policy ``(P, F)`` (reduced levels), ``(B, P)``."""

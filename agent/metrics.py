@@ -19,8 +19,12 @@ def performance_score(signal_levels: np.ndarray) -> np.ndarray:
     return np.asarray(signal_levels, dtype=float).mean(axis=-1)
 
 
-def efficiency(signal_levels: np.ndarray, actuation_effort: np.ndarray,
-               eta_min: float = EFFICIENCY_MIN, eta_max: float = EFFICIENCY_MAX) -> np.ndarray:
+def efficiency(
+    signal_levels: np.ndarray,
+    actuation_effort: np.ndarray,
+    eta_min: float = EFFICIENCY_MIN,
+    eta_max: float = EFFICIENCY_MAX,
+) -> np.ndarray:
     """eta_t = ((o_E o_k)^-1 - eta_min) / (eta_max - eta_min).
 
     ``signal_levels`` are the levels 1..6; ``actuation_effort`` is o_k = k_c + k_b, the sum
@@ -68,8 +72,9 @@ def aligned_context_posterior(context_beliefs: np.ndarray, true_contexts: np.nda
     return np.divide(aligned, total, out=np.full_like(aligned, 1.0 / n_contexts), where=total > 0)
 
 
-def contextual_cross_entropy(context_beliefs: np.ndarray, true_contexts: np.ndarray, n_contexts: int,
-                             floor: float = 1e-12) -> np.ndarray:
+def contextual_cross_entropy(
+    context_beliefs: np.ndarray, true_contexts: np.ndarray, n_contexts: int, floor: float = 1e-12
+) -> np.ndarray:
     """-ln Q_ctx_t(true context) per seed and step, ``(B, T)`` (nats). Its time mean is J_H.
 
     ``floor`` bounds the log of a zero probability (then the value is -ln floor).

@@ -36,12 +36,15 @@ def delta_free_energy(posterior: np.ndarray, prior: np.ndarray, reduced_prior: n
 def candidate_retained_states(n_states: int, remove: int) -> np.ndarray:
     """Every choice of ``n_states - remove`` kept states, ``(C(n, remove), n - remove)``, sorted rows."""
     if not 0 < remove < n_states:
-        raise ValueError(f"model reduction: cannot remove {remove} of {n_states} states; expected 0 < remove < {n_states}")
+        raise ValueError(
+            f"model reduction: cannot remove {remove} of {n_states} states; expected 0 < remove < {n_states}"
+        )
     return np.array([sorted(set(range(n_states)) - set(gone)) for gone in combinations(range(n_states), remove)])
 
 
-def best_reduction(posterior: np.ndarray, remove: int, prior_concentration: float = 1.0,
-                   removed_concentration: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
+def best_reduction(
+    posterior: np.ndarray, remove: int, prior_concentration: float = 1.0, removed_concentration: float = 1e-3
+) -> tuple[np.ndarray, np.ndarray]:
     """For counts ``(B, n)``: the kept states ``(B, n - remove)`` of the best candidate and all dF ``(B, C)``."""
     posterior = np.asarray(posterior, dtype=float)
     n_states = posterior.shape[-1]
@@ -65,8 +68,17 @@ def _normalised(array: np.ndarray, axis: int) -> np.ndarray:
     return array / array.sum(axis=axis, keepdims=True)
 
 
-def prune_factor(factor: int, retained: np.ndarray, A: list, pA: list, A_dependencies: list[list[int]],
-                 B: list, D: list, beliefs: list, pD: list) -> tuple[list, list, list, list, list, list]:
+def prune_factor(
+    factor: int,
+    retained: np.ndarray,
+    A: list,
+    pA: list,
+    A_dependencies: list[list[int]],
+    B: list,
+    D: list,
+    beliefs: list,
+    pD: list,
+) -> tuple[list, list, list, list, list, list]:
     """Remove the states not in ``retained`` ``(B, k)`` of ``factor`` from every batched array.
 
     A and pA ``(B, o, *deps)``, B ``(B, n, n, n_u)``, D, beliefs and pD ``(B, n)``.

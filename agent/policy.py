@@ -9,7 +9,8 @@ The report of ``act`` is built in ``agent/step_report.py``; its keys are in docs
 
 from __future__ import annotations
 
-from typing import Any, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -38,21 +39,34 @@ class ActiveInferencePolicy:
     seeds : one integer per batch row; every random draw of row b derives from seeds[b].
     """
 
-    def __init__(self, action_levels: tuple[int, ...], n_sensors: int, samples_per_window: int,
-                 settings: Mapping[str, Any], variant: str, seeds: Sequence[int]):
+    def __init__(
+        self,
+        action_levels: tuple[int, ...],
+        n_sensors: int,
+        samples_per_window: int,
+        settings: Mapping[str, Any],
+        variant: str,
+        seeds: Sequence[int],
+    ):
         self.action_levels = tuple(int(n) for n in action_levels)
         if not self.action_levels or any(n < 2 for n in self.action_levels):
-            raise ValueError(f"ActiveInferencePolicy: action_levels must list >= 2 levels per factor, got {action_levels}")
+            raise ValueError(
+                f"ActiveInferencePolicy: action_levels must list >= 2 levels per factor, got {action_levels}"
+            )
         if n_sensors < 1 or samples_per_window < 1:
-            raise ValueError(f"ActiveInferencePolicy: expected n_sensors, samples_per_window >= 1, got {n_sensors}, {samples_per_window}")
+            raise ValueError(
+                f"ActiveInferencePolicy: expected n_sensors, samples_per_window >= 1, "
+                f"got {n_sensors}, {samples_per_window}"
+            )
         self.seeds = [int(s) for s in seeds]
         if not self.seeds:
             raise ValueError("ActiveInferencePolicy: seeds is empty; expected one seed per batch row")
         self.n_sensors, self.samples_per_window = int(n_sensors), int(samples_per_window)
         self.variant = find_variant(variant)
         self.settings = parse_settings(settings, self.action_levels)
-        self.model = GenerativeModel.from_settings(self.settings.agent, self.action_levels,
-                                                   self.settings.encoder.signal_levels)
+        self.model = GenerativeModel.from_settings(
+            self.settings.agent, self.action_levels, self.settings.encoder.signal_levels
+        )
         batch = len(self.seeds)
         n_controlled = len(self.action_levels)
         self.levels = RetainedLevels(self.action_levels, batch)
@@ -61,12 +75,13 @@ class ActiveInferencePolicy:
         self._before_reduction: dict[str, np.ndarray] = {}  # A just before model reduction, once done
         self._prelearned = False
         A = self.model.observation_model(self.seeds)
-        self._arrays = dict(
-            A=A, pA=self.model.observation_prior(A),
-            B=[np.broadcast_to(b, (batch,) + b.shape).copy() for b in self.model.transition_model()],
-            C=[np.broadcast_to(c, (batch,) + c.shape).copy() for c in self.model.preferences()],
-            D=[np.broadcast_to(d, (batch,) + d.shape).copy() for d in self.model.initial_beliefs()],
-        )
+        self._arrays = {
+            "A": A,
+            "pA": self.model.observation_prior(A),
+            "B": [np.broadcast_to(b, (batch,) + b.shape).copy() for b in self.model.transition_model()],
+            "C": [np.broadcast_to(c, (batch,) + c.shape).copy() for c in self.model.preferences()],
+            "D": [np.broadcast_to(d, (batch,) + d.shape).copy() for d in self.model.initial_beliefs()],
+        }
         reduction = self.settings.schedule.model_reduction
         concentration = reduction.prior_concentration if reduction else 1.0
         self._pD = [np.full((batch, f.n_states), concentration) for f in self.model.factors]
@@ -89,25 +104,32 @@ class ActiveInferencePolicy:
         windows = np.asarray(windows, dtype=float)
         expected = (len(self.seeds), self.samples_per_window, self.n_sensors)
         if windows.ndim != 4 or windows.shape[1:] != expected:
-            raise ValueError(f"prelearn: expected windows (T, {expected[0]}, {expected[1]}, {expected[2]}), got {windows.shape}")
+            raise ValueError(
+                f"prelearn: expected windows (T, {expected[0]}, {expected[1]}, {expected[2]}), got {windows.shape}"
+            )
         actions = np.asarray(actions)
         if actions.shape != windows.shape[:2] + (self._n_controlled,):
-            raise ValueError(f"prelearn: expected actions {windows.shape[:2] + (self._n_controlled,)} "
-                             f"(T, B, F) for windows {windows.shape}, got {actions.shape}")
+            raise ValueError(
+                f"prelearn: expected actions {windows.shape[:2] + (self._n_controlled,)} "
+                f"(T, B, F) for windows {windows.shape}, got {actions.shape}"
+            )
         # the encoder is fitted on the windows alone: actions only vary the responses it sees
         per_seed = np.swapaxes(windows, 0, 1)  # (B, T, N_l, N_s)
         encoder = self.settings.encoder
         self.standardizer = ChannelStandardizer().fit(per_seed)
         standardized = self.standardizer.transform(per_seed)
-        self.reservoir = EchoStateReservoir(encoder.reservoir_size, encoder.spectral_radius, encoder.density,
-                                            random_state=self.seeds).fit(standardized)
+        self.reservoir = EchoStateReservoir(
+            encoder.reservoir_size, encoder.spectral_radius, encoder.density, random_state=self.seeds
+        ).fit(standardized)
         features = self.reservoir.transform(standardized)
         slots = self.settings.agent.context_slots
-        self.clusters = ContextClusters(slots, encoder.kmeans_batch_size, encoder.kmeans_n_init,
-                                        random_state=self.seeds).fit(features)
+        self.clusters = ContextClusters(
+            slots, encoder.kmeans_batch_size, encoder.kmeans_n_init, random_state=self.seeds
+        ).fit(features)
         assigned = self.clusters.predict(features)
-        self.signal_norm = SignalNormLevels(encoder.signal_levels, encoder.lower_percentile,
-                                            encoder.upper_percentile).fit(signal_energy(per_seed), assigned, slots)
+        self.signal_norm = SignalNormLevels(
+            encoder.signal_levels, encoder.lower_percentile, encoder.upper_percentile
+        ).fit(signal_energy(per_seed), assigned, slots)
         self._prelearned = True
 
     def act(self, windows: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -116,7 +138,9 @@ class ActiveInferencePolicy:
         windows = np.asarray(windows, dtype=float)
         batch = len(self.seeds)
         if windows.shape != (batch, self.samples_per_window, self.n_sensors):
-            raise ValueError(f"act: expected windows ({batch}, {self.samples_per_window}, {self.n_sensors}), got {windows.shape}")
+            raise ValueError(
+                f"act: expected windows ({batch}, {self.samples_per_window}, {self.n_sensors}), got {windows.shape}"
+            )
         actions = self._check_actions(np.asarray(actions), "act")
         cluster, level, energy = self.encode(windows)
         reduced_actions = self.levels.to_reduced(actions, self.seeds, [f.name for f in self.model.factors])
@@ -125,8 +149,9 @@ class ActiveInferencePolicy:
         ]
         result = self._step(observations, reduced_actions)
         self.steps_done += 1
-        report = step_report(self.model, self.levels, self.variant, result, self._policies(),
-                             cluster, level, energy, actions)
+        report = step_report(
+            self.model, self.levels, self.variant, result, self._policies(), cluster, level, energy, actions
+        )
         reduction = self.settings.schedule.model_reduction
         if reduction and not self.reduced and self.steps_done == reduction.step:
             self._reduce(reduction)
@@ -165,9 +190,18 @@ class ActiveInferencePolicy:
         from agent.aif_step import build_agent
 
         a = self._arrays
-        self._agent = build_agent(a["A"], a["pA"], a["B"], a["C"], a["D"], self.model.A_dependencies,
-                                  self.variant, self.settings.agent.gamma,
-                                  self.settings.agent.inference_iterations, len(self.seeds))
+        self._agent = build_agent(
+            a["A"],
+            a["pA"],
+            a["B"],
+            a["C"],
+            a["D"],
+            self.model.A_dependencies,
+            self.variant,
+            self.settings.agent.gamma,
+            self.settings.agent.inference_iterations,
+            len(self.seeds),
+        )
 
     def _step(self, observations: list[np.ndarray], reduced_actions: np.ndarray):
         import jax.numpy as jnp
@@ -179,12 +213,17 @@ class ActiveInferencePolicy:
         keys = self._next_keys()
         reduction = self.settings.schedule.model_reduction
         result = step(
-            self._agent, [jnp.asarray(q, jnp.float32) for q in self._qs], jnp.asarray(actions_full),
-            jnp.asarray(self.steps_done == 0), [jnp.asarray(o) for o in observations],
-            [jnp.asarray(p, jnp.float32) for p in self._pD], keys,
+            self._agent,
+            [jnp.asarray(q, jnp.float32) for q in self._qs],
+            jnp.asarray(actions_full),
+            jnp.asarray(self.steps_done == 0),
+            [jnp.asarray(o) for o in observations],
+            [jnp.asarray(p, jnp.float32) for p in self._pD],
+            keys,
             jnp.asarray(self.settings.agent.learning_rate, jnp.float32),
             jnp.asarray(reduction.initial_state_learning_rate if reduction else 1.0, jnp.float32),
-            variant=self.variant, exact_novelty=self.settings.agent.parameter_info_gain == "exact",
+            variant=self.variant,
+            exact_novelty=self.settings.agent.parameter_info_gain == "exact",
         )
         self._agent = result.agent
         self._qs = [np.asarray(q) for q in result.qs]
@@ -202,23 +241,39 @@ class ActiveInferencePolicy:
 
         from agent.aif_step import plan
 
-        *_, action = plan(self._agent, [jnp.asarray(q, jnp.float32) for q in self._qs], self._next_keys(),
-                          variant=self.variant, exact_novelty=self.settings.agent.parameter_info_gain == "exact")
+        *_, action = plan(
+            self._agent,
+            [jnp.asarray(q, jnp.float32) for q in self._qs],
+            self._next_keys(),
+            variant=self.variant,
+            exact_novelty=self.settings.agent.parameter_info_gain == "exact",
+        )
         return np.asarray(action)[:, : self._n_controlled]
 
     def _reduce(self, reduction) -> None:
         f = self.model.factor_index(reduction.factor)
-        kept, _ = best_reduction(self._pD[f], reduction.remove, reduction.prior_concentration,
-                                 reduction.removed_concentration)
+        kept, _ = best_reduction(
+            self._pD[f], reduction.remove, reduction.prior_concentration, reduction.removed_concentration
+        )
         current = {k: [np.asarray(x) for x in getattr(self._agent, k)] for k in ("A", "pA", "B", "D")}
         # kept for the before/after figures (Fig. 4d): snapshot() reports them from now on
-        self._before_reduction = {f"A_{m.name}_before_reduction": self.levels.expand(a, list(m.factors), offset=2)
-                                  for m, a in zip(self.model.modalities, current["A"])}
+        self._before_reduction = {
+            f"A_{m.name}_before_reduction": self.levels.expand(a, list(m.factors), offset=2)
+            for m, a in zip(self.model.modalities, current["A"])
+        }
         A, pA, B, D, self._qs, self._pD = prune_factor(
-            f, kept, current["A"], current["pA"], self.model.A_dependencies, current["B"], current["D"],
-            self._qs, self._pD)
+            f,
+            kept,
+            current["A"],
+            current["pA"],
+            self.model.A_dependencies,
+            current["B"],
+            current["D"],
+            self._qs,
+            self._pD,
+        )
         self.levels.keep(f, kept)
-        self._arrays = dict(A=A, pA=pA, B=B, C=[np.asarray(c) for c in self._agent.C], D=D)
+        self._arrays = {"A": A, "pA": pA, "B": B, "C": [np.asarray(c) for c in self._agent.C], "D": D}
         self.reduced = True
         self._build_agent()
 

@@ -11,7 +11,7 @@ inside a ``lax.map`` over seeds), not a Python loop over seeds and samples.
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -38,14 +38,19 @@ class EchoStateReservoir:
     ``transform(windows)`` returns the features ``(B, W, N_n)``.
     """
 
-    def __init__(self, n_neurons: int = 400, spectral_radius: float = 0.9, density: float = 0.1,
-                 random_state: int | Sequence[int] = 0):
+    def __init__(
+        self,
+        n_neurons: int = 400,
+        spectral_radius: float = 0.9,
+        density: float = 0.1,
+        random_state: int | Sequence[int] = 0,
+    ):
         self.n_neurons = n_neurons
         self.spectral_radius = spectral_radius
         self.density = density
         self.random_state = random_state
 
-    def fit(self, windows: np.ndarray) -> "EchoStateReservoir":
+    def fit(self, windows: np.ndarray) -> EchoStateReservoir:
         windows = np.asarray(windows)
         seeds = _random_states(self.random_state)
         if windows.ndim != 4 or windows.shape[0] != len(seeds):
@@ -86,8 +91,9 @@ class EchoStateReservoir:
         windows = self._check(windows, "states")
         if initial_state is None:
             initial_state = np.zeros(windows.shape[:2] + (self.n_neurons,), np.float32)
-        return np.asarray(_trajectory(windows, np.asarray(initial_state, np.float32),
-                                      self.input_weights_, self.recurrent_weights_))
+        return np.asarray(
+            _trajectory(windows, np.asarray(initial_state, np.float32), self.input_weights_, self.recurrent_weights_)
+        )
 
     def transform(self, windows: np.ndarray) -> np.ndarray:
         windows = self._check(windows, "transform")

@@ -11,8 +11,9 @@ The full schema, with both case studies written out, is in ``docs/agent.md``.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 CONTEXT_FACTOR = "context"
 CLUSTER_MODALITY = "context_cluster"
@@ -116,8 +117,9 @@ def _non_negative_int(where: str, value: Any) -> int:
     return value
 
 
-def _number(where: str, value: Any, low: float | None = None, high: float | None = None,
-            low_open: bool = False) -> float:
+def _number(
+    where: str, value: Any, low: float | None = None, high: float | None = None, low_open: bool = False
+) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise _fail(where, "a number", value)
     value = float(value)
@@ -166,7 +168,9 @@ def _encoder(section: Mapping[str, Any]) -> EncoderSettings:
         raise _fail("encoder.upper_percentile", f"a percentile above encoder.lower_percentile = {lower}", upper)
     return EncoderSettings(
         reservoir_size=_positive_int("encoder.reservoir_size", s.get("reservoir_size", d.reservoir_size)),
-        spectral_radius=_number("encoder.spectral_radius", s.get("spectral_radius", d.spectral_radius), 0.0, low_open=True),
+        spectral_radius=_number(
+            "encoder.spectral_radius", s.get("spectral_radius", d.spectral_radius), 0.0, low_open=True
+        ),
         density=_number("encoder.density", s.get("density", d.density), 0.0, 1.0, low_open=True),
         signal_levels=_positive_int("encoder.signal_levels", s.get("signal_levels", d.signal_levels)),
         lower_percentile=lower,
@@ -192,7 +196,11 @@ def _agent(section: Mapping[str, Any], action_levels: tuple[int, ...]) -> AgentS
     s = dict(section)
     n_factors = len(action_levels)
     names = s.get("controlled_factors")
-    names = _names("agent.controlled_factors", names) if names is not None else tuple(f"action_{i}" for i in range(n_factors))
+    names = (
+        _names("agent.controlled_factors", names)
+        if names is not None
+        else tuple(f"action_{i}" for i in range(n_factors))
+    )
     if len(names) != n_factors:
         raise _fail("agent.controlled_factors", f"one name per action factor ({n_factors})", list(names))
     if CONTEXT_FACTOR in names:
@@ -232,7 +240,9 @@ def _agent(section: Mapping[str, Any], action_levels: tuple[int, ...]) -> AgentS
     preferences = {m: _preference(f"agent.preferences.{m}", v) for m, v in preferences_in.items()}
     return AgentSettings(
         context_slots=slots,
-        context_persistence=_number("agent.context_persistence", s.get("context_persistence", d.context_persistence), 0.0, 1.0),
+        context_persistence=_number(
+            "agent.context_persistence", s.get("context_persistence", d.context_persistence), 0.0, 1.0
+        ),
         controlled_factors=names,
         initial_levels=tuple(initial),
         initial_context=initial_context,
@@ -240,13 +250,22 @@ def _agent(section: Mapping[str, Any], action_levels: tuple[int, ...]) -> AgentS
         modality_dependencies=dependencies,
         preferences=preferences,
         learning_rate=_number("agent.learning_rate", s.get("learning_rate", d.learning_rate), 0.0, 1.0),
-        prior_noise_variance=_number("agent.prior_noise_variance", s.get("prior_noise_variance", d.prior_noise_variance), 0.0),
-        prior_concentration=_number("agent.prior_concentration", s.get("prior_concentration", d.prior_concentration), 0.0, low_open=True),
-        initial_prior_amplitude=_number("agent.initial_prior_amplitude", s.get("initial_prior_amplitude", d.initial_prior_amplitude), 0.0),
+        prior_noise_variance=_number(
+            "agent.prior_noise_variance", s.get("prior_noise_variance", d.prior_noise_variance), 0.0
+        ),
+        prior_concentration=_number(
+            "agent.prior_concentration", s.get("prior_concentration", d.prior_concentration), 0.0, low_open=True
+        ),
+        initial_prior_amplitude=_number(
+            "agent.initial_prior_amplitude", s.get("initial_prior_amplitude", d.initial_prior_amplitude), 0.0
+        ),
         gamma=_number("agent.gamma", s.get("gamma", d.gamma), 0.0, low_open=True),
-        inference_iterations=_positive_int("agent.inference_iterations", s.get("inference_iterations", d.inference_iterations)),
-        parameter_info_gain=_choice("agent.parameter_info_gain", s.get("parameter_info_gain", d.parameter_info_gain),
-                                    ("exact", "spm")),
+        inference_iterations=_positive_int(
+            "agent.inference_iterations", s.get("inference_iterations", d.inference_iterations)
+        ),
+        parameter_info_gain=_choice(
+            "agent.parameter_info_gain", s.get("parameter_info_gain", d.parameter_info_gain), ("exact", "spm")
+        ),
     )
 
 
@@ -269,9 +288,15 @@ def _model_reduction(value: Any, agent: AgentSettings, action_levels: tuple[int,
         step=_positive_int(f"{where}.step", value["step"]),
         factor=factor,
         remove=remove,
-        initial_state_learning_rate=_number(f"{where}.initial_state_learning_rate", value.get("initial_state_learning_rate", 1.0), 0.0, low_open=True),
-        prior_concentration=_number(f"{where}.prior_concentration", value.get("prior_concentration", 1.0), 0.0, low_open=True),
-        removed_concentration=_number(f"{where}.removed_concentration", value.get("removed_concentration", 1e-3), 0.0, low_open=True),
+        initial_state_learning_rate=_number(
+            f"{where}.initial_state_learning_rate", value.get("initial_state_learning_rate", 1.0), 0.0, low_open=True
+        ),
+        prior_concentration=_number(
+            f"{where}.prior_concentration", value.get("prior_concentration", 1.0), 0.0, low_open=True
+        ),
+        removed_concentration=_number(
+            f"{where}.removed_concentration", value.get("removed_concentration", 1e-3), 0.0, low_open=True
+        ),
     )
 
 

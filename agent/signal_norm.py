@@ -35,7 +35,7 @@ class SignalNormLevels:
         self.lower_percentile = lower_percentile
         self.upper_percentile = upper_percentile
 
-    def fit(self, energy: np.ndarray, clusters: np.ndarray, n_clusters: int) -> "SignalNormLevels":
+    def fit(self, energy: np.ndarray, clusters: np.ndarray, n_clusters: int) -> SignalNormLevels:
         energy = np.asarray(energy, dtype=float)
         clusters = np.asarray(clusters)
         if energy.ndim != 2 or clusters.shape != energy.shape:

@@ -17,7 +17,7 @@ class ChannelStandardizer:
     A channel that never varies keeps scale 1 (it would otherwise divide by zero).
     """
 
-    def fit(self, windows: np.ndarray) -> "ChannelStandardizer":
+    def fit(self, windows: np.ndarray) -> ChannelStandardizer:
         windows = _as_windows(windows, "ChannelStandardizer.fit")
         self.mean_ = windows.mean(axis=(1, 2))
         scale = windows.std(axis=(1, 2))

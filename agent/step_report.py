@@ -14,14 +14,25 @@ from agent.metrics import observation_model_entropy
 from agent.variants import Variant
 
 
-def step_report(model: GenerativeModel, levels: RetainedLevels, variant: Variant, result, policies: np.ndarray,
-                cluster: np.ndarray, signal_level: np.ndarray, energy: np.ndarray,
-                actions: np.ndarray) -> dict[str, np.ndarray]:
+def step_report(
+    model: GenerativeModel,
+    levels: RetainedLevels,
+    variant: Variant,
+    result,
+    policies: np.ndarray,
+    cluster: np.ndarray,
+    signal_level: np.ndarray,
+    energy: np.ndarray,
+    actions: np.ndarray,
+) -> dict[str, np.ndarray]:
     """``result`` is the agent step's output; ``policies`` ``(P, F)`` its policies in reduced levels."""
     batch = cluster.shape[0]
     n_controlled = len(levels.action_levels)
-    report = {"obs_context_cluster": cluster.astype(np.int64), "obs_signal_norm": signal_level.astype(np.int64),
-              "signal_energy": energy}
+    report = {
+        "obs_context_cluster": cluster.astype(np.int64),
+        "obs_signal_norm": signal_level.astype(np.int64),
+        "signal_energy": energy,
+    }
     for modality in model.modalities[2:]:
         report[f"obs_{modality.name}"] = actions[:, model.factor_index(modality.name)].copy()
     for f, factor in enumerate(model.factors):
@@ -40,11 +51,16 @@ def step_report(model: GenerativeModel, levels: RetainedLevels, variant: Variant
         others = tuple(axis for axis in range(1, n_controlled + 1) if axis != f + 1)
         report[f"action_posterior_{model.factors[f].name}"] = grid.sum(axis=others)
 
-    terms = {"efe_utility": np.asarray(result.utility), "efe_state_info_gain": np.asarray(result.state_info_gain),
-             "efe_parameter_info_gain": np.asarray(result.parameter_info_gain)}
-    terms["efe"] = -(terms["efe_utility"] * variant.use_utility
-                     + terms["efe_state_info_gain"] * variant.use_states_info_gain
-                     + terms["efe_parameter_info_gain"] * variant.use_param_info_gain)
+    terms = {
+        "efe_utility": np.asarray(result.utility),
+        "efe_state_info_gain": np.asarray(result.state_info_gain),
+        "efe_parameter_info_gain": np.asarray(result.parameter_info_gain),
+    }
+    terms["efe"] = -(
+        terms["efe_utility"] * variant.use_utility
+        + terms["efe_state_info_gain"] * variant.use_states_info_gain
+        + terms["efe_parameter_info_gain"] * variant.use_param_info_gain
+    )
     action = np.asarray(result.action)[:, :n_controlled]
     chosen = np.argmax((policies[None] == action[:, None, :]).all(-1), axis=1)
     for name, values in terms.items():

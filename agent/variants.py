@@ -14,6 +14,7 @@ from dataclasses import dataclass
 @dataclass(frozen=True)
 class Variant:
     name: str
+    label: str  # as figures and tables name it
     use_utility: bool
     use_states_info_gain: bool
     use_param_info_gain: bool
@@ -22,11 +23,11 @@ class Variant:
 
 
 _ALL = (
-    Variant("aif", True, True, True, learn=True, random_actions=False),
-    Variant("utility_learning", True, False, False, learn=True, random_actions=False),
+    Variant("aif", "AIF", True, True, True, learn=True, random_actions=False),
+    Variant("utility_learning", "utility + learning", True, False, False, learn=True, random_actions=False),
     # its EFE terms are still computed and reported, so its beliefs can be compared
-    Variant("random_learning", True, True, True, learn=True, random_actions=True),
-    Variant("utility_only", True, False, False, learn=False, random_actions=False),
+    Variant("random_learning", "random + learning", True, True, True, learn=True, random_actions=True),
+    Variant("utility_only", "utility only", True, False, False, learn=False, random_actions=False),
 )
 
 VARIANTS: tuple[str, ...] = tuple(v.name for v in _ALL)

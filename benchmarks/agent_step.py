@@ -3,7 +3,8 @@
 Run by hand (not a test):  .venv/bin/python benchmarks/agent_step.py [--repeats 30]
 
 For each case it reports, as medians over ``--repeats`` calls after a warm-up call that
-compiles: ``prelearn`` (fitting the encoder on ``--prelearning`` windows, once), ``step`` (the jitted perception-policy-learning-action step alone),
+compiles: ``prelearn`` (fitting the encoder on ``--prelearning`` windows, once), ``step`` (the jitted
+perception-policy-learning-action step alone),
 ``encode`` (standardiser + 400-neuron reservoir + clusters + signal norm) and ``act``
 (everything the master waits for, report included). Timings on a shared machine are noisy.
 
@@ -21,15 +22,32 @@ import numpy as np
 from agent import ActiveInferencePolicy
 
 CASES = {
-    "beam": dict(action_levels=(10,), samples=10, settings={
-        "agent": {"controlled_factors": ["mass_position"],
-                  "preferences": {"signal_norm": {"scale": 1.0, "exponent": 1.0}}}}),
-    "frame": dict(action_levels=(5, 5), samples=100, settings={
-        "agent": {"controlled_factors": ["k_c", "k_b"], "initial_levels": [2, 2],
-                  "identity_observations": ["k_c", "k_b"],
-                  "preferences": {"signal_norm": {"scale": -1.0, "exponent": 1.3},
-                                  "k_c": {"scale": -1.0, "exponent": 0.6},
-                                  "k_b": {"scale": -1.0, "exponent": 0.6}}}}),
+    "beam": {
+        "action_levels": (10,),
+        "samples": 10,
+        "settings": {
+            "agent": {
+                "controlled_factors": ["mass_position"],
+                "preferences": {"signal_norm": {"scale": 1.0, "exponent": 1.0}},
+            }
+        },
+    },
+    "frame": {
+        "action_levels": (5, 5),
+        "samples": 100,
+        "settings": {
+            "agent": {
+                "controlled_factors": ["k_c", "k_b"],
+                "initial_levels": [2, 2],
+                "identity_observations": ["k_c", "k_b"],
+                "preferences": {
+                    "signal_norm": {"scale": -1.0, "exponent": 1.3},
+                    "k_c": {"scale": -1.0, "exponent": 0.6},
+                    "k_b": {"scale": -1.0, "exponent": 0.6},
+                },
+            }
+        },
+    },
 }
 
 
@@ -65,19 +83,33 @@ def bench(case: str, batch: int, repeats: int, prelearning: int) -> dict[str, fl
 
     cluster, level, _ = policy.encode(window)
     observations = [jnp.asarray(cluster), jnp.asarray(level - 1)] + [
-        jnp.asarray(state["action"][:, policy.model.factor_index(m.name)]) for m in policy.model.modalities[2:]]
+        jnp.asarray(state["action"][:, policy.model.factor_index(m.name)]) for m in policy.model.modalities[2:]
+    ]
     qs = [jnp.asarray(q, jnp.float32) for q in policy._qs]
     pD = [jnp.asarray(p, jnp.float32) for p in policy._pD]
     full_actions = jnp.zeros((batch, len(levels) + 1), int)
 
     def jitted_step():
-        result = step(policy._agent, qs, full_actions, jnp.asarray(False), observations, pD,
-                      policy._next_keys(), jnp.asarray(0.6), jnp.asarray(1.0), variant=policy.variant)
+        result = step(
+            policy._agent,
+            qs,
+            full_actions,
+            jnp.asarray(False),
+            observations,
+            pD,
+            policy._next_keys(),
+            jnp.asarray(0.6),
+            jnp.asarray(1.0),
+            variant=policy.variant,
+        )
         result.action.block_until_ready()
 
-    return {"prelearn": prelearn_seconds, "step": _median_seconds(jitted_step, repeats),
-            "encode": _median_seconds(lambda: policy.encode(window), repeats),
-            "act": _median_seconds(act, repeats)}
+    return {
+        "prelearn": prelearn_seconds,
+        "step": _median_seconds(jitted_step, repeats),
+        "encode": _median_seconds(lambda: policy.encode(window), repeats),
+        "act": _median_seconds(act, repeats),
+    }
 
 
 def main() -> None:
@@ -87,12 +119,18 @@ def main() -> None:
     parser.add_argument("--batches", default="1,64")
     parser.add_argument("--cases", default="beam,frame")
     args = parser.parse_args()
-    print(f"{'case':6} {'batch':>5} {'step ms':>9} {'encode ms':>10} {'act ms':>8} {'prelearn s':>11}  (T = {args.prelearning})")
+    print(
+        f"{'case':6} {'batch':>5} {'step ms':>9} {'encode ms':>10} {'act ms':>8} {'prelearn s':>11}"
+        f"  (T = {args.prelearning})"
+    )
     for case in args.cases.split(","):
         for batch in (int(b) for b in args.batches.split(",")):
             t = bench(case, batch, args.repeats, args.prelearning)
-            print(f"{case:6} {batch:5d} {1e3 * t['step']:9.2f} {1e3 * t['encode']:10.2f} {1e3 * t['act']:8.2f} "
-                  f"{t['prelearn']:11.1f}", flush=True)
+            print(
+                f"{case:6} {batch:5d} {1e3 * t['step']:9.2f} {1e3 * t['encode']:10.2f} {1e3 * t['act']:8.2f} "
+                f"{t['prelearn']:11.1f}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

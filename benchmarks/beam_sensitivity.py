@@ -49,18 +49,33 @@ def main() -> None:
         case_dir.mkdir(parents=True, exist_ok=True)
         experiment = case_dir / "experiment.toml"
         experiment.write_text(toml_writer.dumps(document))
-        run_sweep(experiment, list(range(args.seeds)), args.agents.split(","), case_dir / "sweep", args.batch_size,
-                  progress=False)
+        run_sweep(
+            experiment,
+            list(range(args.seeds)),
+            args.agents.split(","),
+            case_dir / "sweep",
+            args.batch_size,
+            progress=False,
+        )
         report = json.loads((build_report(case_dir / "sweep", case_dir / "report") / "report.json").read_text())
         for agent, table in report["agents"].items():
-            rows.append((value, agent, table[report["score"]], table["J_H"],
-                         report["comparisons"].get("utility_learning", {}).get("score") if agent == "aif" else None))
+            rows.append(
+                (
+                    value,
+                    agent,
+                    table[report["score"]],
+                    table["J_H"],
+                    report["comparisons"].get("utility_learning", {}).get("score") if agent == "aif" else None,
+                )
+            )
     print(f"| {args.setting} | agent | J_E | J_H (nats) | AIF vs utility+learning (J_E) |")
     print("| --- | --- | --- | --- | --- |")
     for value, agent, score, entropy, comparison in rows:
-        versus = (f"{comparison['aif_over_other_minus_1']:+.1%} (p={comparison['p']:.2g})" if comparison else "")
-        print(f"| {value} | {agent} | {score['mean']:.3f} [{score['ci95'][0]:.3f}, {score['ci95'][1]:.3f}] "
-              f"| {entropy['mean']:.3f} [{entropy['ci95'][0]:.3f}, {entropy['ci95'][1]:.3f}] | {versus} |")
+        versus = f"{comparison['aif_over_other_minus_1']:+.1%} (p={comparison['p']:.2g})" if comparison else ""
+        print(
+            f"| {value} | {agent} | {score['mean']:.3f} [{score['ci95'][0]:.3f}, {score['ci95'][1]:.3f}] "
+            f"| {entropy['mean']:.3f} [{entropy['ci95'][0]:.3f}, {entropy['ci95'][1]:.3f}] | {versus} |"
+        )
 
 
 if __name__ == "__main__":

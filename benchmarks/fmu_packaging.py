@@ -36,8 +36,10 @@ def main() -> None:
                 started = time.perf_counter()
                 build_fmu(rom, identifier, out)
                 times.append(time.perf_counter() - started)
-            print(f"{identifier}: {rom.n_modes} modes, packaging median {statistics.median(times):.2f} s "
-                  f"(min {min(times):.2f}, max {max(times):.2f}, {args.repeats} runs)")
+            print(
+                f"{identifier}: {rom.n_modes} modes, packaging median {statistics.median(times):.2f} s "
+                f"(min {min(times):.2f}, max {max(times):.2f}, {args.repeats} runs)"
+            )
         if args.full:
             cogmech = Path(sys.executable).with_name("cogmech")
             for structure in ("beam", "frame"):

@@ -30,8 +30,7 @@ def main() -> None:
         vr = {v.name: v.valueReference for v in md.modelVariables}
         outputs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
         with tempfile.TemporaryDirectory() as unzipped:
-            slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(path, unzipdir=unzipped),
-                              modelIdentifier=identifier)
+            slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(path, unzipdir=unzipped), modelIdentifier=identifier)
             slave.instantiate()
             slave.setupExperiment(startTime=0.0)
             slave.enterInitializationMode()
@@ -47,8 +46,10 @@ def main() -> None:
                 times.append(time.perf_counter() - started)
             slave.terminate()
             slave.freeInstance()
-        print(f"{identifier}: {statistics.median(times) * 1e3:.2f} ms per window of {samples} samples "
-              f"(median of {args.windows})")
+        print(
+            f"{identifier}: {statistics.median(times) * 1e3:.2f} ms per window of {samples} samples "
+            f"(median of {args.windows})"
+        )
 
 
 if __name__ == "__main__":

@@ -136,8 +136,10 @@ def main() -> None:
 
     frame = [frame_row(h, degree) for h, degree in frame_cases]
     finest = frame[-1]
-    print("\nframe (relative to the finest model, "
-          f"h = {finest['mesh_size_m']} m, degree {finest['degree']}, {finest['dofs']} DOFs)")
+    print(
+        "\nframe (relative to the finest model, "
+        f"h = {finest['mesh_size_m']} m, degree {finest['degree']}, {finest['dofs']} DOFs)"
+    )
     print("| h (m) | degree | DOFs | f1, f2 (Hz) | in-plane f1, f2 (Hz) | 10 Hz amplitude / finest (q_L, q_D, q_R) |")
     print("|---|---|---|---|---|---|")
     main_sensor = [(0, 0), (1, 1), (2, 2)]  # (sensor, load): left column for q_L, beam for q_D, right column for q_R
@@ -149,7 +151,8 @@ def main() -> None:
             f"| {row['mesh_size_m']} | {row['degree']} | {row['dofs']} | "
             f"{row['frequencies_hz'][0]:.2f}, {row['frequencies_hz'][1]:.2f} | "
             f"{row['in_plane_frequencies_hz'][0]:.2f}, {row['in_plane_frequencies_hz'][1]:.2f} | "
-            + ", ".join(f"{r:.3f}" for r in ratios) + " |",
+            + ", ".join(f"{r:.3f}" for r in ratios)
+            + " |",
             flush=True,
         )
     if args.out:

@@ -48,8 +48,22 @@ def main() -> int:
         for repeat in range(args.repeats):
             run_dir = out / f"{case}-{repeat}"
             start = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "cosim.cli", "run", str(experiment), "--seeds", args.seeds,
-                            "--out", str(run_dir), "--no-progress"], check=True, stdout=subprocess.DEVNULL)
+            subprocess.run(
+                [
+                    sys.executable,
+                    "-m",
+                    "cosim.cli",
+                    "run",
+                    str(experiment),
+                    "--seeds",
+                    args.seeds,
+                    "--out",
+                    str(run_dir),
+                    "--no-progress",
+                ],
+                check=True,
+                stdout=subprocess.DEVNULL,
+            )
             process_seconds.append(time.perf_counter() - start)
             summary = json.loads((run_dir / "summary.json").read_text())
             for key in KEYS:
@@ -63,10 +77,12 @@ def main() -> int:
             **{f"{key}_range": [min(values), max(values)] for key, values in samples.items()},
         }
         r = report[case]
-        print(f"{case}: {interactions} interactions x {seeds} seeds, median of {args.repeats}: "
-              f"wall {r['wall_seconds_median']:.2f} s (process {r['process_seconds_median']:.2f} s incl. start-up), "
-              f"inside FMUs {r['fmu_seconds_median']:.2f} s, master {r['master_seconds_median']:.2f} s "
-              f"(of which step log {r['log_seconds_median']:.2f} s), policy {r['policy_seconds_median']:.3f} s")
+        print(
+            f"{case}: {interactions} interactions x {seeds} seeds, median of {args.repeats}: "
+            f"wall {r['wall_seconds_median']:.2f} s (process {r['process_seconds_median']:.2f} s incl. start-up), "
+            f"inside FMUs {r['fmu_seconds_median']:.2f} s, master {r['master_seconds_median']:.2f} s "
+            f"(of which step log {r['log_seconds_median']:.2f} s), policy {r['policy_seconds_median']:.3f} s"
+        )
     (out / "benchmark.json").write_text(json.dumps(report, indent=2) + "\n")
     print(f"details: {out / 'benchmark.json'}")
     return 0

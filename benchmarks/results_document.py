@@ -25,9 +25,18 @@ from cosim.report import build_report
 
 REPO = Path(__file__).resolve().parents[1]
 CASES = ("pinball_beam", "pinball_beam_reserve_bmr", "pinball_beam_strain", "portal_frame")
-FIGURES = ("temporal_cross_entropy", "temporal_score", "violin_cross_entropy", "violin_score",
-           "a_entropy_context_cluster", "a_entropy_signal_norm", "perception_action", "observation_model_first",
-           "observation_model_last", "observation_model_reduction")
+FIGURES = (
+    "temporal_cross_entropy",
+    "temporal_score",
+    "violin_cross_entropy",
+    "violin_score",
+    "a_entropy_context_cluster",
+    "a_entropy_signal_norm",
+    "perception_action",
+    "observation_model_first",
+    "observation_model_last",
+    "observation_model_reduction",
+)
 SINGLE_RUN_FIGURES = ("reservoir_space", "observation_model_reduction")
 
 
@@ -66,7 +75,7 @@ def main() -> None:
         pattern = re.compile(rf"<!-- generated: {case} -->.*?<!-- end: {case} -->", re.S)
         if not pattern.search(document):
             raise SystemExit(f"{args.document}: no <!-- generated: {case} --> ... <!-- end: {case} --> block")
-        document = pattern.sub(lambda _: block, document)
+        document = pattern.sub(lambda _, block=block: block, document)
         print(f"{case}: {report['seeds']} seeds, report in {out}")
     args.document.write_text(document)
 

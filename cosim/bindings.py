@@ -32,6 +32,7 @@ SETTABLE = {"input", "parameter"}
 class FixedStepWarning(UserWarning):
     """An FMU without variable communication step size is stepped by another step than its default."""
 
+
 READABLE = {"output", "local"}
 
 
@@ -156,17 +157,26 @@ def bind(experiment: Experiment, source: str | Path) -> Bindings:
     step = experiment.window.step or _default_step(fmus, source)
     for fmu in fmus:
         declared = default_step_size(fmu.description)
-        if declared and not fmu.description.coSimulation.canHandleVariableCommunicationStepSize and abs(
-            declared - step
-        ) > 1e-12 * declared:
+        if (
+            declared
+            and not fmu.description.coSimulation.canHandleVariableCommunicationStepSize
+            and abs(declared - step) > 1e-12 * declared
+        ):
             warnings.warn(
                 f"{fmu.path}: declares a fixed communication step ({declared} s, "
                 f"canHandleVariableCommunicationStepSize=false) but the experiment steps it by {step} s",
                 FixedStepWarning,
                 stacklevel=2,
             )
-    return Bindings(tuple(fmus), tuple(connections), tuple(actions), tuple(contexts), tuple(sensors), step,
-                    experiment.window.samples)
+    return Bindings(
+        tuple(fmus),
+        tuple(connections),
+        tuple(actions),
+        tuple(contexts),
+        tuple(sensors),
+        step,
+        experiment.window.samples,
+    )
 
 
 class _Lookup:

@@ -96,9 +96,16 @@ def trajectories(log, agent: str, spec: MetricSpec, n_contexts: int, action_name
         score = level
     entropy = {c.removeprefix("a_entropy_"): grid(c) for c in rows.columns if c.startswith("a_entropy_")}
     return AgentTrajectories(
-        agent=agent, seeds=seeds, context=context, context_beliefs=beliefs, signal_level=level, score=score,
+        agent=agent,
+        seeds=seeds,
+        context=context,
+        context_beliefs=beliefs,
+        signal_level=level,
+        score=score,
         cross_entropy=metrics.contextual_cross_entropy(beliefs, context, n_contexts),
-        actions=actions, action_values=values, a_entropy=entropy,
+        actions=actions,
+        action_values=values,
+        a_entropy=entropy,
         cluster=grid("obs_context_cluster").astype(int) if "obs_context_cluster" in rows.columns else None,
     )
 

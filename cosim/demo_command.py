@@ -18,10 +18,14 @@ DEFAULT_EXPERIMENT = REPO / "examples" / "pinball_beam.toml"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--fmu-dir", default=str(REPO / "build" / "fmus"),
-                        help="where `cogmech build` put the FMUs (default: build/fmus)")
-    parser.add_argument("--experiment", default=str(DEFAULT_EXPERIMENT),
-                        help="experiment file (default: examples/pinball_beam.toml)")
+    parser.add_argument(
+        "--fmu-dir",
+        default=str(REPO / "build" / "fmus"),
+        help="where `cogmech build` put the FMUs (default: build/fmus)",
+    )
+    parser.add_argument(
+        "--experiment", default=str(DEFAULT_EXPERIMENT), help="experiment file (default: examples/pinball_beam.toml)"
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the run (default 0)")
     parser.add_argument("--out", default="runs/demo", help="run directory, replaced if it exists (default runs/demo)")
 
@@ -36,9 +40,11 @@ def validation_summary(fmu_dir: Path) -> list[str]:
         report = json.loads(path.read_text())
         error = report["max_relative_error"]
         errors = ", ".join(f"{k} {v:.2%}" for k, v in error.items()) if isinstance(error, dict) else f"{error:.2%}"
-        lines.append(f"{name}.fmu: {report['dofs']} DOFs -> {report['modes']} modes; max ROM-vs-FOM error {errors} "
-                     f"(tolerance {report['tolerance']:.1%}): {'passed' if report['passed'] else 'FAILED'}; "
-                     f"built in {report['build_seconds']['total']:.1f} s")
+        lines.append(
+            f"{name}.fmu: {report['dofs']} DOFs -> {report['modes']} modes; max ROM-vs-FOM error {errors} "
+            f"(tolerance {report['tolerance']:.1%}): {'passed' if report['passed'] else 'FAILED'}; "
+            f"built in {report['build_seconds']['total']:.1f} s"
+        )
     return lines
 
 
@@ -72,11 +78,15 @@ def run(args: argparse.Namespace) -> int:
     report = json.loads((report_dir / "report.json").read_text())
     scores = report["agents"][summary["policy"]]
     score = report["score"]
-    print(f"{summary['steps']} interactions in {time.perf_counter() - started:.0f} s "
-          f"({summary['fmu_seconds']:.1f} s inside the FMU, {summary['policy_seconds']:.1f} s in the agent)")
-    print(f"{score} = {scores[score]['mean']:.2f} (last 100 steps {scores[score + '_final']['mean']:.2f}), "
-          f"contextual cross-entropy J_H = {scores['J_H']['mean']:.3f} nats "
-          f"(uniform belief: {__import__('math').log(len(document['context']['values'])):.3f})")
+    print(
+        f"{summary['steps']} interactions in {time.perf_counter() - started:.0f} s "
+        f"({summary['fmu_seconds']:.1f} s inside the FMU, {summary['policy_seconds']:.1f} s in the agent)"
+    )
+    print(
+        f"{score} = {scores[score]['mean']:.2f} (last 100 steps {scores[score + '_final']['mean']:.2f}), "
+        f"contextual cross-entropy J_H = {scores['J_H']['mean']:.3f} nats "
+        f"(uniform belief: {__import__('math').log(len(document['context']['values'])):.3f})"
+    )
     print(f"run directory: {run_dir}")
     print(f"perception-action figure: {report_dir / report['figures'].get('perception_action', '')}")
     print(f"summary: {report_dir / 'report.md'}")

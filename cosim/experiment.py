@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import tomllib
 from pathlib import Path
-from typing import Any, Union, get_args
+from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from agent.validation import problems
 from cosim.toml_writer import dumps as toml_dumps
 
-Scalar = Union[bool, int, float]  # bool first: TOML true must stay a bool
+Scalar = bool | int | float  # bool first: TOML true must stay a bool
 
 
 class ExperimentError(ValueError):
@@ -184,53 +185,8 @@ def parse_experiment(raw: dict[str, Any], source: str) -> Experiment:
 
 def _describe(error: ValidationError, source: str) -> str:
     lines = [f"{source}: {error.error_count()} problem(s) in the experiment file:"]
-    for problem in error.errors():
-        key = _key(problem["loc"])
-        message = problem["msg"].removeprefix("Value error, ")
-        if problem["type"] == "extra_forbidden":
-            allowed = _allowed_keys(problem["loc"][:-1])
-            message = f"unknown key; expected one of: {', '.join(allowed)}" if allowed else "unknown key"
-        elif problem["type"] == "missing":
-            message = "missing; this key is required"
-        elif "input" in problem and not isinstance(problem["input"], dict):
-            message += f" (got {problem['input']!r})"
-        lines.append(f"  {key or '(top level)'}: {message}")
+    lines += [f"  {line}" for line in problems(error, Experiment)]
     return "\n".join(lines)
-
-
-def _key(loc: tuple) -> str:
-    key = ""
-    for part in loc:
-        if isinstance(part, int):
-            key += f"[{part}]"
-        elif part in ("bool", "int", "float"):  # pydantic's union branch names, not keys
-            continue
-        else:
-            key += f".{part}" if key else str(part)
-    return key
-
-
-def _allowed_keys(loc: tuple) -> list[str]:
-    model: Any = Experiment
-    for part in loc:
-        if isinstance(part, int) or not (isinstance(model, type) and issubclass(model, BaseModel)):
-            continue
-        if part not in model.model_fields:
-            return []
-        model = _inner_model(model.model_fields[part].annotation)
-    if isinstance(model, type) and issubclass(model, BaseModel):
-        return [field.alias or name for name, field in model.model_fields.items()]
-    return []
-
-
-def _inner_model(annotation: Any) -> Any:
-    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-        return annotation
-    for argument in get_args(annotation):
-        found = _inner_model(argument)
-        if found is not None:
-            return found
-    return None
 
 
 def resolved_document(experiment: Experiment) -> str:

@@ -14,10 +14,20 @@ import numpy as np
 
 from agent import metrics
 
-AGENT_COLOURS = {"aif": "tab:blue", "utility_learning": "tab:orange", "random_learning": "tab:green",
-                 "utility_only": "tab:red", "random": "tab:gray"}
-AGENT_LABELS = {"aif": "AIF", "utility_learning": "utility + learning", "random_learning": "random + learning",
-                "utility_only": "utility only", "random": "random"}
+AGENT_COLOURS = {
+    "aif": "tab:blue",
+    "utility_learning": "tab:orange",
+    "random_learning": "tab:green",
+    "utility_only": "tab:red",
+    "random": "tab:gray",
+}
+AGENT_LABELS = {
+    "aif": "AIF",
+    "utility_learning": "utility + learning",
+    "random_learning": "random + learning",
+    "utility_only": "utility only",
+    "random": "random",
+}
 
 
 def _pyplot():
@@ -36,22 +46,39 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def perception_action(path: Path, context: np.ndarray, context_names: list[str], context_beliefs: np.ndarray,
-                      signal_level: np.ndarray, action_posteriors: dict[str, np.ndarray],
-                      actions: dict[str, np.ndarray], action_levels: dict[str, list[float]],
-                      title: str = "", reduction_step: int | None = None) -> Path:
+def perception_action(
+    path: Path,
+    context: np.ndarray,
+    context_names: list[str],
+    context_beliefs: np.ndarray,
+    signal_level: np.ndarray,
+    action_posteriors: dict[str, np.ndarray],
+    actions: dict[str, np.ndarray],
+    action_levels: dict[str, list[float]],
+    title: str = "",
+    reduction_step: int | None = None,
+) -> Path:
     """Fig. 3b / 4a / 5b: from bottom to top, true context, context beliefs, observed level, action posteriors."""
     plt = _pyplot()
     T = len(context)
     n_actions = len(action_posteriors)
     heights = [1.2] * n_actions + [1.0, 1.4, 0.8]
-    fig, axes = plt.subplots(len(heights), 1, figsize=(11, 1.3 * sum(heights)), sharex=True,
-                             gridspec_kw={"height_ratios": heights})
+    fig, axes = plt.subplots(
+        len(heights), 1, figsize=(11, 1.3 * sum(heights)), sharex=True, gridspec_kw={"height_ratios": heights}
+    )
     steps = np.arange(T)
     for ax, (name, posterior) in zip(axes[:n_actions], action_posteriors.items()):
         levels = action_levels[name]
-        ax.imshow(posterior.T, aspect="auto", origin="lower", cmap="Blues", vmin=0, vmax=1,
-                  extent=(-0.5, T - 0.5, -0.5, len(levels) - 0.5), interpolation="nearest")
+        ax.imshow(
+            posterior.T,
+            aspect="auto",
+            origin="lower",
+            cmap="Blues",
+            vmin=0,
+            vmax=1,
+            extent=(-0.5, T - 0.5, -0.5, len(levels) - 0.5),
+            interpolation="nearest",
+        )
         ax.scatter(steps, actions[name], s=4, color="gold", edgecolors="none", label="chosen")
         ax.set_yticks(range(len(levels)), [f"{v:g}" for v in levels], fontsize=6)
         ax.set_ylabel(f"q({name})", fontsize=8)
@@ -60,8 +87,16 @@ def perception_action(path: Path, context: np.ndarray, context_names: list[str],
     ax.set_ylim(0.5, 6.5)
     ax.set_ylabel("o_E", fontsize=8)
     ax = axes[n_actions + 1]
-    ax.imshow(context_beliefs.T, aspect="auto", origin="lower", cmap="Purples", vmin=0, vmax=1,
-              extent=(-0.5, T - 0.5, -0.5, context_beliefs.shape[1] - 0.5), interpolation="nearest")
+    ax.imshow(
+        context_beliefs.T,
+        aspect="auto",
+        origin="lower",
+        cmap="Purples",
+        vmin=0,
+        vmax=1,
+        extent=(-0.5, T - 0.5, -0.5, context_beliefs.shape[1] - 0.5),
+        interpolation="nearest",
+    )
     ax.set_ylabel("q(context slot)", fontsize=8)
     ax = axes[-1]
     ax.step(steps, context, where="mid", lw=1.0, color="tab:purple")
@@ -86,7 +121,7 @@ def temporal(path: Path, curves: dict[str, np.ndarray], ylabel: str, title: str 
         colour = AGENT_COLOURS.get(agent)
         ax.plot(steps, mean, lw=1.0, color=colour, label=AGENT_LABELS.get(agent, agent))
         ax.fill_between(steps, mean - 2 * sem, mean + 2 * sem, color=colour, alpha=0.2, lw=0)
-        top = max(top, float(np.nanmax((mean + 2 * sem)[min(10, len(mean) - 1):])))
+        top = max(top, float(np.nanmax((mean + 2 * sem)[min(10, len(mean) - 1) :])))
     if top > 0:  # the first steps (D's arbitrary slot, not yet aligned) may lie off the scale
         ax.set_ylim(top=1.1 * top)
     ax.set_xlabel("active interaction")
@@ -116,8 +151,14 @@ def observation_model(path: Path, slices: dict[str, np.ndarray], xlabel: str, yl
     plt = _pyplot()
     fig, axes = plt.subplots(1, len(slices), figsize=(3.2 * len(slices), 3.0), squeeze=False)
     for ax, (name, matrix) in zip(axes[0], slices.items()):
-        image = ax.imshow(np.ma.masked_invalid(matrix), origin="lower", aspect="auto", cmap="viridis", vmin=0,
-                          vmax=max(float(np.nanmax(matrix)), 1e-9))
+        image = ax.imshow(
+            np.ma.masked_invalid(matrix),
+            origin="lower",
+            aspect="auto",
+            cmap="viridis",
+            vmin=0,
+            vmax=max(float(np.nanmax(matrix)), 1e-9),
+        )
         ax.set_title(name, fontsize=8)
         ax.set_xlabel(xlabel, fontsize=8)
         ax.set_ylabel(ylabel, fontsize=8)
@@ -126,8 +167,14 @@ def observation_model(path: Path, slices: dict[str, np.ndarray], xlabel: str, yl
     return _save(fig, path)
 
 
-def reservoir_space(path: Path, features: np.ndarray, context: np.ndarray, context_names: list[str],
-                    centroids: np.ndarray, title: str = "") -> Path:
+def reservoir_space(
+    path: Path,
+    features: np.ndarray,
+    context: np.ndarray,
+    context_names: list[str],
+    centroids: np.ndarray,
+    title: str = "",
+) -> Path:
     """Fig. 5c: reservoir features by PCA coloured by true context, the k-means partition shaded."""
     plt = _pyplot()
     mean = features.mean(axis=0)
@@ -138,8 +185,9 @@ def reservoir_space(path: Path, features: np.ndarray, context: np.ndarray, conte
     fig, ax = plt.subplots(figsize=(5, 4))
     lo, hi = points.min(axis=0), points.max(axis=0)
     pad = 0.05 * (hi - lo)
-    gx, gy = np.meshgrid(np.linspace(lo[0] - pad[0], hi[0] + pad[0], 300),
-                         np.linspace(lo[1] - pad[1], hi[1] + pad[1], 300))
+    gx, gy = np.meshgrid(
+        np.linspace(lo[0] - pad[0], hi[0] + pad[0], 300), np.linspace(lo[1] - pad[1], hi[1] + pad[1], 300)
+    )
     grid = np.stack([gx.ravel(), gy.ravel()], axis=1)
     # the partition as seen in the PCA plane: nearest projected centroid
     nearest = np.argmin(((grid[:, None, :] - centres[None]) ** 2).sum(-1), axis=1).reshape(gx.shape)

@@ -199,8 +199,14 @@ class FMUInstance:
 
     def doStep(self, current_communication_point: float, communication_step_size: float) -> None:
         self.time = current_communication_point
-        self._call("fmi2DoStep", self._slave.fmi2DoStep, self._slave.component, current_communication_point,
-                   communication_step_size, 1)  # noSetFMUStatePriorToCurrentPoint: the master never rolls back
+        self._call(
+            "fmi2DoStep",
+            self._slave.fmi2DoStep,
+            self._slave.component,
+            current_communication_point,
+            communication_step_size,
+            1,
+        )  # noSetFMUStatePriorToCurrentPoint: the master never rolls back
         self.time = current_communication_point + communication_step_size
 
     # variables, by value reference

@@ -8,6 +8,7 @@ end of a communication step, so a window of ``N_l`` samples is ``N_l`` steps.
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections import defaultdict
 
@@ -94,8 +95,13 @@ class FMUSystem:
         ref = self.bindings.sensors[index].output
         instance = self.instances[ref.instance]
         raise FMUCallError(
-            instance.path, instance.instance_name, "fmi2GetReal", (first_step + k + 1) * self.bindings.step,
-            "a non-finite output", list(instance.log), f"{ref.name} = {samples[k, index]}",
+            instance.path,
+            instance.instance_name,
+            "fmi2GetReal",
+            (first_step + k + 1) * self.bindings.step,
+            "a non-finite output",
+            list(instance.log),
+            f"{ref.name} = {samples[k, index]}",
         )
 
     def close(self) -> None:
@@ -103,14 +109,10 @@ class FMUSystem:
         for instance in self.instances.values():
             if not instance.instantiated:
                 continue
-            try:
+            with contextlib.suppress(FMUCallError):
                 instance.terminate()
-            except FMUCallError:
-                pass
-            try:
+            with contextlib.suppress(FMUCallError):
                 instance.freeInstance()
-            except FMUCallError:
-                pass
 
 
 class _ReadPlan:
@@ -129,8 +131,9 @@ class _ReadPlan:
 
     def read(self, instances: dict[str, FMUInstance]) -> np.ndarray:
         if self._readers is None:  # built on first use, once the instances exist
-            self._readers = [(positions, self._reader(instances[name], kind, vrs))
-                             for name, kind, positions, vrs in self.groups]
+            self._readers = [
+                (positions, self._reader(instances[name], kind, vrs)) for name, kind, positions, vrs in self.groups
+            ]
         values = np.empty(self.size)
         for positions, read in self._readers:
             values[positions] = read()
@@ -145,7 +148,11 @@ class _ReadPlan:
 
 
 def _set(instance: FMUInstance, assignments: list[Assignment]) -> None:
-    for kind, setter in (("Real", instance.setReal), ("Integer", instance.setInteger), ("Boolean", instance.setBoolean)):
+    for kind, setter in (
+        ("Real", instance.setReal),
+        ("Integer", instance.setInteger),
+        ("Boolean", instance.setBoolean),
+    ):
         chosen = [(ref.value_reference, value) for ref, value in assignments if ref.type == kind]
         if chosen:
             setter([vr for vr, _ in chosen], [value for _, value in chosen])
@@ -155,5 +162,5 @@ def _typed(ref: VariableRef, value: float):
     if ref.type == "Real":
         return float(value)
     if ref.type == "Integer":
-        return int(round(value)) if math.isfinite(value) else 0
+        return round(value) if math.isfinite(value) else 0
     return bool(value)

@@ -34,8 +34,17 @@ def describe(path: str) -> str:
     rows = [header]
     for v in description.modelVariables:
         unit = v.unit or (v.declaredType.unit if v.declaredType is not None and hasattr(v.declaredType, "unit") else "")
-        rows.append((v.name, v.causality or "", v.variability or "", v.type, unit or "", "" if v.start is None else str(v.start),
-                     v.description or ""))
+        rows.append(
+            (
+                v.name,
+                v.causality or "",
+                v.variability or "",
+                v.type,
+                unit or "",
+                "" if v.start is None else str(v.start),
+                v.description or "",
+            )
+        )
     widths = [max(len(row[i]) for row in rows) for i in range(len(header) - 1)]
     lines.append(f"variables ({len(rows) - 1}):")
     for row in rows:

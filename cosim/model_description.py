@@ -59,8 +59,11 @@ def read_model_description(path: str | Path) -> ModelDescription:
     problems = validate_fmu(str(path))
     if problems:
         listed = "\n  ".join(problems)
-        warnings.warn(f"{path}: fmpy validation reports {len(problems)} problem(s):\n  {listed}",
-                      FMUValidationWarning, stacklevel=2)
+        warnings.warn(
+            f"{path}: fmpy validation reports {len(problems)} problem(s):\n  {listed}",
+            FMUValidationWarning,
+            stacklevel=2,
+        )
     return description
 
 

@@ -30,7 +30,9 @@ class RandomPolicy:
     def prelearn(self, windows: np.ndarray, actions: np.ndarray) -> None:
         expected = (len(self.rngs),) + self.spec.window_shape
         if windows.shape[1:] != expected:
-            raise ValueError(f"pre-learning windows have shape {windows.shape[1:]} per interaction, expected {expected}")
+            raise ValueError(
+                f"pre-learning windows have shape {windows.shape[1:]} per interaction, expected {expected}"
+            )
 
     def act(self, windows: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, Report]:
         self.interactions += 1

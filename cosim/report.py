@@ -37,8 +37,9 @@ class Results:
             self.sweep = None
             self.run_dirs = {read_summary(self.path)["policy"]: [self.path]}
         else:
-            raise FileNotFoundError(f"{self.path} is neither a sweep directory (sweep.json) nor a run directory "
-                                    f"(summary.json)")
+            raise FileNotFoundError(
+                f"{self.path} is neither a sweep directory (sweep.json) nor a run directory (summary.json)"
+            )
         if not self.run_dirs:
             raise FileNotFoundError(f"{self.path}: no finished batches yet")
         self.agents = [a for a in AGENT_ORDER if a in self.run_dirs] + sorted(set(self.run_dirs) - set(AGENT_ORDER))
@@ -73,8 +74,9 @@ class Results:
         return {agent: [read_summary(d) for d in dirs] for agent, dirs in self.run_dirs.items()}
 
 
-def build_report(results_path: str | Path, out: str | Path | None = None, panel_seed: int | None = None,
-                 final_steps: int = 100) -> Path:
+def build_report(
+    results_path: str | Path, out: str | Path | None = None, panel_seed: int | None = None, final_steps: int = 100
+) -> Path:
     """Write figures, report.json and report.md for the results at ``results_path``; return ``out``."""
     results = Results(results_path)
     out = Path(out) if out else results.path / "report"
@@ -84,30 +86,51 @@ def build_report(results_path: str | Path, out: str | Path | None = None, panel_
     context_names = list(experiment.get("context", {}).get("values", {"none": {}}))
     action_names = [a["name"] for a in experiment["action"]]
     action_levels = {a["name"]: list(a["levels"]) for a in experiment["action"]}
-    columns = [c for c in results.available_columns()
-               if c in ("agent", "seed", "step", "phase", "context_index", "belief_context", "obs_signal_norm",
-                        "obs_context_cluster")
-               or c.startswith("action_") and not c.startswith("action_posterior_") or c.startswith("a_entropy_")]
+    columns = [
+        c
+        for c in results.available_columns()
+        if c
+        in (
+            "agent",
+            "seed",
+            "step",
+            "phase",
+            "context_index",
+            "belief_context",
+            "obs_signal_norm",
+            "obs_context_cluster",
+        )
+        or (c.startswith("action_") and not c.startswith("action_posterior_"))
+        or c.startswith("a_entropy_")
+    ]
     log = results.step_log(columns)
-    runs = {agent: case_metrics.trajectories(log, agent, spec, len(context_names), action_names)
-            for agent in results.agents}
+    runs = {
+        agent: case_metrics.trajectories(log, agent, spec, len(context_names), action_names) for agent in results.agents
+    }
     del log
     per_seed = {agent: case_metrics.scores(run, final_steps) for agent, run in runs.items()}
     score_label = "signal-norm level o_E" if spec.kind == "performance" else "efficiency eta"
     made = {}
     made["temporal_cross_entropy"] = figures.temporal(
-        out / "temporal_cross_entropy.png", {a: r.cross_entropy for a, r in runs.items()},
-        "contextual cross-entropy (nats)", "contextual cross-entropy, mean +- 2 SEM")
+        out / "temporal_cross_entropy.png",
+        {a: r.cross_entropy for a, r in runs.items()},
+        "contextual cross-entropy (nats)",
+        "contextual cross-entropy, mean +- 2 SEM",
+    )
     made["temporal_score"] = figures.temporal(
-        out / "temporal_score.png", {a: r.score for a, r in runs.items()}, score_label, f"{score_label}, mean +- 2 SEM")
+        out / "temporal_score.png", {a: r.score for a, r in runs.items()}, score_label, f"{score_label}, mean +- 2 SEM"
+    )
     made["violin_cross_entropy"] = figures.violins(
-        out / "violin_cross_entropy.png", {a: s["J_H"] for a, s in per_seed.items()}, "J_H (nats)")
+        out / "violin_cross_entropy.png", {a: s["J_H"] for a, s in per_seed.items()}, "J_H (nats)"
+    )
     made["violin_score"] = figures.violins(
-        out / "violin_score.png", {a: s["score"] for a, s in per_seed.items()}, spec.score_name)
+        out / "violin_score.png", {a: s["score"] for a, s in per_seed.items()}, spec.score_name
+    )
     for modality in sorted({m for r in runs.values() for m in r.a_entropy}):
         curves = {a: r.a_entropy[modality] for a, r in runs.items() if modality in r.a_entropy}
         made[f"a_entropy_{modality}"] = figures.temporal(
-            out / f"a_entropy_{modality}.png", curves, "normalised entropy of A", f"A entropy: {modality}")
+            out / f"a_entropy_{modality}.png", curves, "normalised entropy of A", f"A entropy: {modality}"
+        )
 
     panel_agent = "aif" if "aif" in runs else results.agents[0]
     seed = int(runs[panel_agent].seeds[0]) if panel_seed is None else panel_seed
@@ -124,7 +147,7 @@ def build_report(results_path: str | Path, out: str | Path | None = None, panel_
         "final_steps": final_steps,
         "agents": tables,
         "comparisons": _comparisons(per_seed, {a: r.seeds for a, r in runs.items()}),
-        "seeds": {a: int(len(r.seeds)) for a, r in runs.items()},
+        "seeds": {a: len(r.seeds) for a, r in runs.items()},
         "active_steps": {a: int(r.context.shape[1]) for a, r in runs.items()},
         "wall_seconds": _wall_seconds(results),
         "figures": {k: str(Path(v).relative_to(out)) for k, v in made.items()},
@@ -155,13 +178,16 @@ def _panel(results: Results, agent: str, seed: int, context_names, action_names,
     reduction = results.experiment.get("schedule", {}).get("model_reduction")
     path = figures.perception_action(
         out / f"perception_action_{agent}_seed{seed}.png",
-        context=log["context_index"].to_numpy(), context_names=context_names,
+        context=log["context_index"].to_numpy(),
+        context_names=context_names,
         context_beliefs=np.stack(log["belief_context"].to_numpy()),
         signal_level=log["obs_signal_norm"].to_numpy(),
         action_posteriors={n: np.stack(log[f"action_posterior_{n}"].to_numpy()) for n in action_names},
-        actions={n: log[f"action_{n}"].to_numpy() for n in action_names}, action_levels=action_levels,
+        actions={n: log[f"action_{n}"].to_numpy() for n in action_names},
+        action_levels=action_levels,
         title=f"perception-action loop, {agent}, seed {seed}",
-        reduction_step=reduction["step"] if reduction else None)
+        reduction_step=reduction["step"] if reduction else None,
+    )
     return {"perception_action": path}
 
 
@@ -190,11 +216,17 @@ def _observation_model_figures(results: Results, agent: str, seed: int, action_n
         return {f"slot {c}": reduced[:, :, c] for c in range(n_slots)}
 
     for label, A in (("first", first), ("last", last)):
-        slices = {f"{label} snapshot (step {steps[0] if label == 'first' else steps[-1]}), {k}": v
-                  for k, v in slot_slices(A).items()}
+        slices = {
+            f"{label} snapshot (step {steps[0] if label == 'first' else steps[-1]}), {k}": v
+            for k, v in slot_slices(A).items()
+        }
         made[f"observation_model_{label}"] = figures.observation_model(
-            out / f"observation_model_{label}.png", slices, action_names[0], "o_E level - 1",
-            f"A(signal_norm), {agent}, seed {seed}")
+            out / f"observation_model_{label}.png",
+            slices,
+            action_names[0],
+            "o_E level - 1",
+            f"A(signal_norm), {agent}, seed {seed}",
+        )
     before = [s for s in steps if "A_signal_norm_before_reduction" in snapshots[s]]
     if before:
         snap = snapshots[before[0]]
@@ -207,8 +239,12 @@ def _observation_model_figures(results: Results, agent: str, seed: int, action_n
         after = snap[key][row]
         slices.update({f"after, slot {c}": after.reshape(after.shape[0], -1, n_slots)[:, :, c] for c in shown})
         made["observation_model_reduction"] = figures.observation_model(
-            out / "observation_model_reduction.png", slices, action_names[0], "o_E level - 1",
-            f"A(signal_norm) just before and after model reduction (step {before[0]}), {agent}, seed {seed}")
+            out / "observation_model_reduction.png",
+            slices,
+            action_names[0],
+            "o_E level - 1",
+            f"A(signal_norm) just before and after model reduction (step {before[0]}), {agent}, seed {seed}",
+        )
     return made
 
 
@@ -218,11 +254,14 @@ def _reservoir_figure(results: Results, agent: str, seed: int, context_names, ac
     Needs the windows in the step log (``cogmech run`` keeps them; sweeps do not). The
     encoder is rebuilt from the seed exactly as the agent built it during the run.
     """
-    if "window" not in results.available_columns() or agent not in ("aif", "utility_learning", "random_learning",
-                                                                     "utility_only"):
+    if "window" not in results.available_columns() or agent not in (
+        "aif",
+        "utility_learning",
+        "random_learning",
+        "utility_only",
+    ):
         return {}
     from agent import ActiveInferencePolicy
-
     from cosim.results import windows as window_array
 
     log = results.step_log(seed=seed)
@@ -238,10 +277,14 @@ def _reservoir_figure(results: Results, agent: str, seed: int, context_names, ac
     policy = ActiveInferencePolicy(levels, recorded.shape[2], recorded.shape[1], settings, agent, [seed])
     policy.prelearn(recorded[:, None], taken[:, None])
     features = policy.reservoir.transform(policy.standardizer.transform(recorded[None]))[0]
-    path = figures.reservoir_space(out / f"reservoir_space_seed{seed}.png", features,
-                                   log["context_index"].to_numpy(), context_names,
-                                   policy.clusters.centroids_[0],
-                                   f"reservoir features of the pre-learning windows, seed {seed}")
+    path = figures.reservoir_space(
+        out / f"reservoir_space_seed{seed}.png",
+        features,
+        log["context_index"].to_numpy(),
+        context_names,
+        policy.clusters.centroids_[0],
+        f"reservoir features of the pre-learning windows, seed {seed}",
+    )
     return {"reservoir_space": path}
 
 
@@ -252,7 +295,7 @@ def _tables(per_seed: dict[str, dict[str, np.ndarray]], spec) -> dict:
         for name, array in values.items():
             mean, lo, hi = case_metrics.confidence_interval(array)
             label = name.replace("score", spec.score_name)
-            table[agent][label] = {"mean": mean, "ci95": [lo, hi], "n": int(len(array))}
+            table[agent][label] = {"mean": mean, "ci95": [lo, hi], "n": len(array)}
     return table
 
 

@@ -9,10 +9,18 @@ import sys
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("results", help="a sweep directory (cogmech sweep) or a run directory (cogmech run)")
     parser.add_argument("--out", default=None, help="where to write the report (default: RESULTS/report)")
-    parser.add_argument("--seed", type=int, default=None,
-                        help="seed of the perception-action panel (default: the first seed of the aif agent)")
-    parser.add_argument("--final-steps", type=int, default=100,
-                        help="active steps at the end over which the *_final scores average (default 100)")
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="seed of the perception-action panel (default: the first seed of the aif agent)",
+    )
+    parser.add_argument(
+        "--final-steps",
+        type=int,
+        default=100,
+        help="active steps at the end over which the *_final scores average (default 100)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:

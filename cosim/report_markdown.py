@@ -7,25 +7,38 @@ from pathlib import Path
 
 def markdown(report: dict) -> str:
     score = report["score"]
-    lines = [f"# Results: {Path(report['results']).name}", "",
-             f"Active phase only; CIs are 95 % t-intervals over seeds; `_final` = last {report['final_steps']} "
-             f"active steps.", "",
-             f"| agent | seeds | {score} | {score} final | J_H (nats) | J_H final | wall s |",
-             "| --- | --- | --- | --- | --- | --- | --- |"]
+    lines = [
+        f"# Results: {Path(report['results']).name}",
+        "",
+        f"Active phase only; CIs are 95 % t-intervals over seeds; `_final` = last {report['final_steps']} "
+        f"active steps.",
+        "",
+        f"| agent | seeds | {score} | {score} final | J_H (nats) | J_H final | wall s |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
 
     def cell(entry):
         return f"{entry['mean']:.3f} [{entry['ci95'][0]:.3f}, {entry['ci95'][1]:.3f}]"
 
     for agent, table in report["agents"].items():
-        lines.append(f"| {agent} | {report['seeds'][agent]} | {cell(table[score])} | {cell(table[score + '_final'])} "
-                     f"| {cell(table['J_H'])} | {cell(table['J_H_final'])} | {report['wall_seconds'][agent]:.0f} |")
+        lines.append(
+            f"| {agent} | {report['seeds'][agent]} | {cell(table[score])} | {cell(table[score + '_final'])} "
+            f"| {cell(table['J_H'])} | {cell(table['J_H_final'])} | {report['wall_seconds'][agent]:.0f} |"
+        )
     if report["comparisons"]:
         test = next(iter(next(iter(report["comparisons"].values())).values()))["test"]
-        lines += ["", f"AIF against the others (mean of AIF / mean of the other - 1; {test}-test p-value):", "",
-                  f"| other | {score} | {score} final | J_H | J_H final |", "| --- | --- | --- | --- | --- |"]
+        lines += [
+            "",
+            f"AIF against the others (mean of AIF / mean of the other - 1; {test}-test p-value):",
+            "",
+            f"| other | {score} | {score} final | J_H | J_H final |",
+            "| --- | --- | --- | --- | --- |",
+        ]
         for other, values in report["comparisons"].items():
-            row = [f"{values[k]['aif_over_other_minus_1']:+.1%} (p={values[k]['p']:.2g})"
-                   for k in ("score", "score_final", "J_H", "J_H_final")]
+            row = [
+                f"{values[k]['aif_over_other_minus_1']:+.1%} (p={values[k]['p']:.2g})"
+                for k in ("score", "score_final", "J_H", "J_H_final")
+            ]
             lines.append(f"| {other} | " + " | ".join(row) + " |")
     if report.get("a_entropy_first_last"):
         lines += ["", "Normalised A entropy, first -> last active step (seed mean):", ""]
@@ -35,11 +48,19 @@ def markdown(report: dict) -> str:
                 lines.append(f"- {agent}: {text}")
     if report.get("cluster_purity"):
         text = ", ".join(f"{a} {p:.2f}" for a, p in report["cluster_purity"].items())
-        lines += ["", f"Reservoir-cluster purity w.r.t. the true context (median over seeds; 1 = every cluster "
-                      f"holds one context): {text}"]
+        lines += [
+            "",
+            f"Reservoir-cluster purity w.r.t. the true context (median over seeds; 1 = every cluster "
+            f"holds one context): {text}",
+        ]
     if report.get("strategies"):
-        lines += ["", "Settled strategies (last quarter of the active phase), per true context:", "",
-                  "| agent | context | mean values | most frequent (share) |", "| --- | --- | --- | --- |"]
+        lines += [
+            "",
+            "Settled strategies (last quarter of the active phase), per true context:",
+            "",
+            "| agent | context | mean values | most frequent (share) |",
+            "| --- | --- | --- | --- |",
+        ]
         for agent, contexts in report["strategies"].items():
             for context, s in contexts.items():
                 mean = ", ".join(f"{k}={v:.2f}" for k, v in s["mean"].items())

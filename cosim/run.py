@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import json
 import time
-from datetime import datetime, timezone
+from collections.abc import Callable
+from datetime import UTC, datetime
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -66,7 +66,7 @@ def run_experiment(
     if not seeds or len(set(seeds)) != len(seeds):
         raise ValueError(f"seeds must be distinct and at least one, got {seeds}")
     if out is None:
-        stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+        stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
         out = experiment_path.parent / "runs" / f"{experiment_path.stem}-{stamp}"
     run_dir = Path(out)
     if (run_dir / "steps").exists() and any((run_dir / "steps").iterdir()):
@@ -130,8 +130,12 @@ class Run:
         self._write_summary("running", 0.0, None)
         batch = None
         status = "interrupted"
-        bar = tqdm(total=schedule.prelearning + schedule.active, disable=not self.progress, unit="step",
-                   desc=f"{self.experiment.policy} x {len(self.seeds)} seeds")
+        bar = tqdm(
+            total=schedule.prelearning + schedule.active,
+            disable=not self.progress,
+            unit="step",
+            desc=f"{self.experiment.policy} x {len(self.seeds)} seeds",
+        )
         try:
             policy = self._timed(self.policy_factory, self.experiment.policy, self.spec, self.seeds)
             batch = SeedBatch(self.bindings, self.seeds, self.separate_processes)
@@ -287,17 +291,19 @@ class Run:
         failures = []
         for failure in batch.failures if batch else []:
             error = failure.error
-            failures.append({
-                "seed": failure.seed,
-                "step": failure.step,
-                "phase": failure.phase,
-                "error": failure.describe(),
-                "fmu": getattr(error, "fmu_path", None),
-                "instance": getattr(error, "instance", None),
-                "call": getattr(error, "call", None),
-                "time": getattr(error, "time", None),
-                "fmu_log": getattr(error, "log_messages", []),
-            })
+            failures.append(
+                {
+                    "seed": failure.seed,
+                    "step": failure.step,
+                    "phase": failure.phase,
+                    "error": failure.describe(),
+                    "fmu": getattr(error, "fmu_path", None),
+                    "instance": getattr(error, "instance", None),
+                    "call": getattr(error, "call", None),
+                    "time": getattr(error, "time", None),
+                    "fmu_log": getattr(error, "log_messages", []),
+                }
+            )
         summary = {
             "status": status,
             "policy": self.experiment.policy,

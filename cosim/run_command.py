@@ -31,13 +31,20 @@ def parse_seeds(text: str) -> list[int]:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("experiment", help="experiment file (TOML), see docs/experiment.md")
     parser.add_argument("--seeds", type=parse_seeds, default=[0], help="seeds of the batch: 0,1,2 or 0-7 (default 0)")
-    parser.add_argument("--policy", default=None,
-                        help="random, aif, utility_learning, random_learning, utility_only "
-                             "(default: the experiment's `policy`, else random)")
+    parser.add_argument(
+        "--policy",
+        default=None,
+        help="random, aif, utility_learning, random_learning, utility_only "
+        "(default: the experiment's `policy`, else random)",
+    )
     parser.add_argument("--out", default=None, help="run directory (default: runs/<experiment>-<time> beside it)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-    parser.add_argument("--processes", choices=("auto", "always", "never"), default="auto",
-                        help="one worker process per seed: only when an FMU requires it (auto), always, never")
+    parser.add_argument(
+        "--processes",
+        choices=("auto", "always", "never"),
+        default="auto",
+        help="one worker process per seed: only when an FMU requires it (auto), always, never",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -48,20 +55,29 @@ def run(args: argparse.Namespace) -> int:
     from cosim.run import run_experiment
 
     if args.policy is not None and args.policy not in POLICY_NAMES:
-        print(f"cogmech run: unknown --policy {args.policy!r}; expected one of {', '.join(POLICY_NAMES)}",
-              file=sys.stderr)
+        print(
+            f"cogmech run: unknown --policy {args.policy!r}; expected one of {', '.join(POLICY_NAMES)}", file=sys.stderr
+        )
         return 2
     separate = {"auto": None, "always": True, "never": False}[args.processes]
     try:
-        run_dir = run_experiment(args.experiment, args.seeds, args.policy, args.out,
-                                 progress=not args.no_progress, separate_processes=separate)
+        run_dir = run_experiment(
+            args.experiment,
+            args.seeds,
+            args.policy,
+            args.out,
+            progress=not args.no_progress,
+            separate_processes=separate,
+        )
     except (ExperimentError, FMUDescriptionError, FileExistsError) as error:
         print(f"cogmech run: {error}", file=sys.stderr)
         return 2
     summary = read_summary(run_dir)
-    print(f"{run_dir}: {summary['steps']} interactions x {len(summary['seeds'])} seeds, "
-          f"{summary['wall_seconds']:.2f} s wall ({summary['fmu_seconds']:.2f} s inside FMUs, "
-          f"{summary['policy_seconds']:.2f} s policy, {summary['master_seconds']:.2f} s master)")
+    print(
+        f"{run_dir}: {summary['steps']} interactions x {len(summary['seeds'])} seeds, "
+        f"{summary['wall_seconds']:.2f} s wall ({summary['fmu_seconds']:.2f} s inside FMUs, "
+        f"{summary['policy_seconds']:.2f} s policy, {summary['master_seconds']:.2f} s master)"
+    )
     for failure in summary["failures"]:
         print(f"  seed {failure['seed']} failed at step {failure['step']}: {failure['error']}", file=sys.stderr)
     return 1 if summary["failures"] else 0

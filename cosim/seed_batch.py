@@ -79,8 +79,7 @@ class _WorkerSystem:
         except (EOFError, ConnectionError):
             self._process.join(1.0)
             raise RuntimeError(
-                f"the worker process of {self.label} ended (exit code {self._process.exitcode}) "
-                "while running its FMU"
+                f"the worker process of {self.label} ended (exit code {self._process.exitcode}) while running its FMU"
             ) from None
         self.fmu_seconds = fmu_seconds
         if status == "error":

@@ -52,8 +52,14 @@ class BatchTask:
         return Path(self.sweep_dir) / STEPS / f"agent={self.agent}" / f"batch={self.index:04d}"
 
 
-def plan(experiment: str | Path, seeds: list[int], agents: list[str], batch_size: int, sweep_dir: str | Path,
-         store_windows: bool = False) -> list[BatchTask]:
+def plan(
+    experiment: str | Path,
+    seeds: list[int],
+    agents: list[str],
+    batch_size: int,
+    sweep_dir: str | Path,
+    store_windows: bool = False,
+) -> list[BatchTask]:
     """Batches of at most ``batch_size`` consecutive seeds, for every agent."""
     if batch_size < 1:
         raise ValueError(f"batch size must be at least 1, got {batch_size}")
@@ -63,9 +69,12 @@ def plan(experiment: str | Path, seeds: list[int], agents: list[str], batch_size
         raise ValueError(f"agents must be distinct and at least one, got {agents}")
     experiment = str(Path(experiment).resolve())
     sweep_dir = str(Path(sweep_dir).resolve())
-    chunks = [tuple(seeds[i:i + batch_size]) for i in range(0, len(seeds), batch_size)]
-    return [BatchTask(experiment, agent, k, chunk, sweep_dir, store_windows)
-            for agent in agents for k, chunk in enumerate(chunks)]
+    chunks = [tuple(seeds[i : i + batch_size]) for i in range(0, len(seeds), batch_size)]
+    return [
+        BatchTask(experiment, agent, k, chunk, sweep_dir, store_windows)
+        for agent in agents
+        for k, chunk in enumerate(chunks)
+    ]
 
 
 def is_published(task: BatchTask) -> bool:
@@ -85,8 +94,9 @@ def run_batch(task: BatchTask) -> dict:
     (task.run_dir / "worker.json").write_text(
         json.dumps({"host": socket.gethostname(), "pid": os.getpid(), "started": time.time()})
     )
-    run_experiment(task.experiment, list(task.seeds), policy=task.agent, out=task.run_dir,
-                   store_windows=task.store_windows)
+    run_experiment(
+        task.experiment, list(task.seeds), policy=task.agent, out=task.run_dir, store_windows=task.store_windows
+    )
     summary = read_summary(task.run_dir)
     if summary["status"] not in ("complete", "failed"):
         raise RuntimeError(f"{task.name}: run ended with status {summary['status']!r}; see {task.run_dir}")
@@ -137,19 +147,21 @@ def run_sweep(
     if pending:
         cluster = None
         if scheduler is None:
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=":0")
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0")
         client = Client(scheduler or cluster)
         try:
-            futures = [client.submit(run_batch, t, key=f"cogmech-{t.agent}-{t.index:04d}-{os.getpid()}",
-                                     pure=False) for t in pending]
-            bar = tqdm(total=len(tasks), initial=len(tasks) - len(pending), unit="batch", desc="sweep",
-                       disable=not progress)
+            futures = [
+                client.submit(run_batch, t, key=f"cogmech-{t.agent}-{t.index:04d}-{os.getpid()}", pure=False)
+                for t in pending
+            ]
+            bar = tqdm(
+                total=len(tasks), initial=len(tasks) - len(pending), unit="batch", desc="sweep", disable=not progress
+            )
             errors = []
             for future in as_completed(futures):
                 try:
                     result = future.result()
-                except Exception as error:  # noqa: BLE001 - one failed batch must not lose the others
+                except Exception as error:
                     errors.append(f"{error}")
                 else:
                     record["batches"][result["batch"]] = _batch_entry(result)
@@ -219,8 +231,13 @@ def _dataset(sweep_dir: str | Path):
         raise FileNotFoundError(f"{root}: no published batches (is {sweep_dir} a sweep directory?)")
     partitions = pa.schema([("agent", pa.string()), ("batch", pa.int32())])
     schema = pa.unify_schemas([pq.read_schema(f) for f in files] + [partitions])
-    return ds.dataset(files, schema=schema, format="parquet", partition_base_dir=str(root),
-                      partitioning=ds.partitioning(partitions, flavor="hive"))
+    return ds.dataset(
+        files,
+        schema=schema,
+        format="parquet",
+        partition_base_dir=str(root),
+        partitioning=ds.partitioning(partitions, flavor="hive"),
+    )
 
 
 def sweep_columns(sweep_dir: str | Path) -> list[str]:

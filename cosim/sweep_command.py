@@ -20,17 +20,28 @@ def _seeds(text: str) -> list[int]:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("experiment", help="experiment file (TOML), see docs/experiment.md")
-    parser.add_argument("--seeds", type=_seeds, default=list(range(10)),
-                        help="N (seeds 0..N-1), or a list/range as for `cogmech run` (default 10)")
-    parser.add_argument("--agents", default="aif,utility_learning,random_learning,utility_only",
-                        help="comma-separated policies (default: the four agent variants)")
+    parser.add_argument(
+        "--seeds",
+        type=_seeds,
+        default=list(range(10)),
+        help="N (seeds 0..N-1), or a list/range as for `cogmech run` (default 10)",
+    )
+    parser.add_argument(
+        "--agents",
+        default="aif,utility_learning,random_learning,utility_only",
+        help="comma-separated policies (default: the four agent variants)",
+    )
     parser.add_argument("--batch-size", type=int, default=25, help="seeds stepping in lockstep per task (default 25)")
-    parser.add_argument("--scheduler", default=None,
-                        help="address of a running Dask scheduler (default: an embedded local cluster)")
+    parser.add_argument(
+        "--scheduler", default=None, help="address of a running Dask scheduler (default: an embedded local cluster)"
+    )
     parser.add_argument("--workers", type=int, default=2, help="worker processes of the local cluster (default 2)")
     parser.add_argument("--out", default=None, help="sweep directory (default: results/<experiment> beside it)")
-    parser.add_argument("--windows", action="store_true",
-                        help="keep every noisy window in the step log (large; off by default in sweeps)")
+    parser.add_argument(
+        "--windows",
+        action="store_true",
+        help="keep every noisy window in the step log (large; off by default in sweeps)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -44,19 +55,32 @@ def run(args: argparse.Namespace) -> int:
     agents = [a.strip() for a in args.agents.split(",") if a.strip()]
     unknown = [a for a in agents if a not in POLICY_NAMES]
     if unknown:
-        print(f"cogmech sweep: unknown agent(s) {', '.join(unknown)}; expected some of {', '.join(POLICY_NAMES)}",
-              file=sys.stderr)
+        print(
+            f"cogmech sweep: unknown agent(s) {', '.join(unknown)}; expected some of {', '.join(POLICY_NAMES)}",
+            file=sys.stderr,
+        )
         return 2
     experiment = Path(args.experiment)
     out = Path(args.out) if args.out else experiment.parent / "results" / experiment.stem
     try:
-        record = run_sweep(experiment, args.seeds, agents, out, args.batch_size, args.scheduler, args.workers,
-                           progress=not args.no_progress, store_windows=args.windows)
+        record = run_sweep(
+            experiment,
+            args.seeds,
+            agents,
+            out,
+            args.batch_size,
+            args.scheduler,
+            args.workers,
+            progress=not args.no_progress,
+            store_windows=args.windows,
+        )
     except (ExperimentError, ValueError, FileNotFoundError) as error:
         print(f"cogmech sweep: {error}", file=sys.stderr)
         return 2
-    print(f"{out}: {len(record['batches'])} batches done ({record['skipped']} skipped as already done), "
-          f"{record['wall_seconds']:.1f} s wall in all")
+    print(
+        f"{out}: {len(record['batches'])} batches done ({record['skipped']} skipped as already done), "
+        f"{record['wall_seconds']:.1f} s wall in all"
+    )
     for error in record.get("errors", []):
         print(f"  failed batch: {error}", file=sys.stderr)
     return 1 if record.get("errors") else 0

@@ -93,8 +93,12 @@ def documented_constants(structure: str, report: dict) -> dict[str, float]:
     if structure == "beam":
         constants.update({k: options[k] for k in ("length", "width", "thickness") if k in options})
     else:
-        renames = {"height": "column_height", "span": "span", "patch_length": "patch_length",
-                   "damping_ratio": "damping_ratio"}
+        renames = {
+            "height": "column_height",
+            "span": "span",
+            "patch_length": "patch_length",
+            "damping_ratio": "damping_ratio",
+        }
         constants.update({new: options[old] for old, new in renames.items() if old in options})
         if "section" in options:
             constants.update(section_width=options["section"], section_depth=options["section"])

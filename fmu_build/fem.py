@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import dolfinx_solver  # noqa: F401  (loads MPI before dolfinx)
+
 import dolfinx.fem
 import dolfinx.geometry
 import dolfinx.la

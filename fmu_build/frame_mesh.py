@@ -45,6 +45,7 @@ def build_frame_mesh(
 ) -> FrameMesh:
     """Mesh the portal frame with linear tetrahedra of target size ``mesh_size`` (m)."""
     import dolfinx_solver  # noqa: F401
+
     import gmsh
     from dolfinx.io import gmsh as gmsh_io
     from mpi4py import MPI

@@ -7,6 +7,7 @@ Modes are mass-normalised, ``phi_i^T M phi_j = delta_ij``, so that a modal reduc
 from __future__ import annotations
 
 import dolfinx_solver  # noqa: F401  (loads MPI before petsc4py)
+
 import numpy as np
 import scipy.sparse as sp
 from petsc4py import PETSc
@@ -17,7 +18,8 @@ def _petsc_matrix(matrix: sp.spmatrix) -> PETSc.Mat:
     csr = sp.csr_matrix(matrix)
     csr.sort_indices()
     return PETSc.Mat().createAIJ(
-        size=csr.shape, csr=(csr.indptr.astype(PETSc.IntType), csr.indices.astype(PETSc.IntType), csr.data),
+        size=csr.shape,
+        csr=(csr.indptr.astype(PETSc.IntType), csr.indices.astype(PETSc.IntType), csr.data),
         comm=PETSc.COMM_SELF,
     )
 

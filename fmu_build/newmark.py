@@ -71,6 +71,7 @@ class _SparseOperators:
 
     def __init__(self, mass, damping, stiffness, effective, cases: int):
         import dolfinx_solver  # noqa: F401  (loads MPI before petsc4py)
+
         from petsc4py import PETSc
 
         n = mass.shape[0]
@@ -79,7 +80,8 @@ class _SparseOperators:
             csr = sp.csr_matrix(matrix)
             csr.sort_indices()
             return PETSc.Mat().createAIJ(
-                size=csr.shape, csr=(csr.indptr.astype(PETSc.IntType), csr.indices.astype(PETSc.IntType), csr.data),
+                size=csr.shape,
+                csr=(csr.indptr.astype(PETSc.IntType), csr.indices.astype(PETSc.IntType), csr.data),
                 comm=PETSc.COMM_SELF,
             )
 

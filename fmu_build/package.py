@@ -72,13 +72,19 @@ def write_tree(data: ModelData, rom, tree: Path, description: str) -> None:
 def compile_binary(sources: Path, library: Path, compiler: str = "gcc") -> None:
     """gcc the runtime and the model data in ``sources`` into the shared ``library``."""
     library.parent.mkdir(parents=True, exist_ok=True)
-    command = [compiler, *GCC_FLAGS, "-I", str(sources), *(str(sources / f) for f in source_files()),
-               "-o", str(library), "-lm"]
+    command = [
+        compiler,
+        *GCC_FLAGS,
+        "-I",
+        str(sources),
+        *(str(sources / f) for f in source_files()),
+        "-o",
+        str(library),
+        "-lm",
+    ]
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode != 0:
-        raise RuntimeError(
-            f"compiling {library.name} failed ({' '.join(command)}):\n{result.stderr.strip()}"
-        )
+        raise RuntimeError(f"compiling {library.name} failed ({' '.join(command)}):\n{result.stderr.strip()}")
     if result.stderr.strip():
         raise RuntimeError(f"compiling {library.name} gave warnings, which the runtime must not:\n{result.stderr}")
 

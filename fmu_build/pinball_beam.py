@@ -101,6 +101,7 @@ class BeamFOM:
 
     def __init__(self, options: BeamOptions | None = None) -> None:
         import dolfinx_solver  # noqa: F401
+
         import dolfinx.fem
         import dolfinx.mesh
         from mpi4py import MPI
@@ -201,7 +202,7 @@ class BeamFOM:
             "cells": list(o.cells),
             "cell_type": "hexahedron",
             "element": f"Lagrange degree {o.degree} (vector)",
-            "load_breakpoints": int(len(self.load_breakpoints)),
+            "load_breakpoints": len(self.load_breakpoints),
         }
 
 
@@ -269,7 +270,8 @@ def build_rom(options: BeamOptions | None = None) -> tuple[StaticModalROM, dict]
             basis = _SupportBasis(omega2, fom.sensor_rows @ modes, (fom.load_density_rows @ modes).T)
             modal_loads = np.stack(
                 [
-                    force / options.patch_length
+                    force
+                    / options.patch_length
                     * integrate_piecewise_linear(fom.load_breakpoints, basis.load_density, x - half, x + half)
                     for x in positions
                 ]

@@ -73,9 +73,7 @@ class FrameOptions:
     @property
     def sensor_points(self) -> np.ndarray:
         z = self.section / 2
-        return np.array(
-            [[0.0, self.height / 2, z], [self.span / 4, self.height, z], [self.span, self.height / 2, z]]
-        )
+        return np.array([[0.0, self.height / 2, z], [self.span / 4, self.height, z], [self.span, self.height / 2, z]])
 
     @property
     def sensor_components(self) -> np.ndarray:
@@ -87,6 +85,7 @@ class FrameFOM:
 
     def __init__(self, options: FrameOptions | None = None) -> None:
         import dolfinx_solver  # noqa: F401
+
         import dolfinx.fem
         import ufl
 
@@ -224,8 +223,12 @@ def state_space(rom: NewmarkModalROM, k_c: float, k_b: float):
     B, S = rom.load_shapes.T, rom.output_matrix
     A = np.block([[np.zeros((n, n)), np.eye(n)], [-K, -C]])
     return control.ss(
-        A, np.vstack([np.zeros_like(B), B]), np.hstack([-S @ K, -S @ C]), S @ B,
-        inputs=list(rom.loads), outputs=[c.name for c in rom.outputs],
+        A,
+        np.vstack([np.zeros_like(B), B]),
+        np.hstack([-S @ K, -S @ C]),
+        S @ B,
+        inputs=list(rom.loads),
+        outputs=[c.name for c in rom.outputs],
     )
 
 

@@ -74,7 +74,9 @@ class StaticModalROM:
         S, n = self.omega2.shape
         K = self.load_breakpoints.shape[0]
         if self.output_matrix.shape != (S, len(self.outputs), n):
-            raise ValueError(f"output_matrix has shape {self.output_matrix.shape}, expected {(S, len(self.outputs), n)}")
+            raise ValueError(
+                f"output_matrix has shape {self.output_matrix.shape}, expected {(S, len(self.outputs), n)}"
+            )
         if self.modal_load_density.shape != (S, n, K):
             raise ValueError(f"modal_load_density has shape {self.modal_load_density.shape}, expected {(S, n, K)}")
         if len(self.supports) != S:
@@ -183,7 +185,7 @@ class NewmarkState:
 def substeps(communication_step: float, integration_step: float) -> int:
     """Number of fixed sub-steps in a communication step; it must be a whole multiple."""
     ratio = communication_step / integration_step
-    count = int(round(ratio))
+    count = round(ratio)
     if count < 1 or abs(ratio - count) > 1e-9 * max(1.0, ratio):
         raise ValueError(
             f"communication step {communication_step} s is not a multiple of the integration step {integration_step} s"

@@ -78,9 +78,7 @@ def beam_report(rom, fom, fom_outputs, grid, random, options) -> dict:
                         "passed": bool(errors[p, q] <= options.tolerance),
                     }
                 )
-    worst = {
-        q: max(c["relative_error"] for c in cases if c["quantity"] == q) for q in ("displacement", "strain")
-    }
+    worst = {q: max(c["relative_error"] for c in cases if c["quantity"] == q) for q in ("displacement", "strain")}
     return {
         "structure": "pinball_beam",
         **fom.describe(),

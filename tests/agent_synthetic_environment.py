@@ -11,11 +11,13 @@ from __future__ import annotations
 import numpy as np
 
 PATTERNS = 0.2 + 0.8 * np.eye(3)  # (context, channel)
-GAINS = 1.0 + 0.6 * np.array([  # (context, action): best actions 0, 2, 3
-    [1.0, 0.5, 0.0, 0.2],
-    [0.0, 0.3, 1.0, 0.5],
-    [0.2, 0.0, 0.5, 1.0],
-])
+GAINS = 1.0 + 0.6 * np.array(
+    [  # (context, action): best actions 0, 2, 3
+        [1.0, 0.5, 0.0, 0.2],
+        [0.0, 0.3, 1.0, 0.5],
+        [0.2, 0.0, 0.5, 1.0],
+    ]
+)
 BEST_ACTION = GAINS.argmax(axis=1)
 
 

@@ -20,6 +20,9 @@ REPO = Path(__file__).resolve().parents[1]
 FMU_DIR = REPO / "build" / "fmus"
 sys.path.insert(0, str(Path(__file__).parent))  # the tests' helper modules
 
+# the foreign FMUs (drain_tank_fmu, drain_tank_once_fmu, thermal_mass_fmu, foreign_fmu_dir)
+pytest_plugins = ("foreign.fixtures",)
+
 
 def _newest_source_time() -> float:
     return max(
@@ -75,8 +78,9 @@ def frame_rom(frame_fmu):
 @pytest.fixture(scope="session")
 def synthetic_beam(tmp_path_factory):
     """(rom, fmu path) of the simply supported Euler-Bernoulli beam."""
-    from fmu_build.package import build_fmu
     from synthetic_roms import simply_supported_beam
+
+    from fmu_build.package import build_fmu
 
     rom = simply_supported_beam()
     return rom, build_fmu(rom, "pinball_beam", tmp_path_factory.mktemp("synthetic_beam"))
@@ -85,8 +89,9 @@ def synthetic_beam(tmp_path_factory):
 @pytest.fixture(scope="session")
 def synthetic_frame(tmp_path_factory):
     """(rom, fmu path) of the random 8-mode frame."""
-    from fmu_build.package import build_fmu
     from synthetic_roms import random_frame
+
+    from fmu_build.package import build_fmu
 
     rom = random_frame()
     return rom, build_fmu(rom, "portal_frame", tmp_path_factory.mktemp("synthetic_frame"))

@@ -28,10 +28,18 @@ class OpenFMU:
         return self.slave.getReal([self.vr[n] for n in names])
 
 
-def open_fmu(path: str | Path, unzip_dir: str | Path, start: bool = True, logging_on: bool = False, **initial) -> OpenFMU:
+def open_fmu(
+    path: str | Path, unzip_dir: str | Path, start: bool = True, logging_on: bool = False, **initial
+) -> OpenFMU:
     """Instantiate; with ``start``, also set ``initial`` values and initialize at t = 0."""
-    from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2CallbackAllocateMemoryTYPE
-    from fmpy.fmi2 import fmi2CallbackFreeMemoryTYPE, calloc, free
+    from fmpy.fmi2 import (
+        calloc,
+        fmi2CallbackAllocateMemoryTYPE,
+        fmi2CallbackFreeMemoryTYPE,
+        fmi2CallbackFunctions,
+        fmi2CallbackLoggerTYPE,
+        free,
+    )
 
     md = read_model_description(path)
     directory = extract(path, unzipdir=str(unzip_dir))

@@ -7,13 +7,15 @@ A entropy (1), and the best-action rate of random actions (1/4).
 
 import numpy as np
 import pytest
-
-from agent import ActiveInferencePolicy, metrics
 from agent_synthetic_environment import BEST_ACTION, SyntheticContexts
 
+from agent import ActiveInferencePolicy, metrics
+
 SEEDS = list(range(8))
-SETTINGS = {"encoder": {"reservoir_size": 100},
-            "agent": {"preferences": {"signal_norm": {"scale": 1.0, "exponent": 1.0}}}}
+SETTINGS = {
+    "encoder": {"reservoir_size": 100},
+    "agent": {"preferences": {"signal_norm": {"scale": 1.0, "exponent": 1.0}}},
+}
 ACTIVE_STEPS = 300
 
 

@@ -37,8 +37,13 @@ def model_arrays():
     settings = parse_settings({"agent": {"context_slots": 3, "preferences": {"signal_norm": {}}}}, (4,))
     model = GenerativeModel.from_settings(settings.agent, (4,), 6)
     A = model.observation_model([7])
-    arrays = dict(A=A, pA=model.observation_prior(A), B=[b[None] for b in model.transition_model()],
-                  C=[c[None] for c in model.preferences()], D=[d[None] for d in model.initial_beliefs()])
+    arrays = {
+        "A": A,
+        "pA": model.observation_prior(A),
+        "B": [b[None] for b in model.transition_model()],
+        "C": [c[None] for c in model.preferences()],
+        "D": [d[None] for d in model.initial_beliefs()],
+    }
     # a non-trivial pA, as after some learning, so that novelty is not the same everywhere
     rng = np.random.default_rng(1)
     arrays["pA"] = [p + rng.uniform(0, 3, p.shape) for p in arrays["pA"]]
@@ -47,21 +52,50 @@ def model_arrays():
 
 
 def _jax_step(model, arrays, name):
-    agent = build_agent(arrays["A"], arrays["pA"], arrays["B"], arrays["C"], arrays["D"],
-                        model.A_dependencies, variant(name), 16.0, 16, 1)
-    result = step(agent, [jnp.asarray(d) for d in arrays["D"]], jnp.zeros((1, 2), int), jnp.asarray(True),
-                  [jnp.asarray([o]) for o in OBSERVATION], [jnp.ones((1, n)) for n in model.num_states],
-                  jr.PRNGKey(0)[None], jnp.asarray(LEARNING_RATE), jnp.asarray(1.0), variant=variant(name))
+    agent = build_agent(
+        arrays["A"],
+        arrays["pA"],
+        arrays["B"],
+        arrays["C"],
+        arrays["D"],
+        model.A_dependencies,
+        variant(name),
+        16.0,
+        16,
+        1,
+    )
+    result = step(
+        agent,
+        [jnp.asarray(d) for d in arrays["D"]],
+        jnp.zeros((1, 2), int),
+        jnp.asarray(True),
+        [jnp.asarray([o]) for o in OBSERVATION],
+        [jnp.ones((1, n)) for n in model.num_states],
+        jr.PRNGKey(0)[None],
+        jnp.asarray(LEARNING_RATE),
+        jnp.asarray(1.0),
+        variant=variant(name),
+    )
     return agent, result
 
 
 def _legacy(model, arrays, use_states_info_gain=True, use_param_info_gain=False):
-    first = lambda xs: legacy_utils.obj_array_from_list([np.asarray(x[0], dtype=float) for x in xs])
+    def first(xs):
+        return legacy_utils.obj_array_from_list([np.asarray(x[0], dtype=float) for x in xs])
+
     legacy = LegacyAgent(
-        A=first(arrays["A"]), B=first(arrays["B"]), C=first(arrays["C"]), D=first(arrays["D"]),
-        pA=first(arrays["pA"]), A_factor_list=model.A_dependencies, gamma=16.0,
-        use_utility=True, use_states_info_gain=use_states_info_gain, use_param_info_gain=use_param_info_gain,
-        lr_pA=LEARNING_RATE, inference_algo="VANILLA",
+        A=first(arrays["A"]),
+        B=first(arrays["B"]),
+        C=first(arrays["C"]),
+        D=first(arrays["D"]),
+        pA=first(arrays["pA"]),
+        A_factor_list=model.A_dependencies,
+        gamma=16.0,
+        use_utility=True,
+        use_states_info_gain=use_states_info_gain,
+        use_param_info_gain=use_param_info_gain,
+        lr_pA=LEARNING_RATE,
+        inference_algo="VANILLA",
         inference_params={"num_iter": 16, "dF": 1.0, "dF_tol": 0.0, "compute_vfe": True},
     )
     qs = legacy.infer_states(OBSERVATION)
@@ -98,14 +132,21 @@ def _columns(model, qs):
 
 def _predicted(model, arrays, qs_next):
     """q(o) per modality under the predicted states (all modalities depend on all factors here)."""
-    return [sum(p * arrays["A"][m][0][(slice(None),) + s] for s, p in _columns(model, qs_next))
-            for m in range(len(model.modalities))]
+    return [
+        sum(p * arrays["A"][m][0][(slice(None),) + s] for s, p in _columns(model, qs_next))
+        for m in range(len(model.modalities))
+    ]
 
 
 def _dirichlet_kl(a_new, a_old):
     """KL[Dir(a_new) || Dir(a_old)], written out."""
-    return (gammaln(a_new.sum()) - gammaln(a_new).sum() - gammaln(a_old.sum()) + gammaln(a_old).sum()
-            + ((a_new - a_old) * (digamma(a_new) - digamma(a_new.sum()))).sum())
+    return (
+        gammaln(a_new.sum())
+        - gammaln(a_new).sum()
+        - gammaln(a_old.sum())
+        + gammaln(a_old).sum()
+        + ((a_new - a_old) * (digamma(a_new) - digamma(a_new.sum()))).sum()
+    )
 
 
 def test_novelty_is_the_exact_dirichlet_information_gain_in_pymdp_and_spm_approximation_in_legacy(model_arrays):
@@ -151,20 +192,47 @@ def test_the_split_terms_add_up_to_pymdp_agents_own_efe(model_arrays):
 
 def test_the_split_terms_add_up_to_pymdp_agents_own_efe_for_the_frame():
     # two controlled factors, identity observations, 25 policies
-    settings = parse_settings({"agent": {"controlled_factors": ["k_c", "k_b"], "initial_levels": [2, 2],
-                                         "identity_observations": ["k_c", "k_b"],
-                                         "preferences": {"signal_norm": {"scale": -1.0, "exponent": 1.3},
-                                                         "k_c": {"scale": -1.0, "exponent": 0.6}}}}, (5, 5))
+    settings = parse_settings(
+        {
+            "agent": {
+                "controlled_factors": ["k_c", "k_b"],
+                "initial_levels": [2, 2],
+                "identity_observations": ["k_c", "k_b"],
+                "preferences": {
+                    "signal_norm": {"scale": -1.0, "exponent": 1.3},
+                    "k_c": {"scale": -1.0, "exponent": 0.6},
+                },
+            }
+        },
+        (5, 5),
+    )
     model = GenerativeModel.from_settings(settings.agent, (5, 5), 6)
     A = model.observation_model([0, 1])
     pA = [p + np.random.default_rng(2).uniform(0, 2, p.shape) * m.learned for p, m in zip(A, model.modalities)]
     A = [p / p.sum(1, keepdims=True) for p in pA]
-    batch = lambda xs: [np.broadcast_to(x, (2,) + x.shape).copy() for x in xs]
-    agent = build_agent(A, pA, batch(model.transition_model()), batch(model.preferences()),
-                        batch(model.initial_beliefs()), model.A_dependencies, variant("aif"), 16.0, 16, 2)
-    qs = [q[:, -1] for q in agent.infer_states([jnp.asarray([1, 0]), jnp.asarray([3, 5]),
-                                                 jnp.asarray([2, 2]), jnp.asarray([2, 2])], agent.D)]
-    q_pi, neg_efe = agent.infer_policies([q[:, None] for q in qs])
+
+    def batch(xs):
+        return [np.broadcast_to(x, (2,) + x.shape).copy() for x in xs]
+
+    agent = build_agent(
+        A,
+        pA,
+        batch(model.transition_model()),
+        batch(model.preferences()),
+        batch(model.initial_beliefs()),
+        model.A_dependencies,
+        variant("aif"),
+        16.0,
+        16,
+        2,
+    )
+    qs = [
+        q[:, -1]
+        for q in agent.infer_states(
+            [jnp.asarray([1, 0]), jnp.asarray([3, 5]), jnp.asarray([2, 2]), jnp.asarray([2, 2])], agent.D
+        )
+    ]
+    _q_pi, neg_efe = agent.infer_policies([q[:, None] for q in qs])
     utility, state_gain, parameter_gain = efe_terms(agent, qs)
     assert neg_efe.shape == (2, 25)
     np.testing.assert_allclose(np.asarray(utility + state_gain + parameter_gain), np.asarray(neg_efe), atol=1e-5)
@@ -173,10 +241,19 @@ def test_the_split_terms_add_up_to_pymdp_agents_own_efe_for_the_frame():
 def test_a_second_step_from_the_empirical_prior_agrees(model_arrays):
     # after moving to level 3, the prior is B[u = 3] applied to the first posterior
     model, arrays = model_arrays
-    agent, first = _jax_step(model, arrays, "aif")
-    second = step(first.agent, first.qs, jnp.asarray([[3, 0]]), jnp.asarray(False),
-                  [jnp.asarray([0]), jnp.asarray([1])], first.pD, jr.PRNGKey(1)[None],
-                  jnp.asarray(LEARNING_RATE), jnp.asarray(1.0), variant=variant("aif"))
+    _agent, first = _jax_step(model, arrays, "aif")
+    second = step(
+        first.agent,
+        first.qs,
+        jnp.asarray([[3, 0]]),
+        jnp.asarray(False),
+        [jnp.asarray([0]), jnp.asarray([1])],
+        first.pD,
+        jr.PRNGKey(1)[None],
+        jnp.asarray(LEARNING_RATE),
+        jnp.asarray(1.0),
+        variant=variant("aif"),
+    )
     legacy, _, _, _ = _legacy(model, arrays)
     legacy.update_A(OBSERVATION)
     legacy.action = np.array([3.0, 0.0])

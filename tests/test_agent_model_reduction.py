@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 from pymdp.legacy.maths import dirichlet_log_evidence
 
-from agent.model_reduction import (best_reduction, candidate_retained_states, delta_free_energy,
-                                   prune_factor)
+from agent.model_reduction import best_reduction, candidate_retained_states, delta_free_energy, prune_factor
 
 
 def _log_beta_written_out(d):
@@ -28,8 +27,12 @@ def test_delta_f_equals_spm_log_evidence_and_the_beta_functions_written_out():
     ours = delta_free_energy(posterior, prior, reduced)
     spm, _ = dirichlet_log_evidence(posterior, prior, reduced)
     assert ours == pytest.approx(spm, rel=1e-12)
-    by_hand = (_log_beta_written_out(posterior) + _log_beta_written_out(reduced)
-               - _log_beta_written_out(prior) - _log_beta_written_out(posterior + reduced - prior))
+    by_hand = (
+        _log_beta_written_out(posterior)
+        + _log_beta_written_out(reduced)
+        - _log_beta_written_out(prior)
+        - _log_beta_written_out(posterior + reduced - prior)
+    )
     assert ours == pytest.approx(by_hand, rel=1e-10)
 
 
@@ -38,7 +41,10 @@ def test_delta_f_is_the_dirichlet_multinomial_evidence_ratio():
     counts = np.array([5, 0, 3, 0, 12, 1])
     prior = np.ones(6)
     reduced = np.array([1.0, 1e-3, 1.0, 1e-3, 1.0, 1.0])
-    log_evidence = lambda alpha: _log_beta_written_out(alpha + counts) - _log_beta_written_out(alpha)
+
+    def log_evidence(alpha):
+        return _log_beta_written_out(alpha + counts) - _log_beta_written_out(alpha)
+
     expected = -(log_evidence(reduced) - log_evidence(prior))
     assert delta_free_energy(prior + counts, prior, reduced) == pytest.approx(expected, rel=1e-10)
 

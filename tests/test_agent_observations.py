@@ -36,8 +36,9 @@ def test_cluster_probabilities_are_normalised_inverse_distances():
     for b in range(2):
         inverse = 1.0 / cdist(features[b], clusters.centroids_[b])
         np.testing.assert_allclose(probabilities[b], inverse / inverse.sum(1, keepdims=True), rtol=1e-10)
-        np.testing.assert_array_equal(clusters.predict(features)[b],
-                                      cdist(features[b], clusters.centroids_[b]).argmin(1))
+        np.testing.assert_array_equal(
+            clusters.predict(features)[b], cdist(features[b], clusters.centroids_[b]).argmin(1)
+        )
 
 
 def test_signal_energy_is_the_mean_squared_amplitude():
@@ -62,11 +63,18 @@ def test_percentiles_are_per_cluster(levels):
     np.testing.assert_allclose([levels.lower_[0, 2], levels.upper_[0, 2]], np.percentile(everything, [10, 90]))
 
 
-@pytest.mark.parametrize("energy, expected", [
-    (-5.0, 1), (10.0, 1),  # at or below q10: ceil(0) merged into level 1
-    (10 + 80 / 6, 1), (10 + 80 / 6 + 1e-6, 2),  # the first level boundary
-    (50.0, 3), (90.0, 6), (1e6, 6),
-])
+@pytest.mark.parametrize(
+    "energy, expected",
+    [
+        (-5.0, 1),
+        (10.0, 1),  # at or below q10: ceil(0) merged into level 1
+        (10 + 80 / 6, 1),
+        (10 + 80 / 6 + 1e-6, 2),  # the first level boundary
+        (50.0, 3),
+        (90.0, 6),
+        (1e6, 6),
+    ],
+)
 def test_levels_follow_the_ceil_formula(levels, energy, expected):
     assert levels.transform(np.array([[energy]]), np.array([[0]]))[0, 0] == expected
 

@@ -2,23 +2,35 @@
 
 import numpy as np
 import pytest
+from agent_synthetic_environment import SyntheticContexts
 
 from agent import VARIANTS, ActiveInferencePolicy
 from agent.generative_model import GenerativeModel
 from agent.settings import SettingsError, parse_settings
-from agent_synthetic_environment import SyntheticContexts
 
-BEAM = {"encoder": {"reservoir_size": 50},
-        "agent": {"controlled_factors": ["mass_position"], "context_slots": 3,
-                  "preferences": {"signal_norm": {"scale": 1.0, "exponent": 1.0}}},
-        "schedule": {"prelearning": 60, "active": 40}}
-FRAME = {"encoder": {"reservoir_size": 50},
-         "agent": {"controlled_factors": ["k_c", "k_b"], "initial_levels": [2, 2],
-                   "identity_observations": ["k_c", "k_b"],
-                   "preferences": {"signal_norm": {"scale": -1.0, "exponent": 1.3},
-                                   "k_c": {"scale": -1.0, "exponent": 0.6},
-                                   "k_b": {"scale": -1.0, "exponent": 0.6}}},
-         "schedule": {"prelearning": 40, "active": 10}}
+BEAM = {
+    "encoder": {"reservoir_size": 50},
+    "agent": {
+        "controlled_factors": ["mass_position"],
+        "context_slots": 3,
+        "preferences": {"signal_norm": {"scale": 1.0, "exponent": 1.0}},
+    },
+    "schedule": {"prelearning": 60, "active": 40},
+}
+FRAME = {
+    "encoder": {"reservoir_size": 50},
+    "agent": {
+        "controlled_factors": ["k_c", "k_b"],
+        "initial_levels": [2, 2],
+        "identity_observations": ["k_c", "k_b"],
+        "preferences": {
+            "signal_norm": {"scale": -1.0, "exponent": 1.3},
+            "k_c": {"scale": -1.0, "exponent": 0.6},
+            "k_b": {"scale": -1.0, "exponent": 0.6},
+        },
+    },
+    "schedule": {"prelearning": 40, "active": 10},
+}
 
 
 def _with(settings, section, **values):
@@ -27,20 +39,41 @@ def _with(settings, section, **values):
     return copy
 
 
-@pytest.mark.parametrize("section, values, message", [
-    ("agent", {"context_slots": 0}, "agent.context_slots: expected a positive integer, got 0"),
-    ("agent", {"learning_rate": 1.5}, "agent.learning_rate: expected a number <= 1.0, got 1.5"),
-    ("agent", {"controlled_factors": ["a", "b"]}, "agent.controlled_factors: expected one name per action factor (1)"),
-    ("agent", {"identity_observations": ["k_c"]}, "agent.identity_observations: expected names of controlled factors"),
-    ("agent", {"initial_levels": [10]}, "agent.initial_levels[0]: expected a level index below 10"),
-    ("agent", {"contxt_slots": 3}, "agent.contxt_slots: unknown key"),
-    ("agent", {"preferences": {"signal_norm": {"scale": "high"}}}, "agent.preferences.signal_norm.scale: expected a number"),
-    ("encoder", {"spectral_radius": 0}, "encoder.spectral_radius: expected a number > 0.0"),
-    ("schedule", {"model_reduction": {"step": 600, "factor": "position", "remove": 4}},
-     "schedule.model_reduction.factor: expected one of the controlled factors ['mass_position']"),
-    ("schedule", {"model_reduction": {"step": 600, "factor": "mass_position", "remove": 10}},
-     "schedule.model_reduction.remove: expected fewer than the 10 levels of mass_position"),
-])
+@pytest.mark.parametrize(
+    "section, values, message",
+    [
+        ("agent", {"context_slots": 0}, "agent.context_slots: expected a positive integer, got 0"),
+        ("agent", {"learning_rate": 1.5}, "agent.learning_rate: expected a number <= 1.0, got 1.5"),
+        (
+            "agent",
+            {"controlled_factors": ["a", "b"]},
+            "agent.controlled_factors: expected one name per action factor (1)",
+        ),
+        (
+            "agent",
+            {"identity_observations": ["k_c"]},
+            "agent.identity_observations: expected names of controlled factors",
+        ),
+        ("agent", {"initial_levels": [10]}, "agent.initial_levels[0]: expected a level index below 10"),
+        ("agent", {"contxt_slots": 3}, "agent.contxt_slots: unknown key"),
+        (
+            "agent",
+            {"preferences": {"signal_norm": {"scale": "high"}}},
+            "agent.preferences.signal_norm.scale: expected a number",
+        ),
+        ("encoder", {"spectral_radius": 0}, "encoder.spectral_radius: expected a number > 0.0"),
+        (
+            "schedule",
+            {"model_reduction": {"step": 600, "factor": "position", "remove": 4}},
+            "schedule.model_reduction.factor: expected one of the controlled factors ['mass_position']",
+        ),
+        (
+            "schedule",
+            {"model_reduction": {"step": 600, "factor": "mass_position", "remove": 10}},
+            "schedule.model_reduction.remove: expected fewer than the 10 levels of mass_position",
+        ),
+    ],
+)
 def test_bad_settings_name_the_key_and_what_is_expected(section, values, message):
     with pytest.raises(SettingsError) as error:
         parse_settings(_with(BEAM, section, **values), (10,))
@@ -62,9 +95,9 @@ def test_frame_model_follows_supplementary_a():
     assert [m.name for m in model.modalities] == ["context_cluster", "signal_norm", "k_c", "k_b"]
     C = model.preferences()
     i = np.arange(6)
-    np.testing.assert_allclose(np.exp(C[1]), np.exp(-i**1.3) / np.exp(-i**1.3).sum())
+    np.testing.assert_allclose(np.exp(C[1]), np.exp(-(i**1.3)) / np.exp(-(i**1.3)).sum())
     j = np.arange(5)
-    np.testing.assert_allclose(np.exp(C[2]), np.exp(-j**0.6) / np.exp(-j**0.6).sum())
+    np.testing.assert_allclose(np.exp(C[2]), np.exp(-(j**0.6)) / np.exp(-(j**0.6)).sum())
     np.testing.assert_allclose(C[0], np.log(1 / 3))  # no preference over clusters
     D = model.initial_beliefs()
     assert D[0].argmax() == 2 and D[0][2] == pytest.approx(1.0) and D[2][0] == pytest.approx(1.0)
@@ -103,23 +136,40 @@ def test_beam_policy_reports_every_documented_key():
     policy, world = _beam_policy()
     applied, reports, last = _drive(policy, world, 3)
     assert policy.initial_actions().tolist() == [[0], [0]]
-    assert last.shape == (2, 1) and last.dtype == np.int64 and 0 <= last.min() and last.max() < 10
+    assert last.shape == (2, 1) and last.dtype == np.int64 and last.min() >= 0 and last.max() < 10
     report = reports[-1]
     shapes = {k: v.shape for k, v in report.items()}
-    for key in ("obs_context_cluster", "obs_signal_norm", "signal_energy", "chosen_efe", "chosen_efe_utility",
-                "chosen_efe_state_info_gain", "chosen_efe_parameter_info_gain",
-                "a_entropy_context_cluster", "a_entropy_signal_norm"):
+    for key in (
+        "obs_context_cluster",
+        "obs_signal_norm",
+        "signal_energy",
+        "chosen_efe",
+        "chosen_efe_utility",
+        "chosen_efe_state_info_gain",
+        "chosen_efe_parameter_info_gain",
+        "a_entropy_context_cluster",
+        "a_entropy_signal_norm",
+    ):
         assert shapes[key] == (2,)
-    for key in ("belief_mass_position", "action_posterior_mass_position", "efe", "efe_utility",
-                "efe_state_info_gain", "efe_parameter_info_gain"):
+    for key in (
+        "belief_mass_position",
+        "action_posterior_mass_position",
+        "efe",
+        "efe_utility",
+        "efe_state_info_gain",
+        "efe_parameter_info_gain",
+    ):
         assert shapes[key] == (2, 10)
     assert shapes["belief_context"] == (2, 3)
     assert set(report["obs_signal_norm"]) <= set(range(1, 7))
     np.testing.assert_allclose(report["belief_context"].sum(1), 1.0, rtol=1e-5)
     np.testing.assert_allclose(report["action_posterior_mass_position"].sum(1), 1.0, rtol=1e-5)
     # G = -(utility + state gain + parameter gain) for the aif agent
-    np.testing.assert_allclose(report["efe"], -(report["efe_utility"] + report["efe_state_info_gain"]
-                                                + report["efe_parameter_info_gain"]), rtol=1e-6)
+    np.testing.assert_allclose(
+        report["efe"],
+        -(report["efe_utility"] + report["efe_state_info_gain"] + report["efe_parameter_info_gain"]),
+        rtol=1e-6,
+    )
     # the position belief follows the deterministic B: certain of the action just applied
     assert np.all(report["belief_mass_position"][np.arange(2), applied[:, -1, 0]] > 0.99)
     snapshot = policy.snapshot()

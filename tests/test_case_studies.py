@@ -59,12 +59,20 @@ def test_metric_spec_reads_the_metric_section_and_names_bad_keys():
 
 def test_strategies_pick_the_most_frequent_values_per_context():
     run = case_metrics.AgentTrajectories(
-        agent="aif", seeds=np.array([0]), context=np.array([[0, 0, 1, 1, 0, 1, 1, 1]]),
-        context_beliefs=np.zeros((1, 8, 2)), signal_level=np.ones((1, 8)), score=np.ones((1, 8)),
-        cross_entropy=np.zeros((1, 8)), actions={},
-        action_values={"k_c": np.array([[0.8, 0.8, 1.2, 1.2, 0.8, 1.2, 1.1, 1.2]]),
-                       "k_b": np.array([[1.2, 1.2, 0.8, 0.8, 1.1, 0.8, 0.8, 0.8]])},
-        a_entropy={})
+        agent="aif",
+        seeds=np.array([0]),
+        context=np.array([[0, 0, 1, 1, 0, 1, 1, 1]]),
+        context_beliefs=np.zeros((1, 8, 2)),
+        signal_level=np.ones((1, 8)),
+        score=np.ones((1, 8)),
+        cross_entropy=np.zeros((1, 8)),
+        actions={},
+        action_values={
+            "k_c": np.array([[0.8, 0.8, 1.2, 1.2, 0.8, 1.2, 1.1, 1.2]]),
+            "k_b": np.array([[1.2, 1.2, 0.8, 0.8, 1.1, 0.8, 0.8, 0.8]]),
+        },
+        a_entropy={},
+    )
     out = case_metrics.strategies(run, ["L", "D"], last_fraction=0.5)  # steps 4..7
     assert out["L"]["most_frequent"] == {"k_c": 0.8, "k_b": 1.1} and out["L"]["steps"] == 1
     assert out["D"]["most_frequent"] == {"k_c": 1.2, "k_b": 0.8}
@@ -74,10 +82,18 @@ def test_strategies_pick_the_most_frequent_values_per_context():
 
 def test_cluster_purity_counts_windows_in_their_clusters_majority_context():
     run = case_metrics.AgentTrajectories(
-        agent="aif", seeds=np.array([0, 1]), context=np.array([[0, 0, 1, 1, 2, 2], [0, 1, 2, 0, 1, 2]]),
-        context_beliefs=np.zeros((2, 6, 3)), signal_level=np.ones((2, 6)), score=np.ones((2, 6)),
-        cross_entropy=np.zeros((2, 6)), actions={}, action_values={}, a_entropy={},
-        cluster=np.array([[0, 0, 1, 1, 2, 2], [0, 0, 0, 0, 1, 1]]))
+        agent="aif",
+        seeds=np.array([0, 1]),
+        context=np.array([[0, 0, 1, 1, 2, 2], [0, 1, 2, 0, 1, 2]]),
+        context_beliefs=np.zeros((2, 6, 3)),
+        signal_level=np.ones((2, 6)),
+        score=np.ones((2, 6)),
+        cross_entropy=np.zeros((2, 6)),
+        actions={},
+        action_values={},
+        a_entropy={},
+        cluster=np.array([[0, 0, 1, 1, 2, 2], [0, 0, 0, 0, 1, 1]]),
+    )
     # seed 0: a perfect partition; seed 1: cluster 0 holds contexts 0,1,2,0 (2 of 4), cluster 1 holds 1,2 (1 of 2)
     np.testing.assert_allclose(case_metrics.cluster_purity(run), [1.0, 3 / 6])
 
@@ -92,8 +108,9 @@ def test_confidence_interval_is_the_t_interval():
 def test_frame_sweep_report_scores_equal_the_papers_formulas_on_the_log(tmp_path, frame_fmu):
     experiment = _shortened(tmp_path, "portal_frame.toml", frame_fmu, prelearning=30, active=20)
     sweep_dir = tmp_path / "sweep"
-    record = run_sweep(experiment, [0, 1], ["aif", "random_learning"], sweep_dir, batch_size=2, workers=2,
-                       progress=False)
+    record = run_sweep(
+        experiment, [0, 1], ["aif", "random_learning"], sweep_dir, batch_size=2, workers=2, progress=False
+    )
     assert not record.get("errors"), record.get("errors")
     out = build_report(sweep_dir, tmp_path / "report", final_steps=5)
     report = json.loads((out / "report.json").read_text())
@@ -117,8 +134,14 @@ def test_beam_run_with_model_reduction_reports_before_and_after(tmp_path, beam_f
     from cosim.results import read_snapshots, read_step_log
     from cosim.run import run_experiment
 
-    experiment = _shortened(tmp_path, "pinball_beam_reserve_bmr.toml", beam_fmu, prelearning=40, active=20,
-                            model_reduction={"step": 10, "factor": "mass_position", "remove": 4})
+    experiment = _shortened(
+        tmp_path,
+        "pinball_beam_reserve_bmr.toml",
+        beam_fmu,
+        prelearning=40,
+        active=20,
+        model_reduction={"step": 10, "factor": "mass_position", "remove": 4},
+    )
     run_dir = run_experiment(experiment, [3], out=tmp_path / "run")
     log = read_step_log(run_dir)
     active = log[log["phase"] == "active"]
@@ -144,8 +167,9 @@ def test_demo_runs_the_beam_case_and_says_where_the_results_are(tmp_path, beam_f
     from cosim.cli import main
 
     experiment = _shortened(tmp_path, "pinball_beam.toml", beam_fmu, prelearning=30, active=20)
-    code = main(["demo", "--fmu-dir", str(beam_fmu.parent), "--experiment", str(experiment),
-                 "--out", str(tmp_path / "demo")])
+    code = main(
+        ["demo", "--fmu-dir", str(beam_fmu.parent), "--experiment", str(experiment), "--out", str(tmp_path / "demo")]
+    )
     printed = capsys.readouterr().out
     assert code == 0
     assert "pinball_beam.fmu: 1260 DOFs" in printed and "passed" in printed

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import pytest
+from foreign.tank_reference import level_after
 
 from cosim.results import read_step_log, windows
 from cosim.run import run_experiment
-from foreign.fixtures import drain_tank_fmu, foreign_fmu_dir  # noqa: F401  (pytest fixtures)
-from foreign.tank_reference import level_after
 
 C = 0.1  # m^2/s per valve setting, the tank's default valve_coefficient
 
@@ -73,7 +72,7 @@ active = 30
     run_dir = run_experiment(path, [0, 1], out=tmp_path / "run")
     log = read_step_log(run_dir)
     recorded = windows(log, run_dir)
-    for seed, rows in log.groupby("seed"):
+    for _seed, rows in log.groupby("seed"):
         upper, lower = 0.4, 0.0
         for i, row in zip(rows.index, rows.itertuples()):
             s_upper, s_lower = int(row.action_upper_valve_value), int(row.action_lower_valve_value)

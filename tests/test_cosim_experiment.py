@@ -9,7 +9,6 @@ import pytest
 from cosim.bindings import bind
 from cosim.experiment import ExperimentError, load_experiment, parse_experiment, resolved_document
 from cosim.toml_writer import dumps
-from foreign.fixtures import drain_tank_fmu, foreign_fmu_dir  # noqa: F401  (pytest fixtures)
 
 TANK = """
 [[fmu]]
@@ -102,7 +101,9 @@ def test_levels_must_fit_the_input_type(tmp_path, drain_tank_fmu):
 
 def test_an_initial_context_that_does_not_exist_is_refused(tmp_path, drain_tank_fmu):
     path = write(tmp_path, drain_tank_fmu)
-    path.write_text(path.read_text().replace("switching_probability = 0.1", "switching_probability = 0.1\ninitial = 'empty'"))
+    path.write_text(
+        path.read_text().replace("switching_probability = 0.1", "switching_probability = 0.1\ninitial = 'empty'")
+    )
     with pytest.raises(ExperimentError, match=r"context: .*'empty' is not one of the contexts \['filling', 'idle'\]"):
         load_experiment(path)
 
@@ -125,7 +126,11 @@ def test_the_resolved_document_reads_back_to_the_same_experiment(tmp_path, drain
 
 def test_toml_writer_round_trips_nested_tables_and_quoted_keys():
     document = {
-        "a": 1, "b": [1.5, -2.0], "flag": False, "text": "line\nnext", "huge": float("inf"),
+        "a": 1,
+        "b": [1.5, -2.0],
+        "flag": False,
+        "text": "line\nnext",
+        "huge": float("inf"),
         "table": {"dotted.key": 3, "inner": {"x": [True, False]}},
         "rows": [{"name": "one", "values": {"k": 1}}, {"name": "two", "values": {}}],
     }
@@ -142,8 +147,9 @@ def test_a_fixed_step_fmu_stepped_by_another_step_is_warned_about(tmp_path, drai
         for item in original.infolist():
             data = original.read(item)
             if item.filename == "modelDescription.xml":
-                data = data.replace(b'canHandleVariableCommunicationStepSize="true"',
-                                    b'canHandleVariableCommunicationStepSize="false"')
+                data = data.replace(
+                    b'canHandleVariableCommunicationStepSize="true"', b'canHandleVariableCommunicationStepSize="false"'
+                )
             copy.writestr(item, data)
     experiment, _ = load_experiment(write(tmp_path, fixed, "[window]\nstep = 0.1\n"))
     with pytest.warns(FixedStepWarning, match=r"fixed_step\.fmu.*0\.05 s.*0\.1 s"):

@@ -13,7 +13,6 @@ import pytest
 
 from cosim.results import read_step_log, read_summary
 from cosim.run import run_experiment
-from foreign.fixtures import drain_tank_fmu, drain_tank_once_fmu, foreign_fmu_dir  # noqa: F401
 
 SEEDS = list(range(8))
 STEPS, SAMPLES, STEP = 50, 4, 0.05
@@ -94,8 +93,7 @@ def test_each_failure_stops_only_its_seed_and_says_what_where_and_when(local_run
     assert kinds == {"jammed", "broken_sensor"}
 
 
-def test_worker_processes_give_the_same_run_for_an_only_once_per_process_fmu(tmp_path, local_run,
-                                                                               drain_tank_once_fmu):
+def test_worker_processes_give_the_same_run_for_an_only_once_per_process_fmu(tmp_path, local_run, drain_tank_once_fmu):
     local_dir, _ = local_run
     run_dir = run_experiment(experiment(tmp_path, drain_tank_once_fmu), SEEDS, out=tmp_path / "run")
     summary = read_summary(run_dir)

@@ -7,16 +7,10 @@ import shutil
 import zipfile
 
 import pytest
+from foreign.tank_reference import level_after
 
 from cosim.fmu_instance import FMUCallError, FMUCapabilityError, FMUInstance
 from cosim.model_description import FMUDescriptionError, FMUValidationWarning, read_model_description
-from foreign.fixtures import (  # noqa: F401  (pytest fixtures)
-    drain_tank_fmu,
-    drain_tank_once_fmu,
-    foreign_fmu_dir,
-    thermal_mass_fmu,
-)
-from foreign.tank_reference import level_after
 
 VR_INFLOW, VR_LEVEL, VR_OUTFLOW, VR_FAIL_TIME = 0, 1, 2, 7
 VR_VALVE_SETTING, VR_STEPS_TAKEN = 0, 1
@@ -114,12 +108,15 @@ def _rewritten(source, target, edit):
 
 def test_model_exchange_and_other_versions_are_refused_by_name(drain_tank_fmu, tmp_path):
     me_only = _rewritten(
-        drain_tank_fmu, tmp_path / "me.fmu",
+        drain_tank_fmu,
+        tmp_path / "me.fmu",
         lambda xml: xml.replace("<CoSimulation", "<ModelExchange"),
     )
     with pytest.raises(FMUDescriptionError, match=r"me\.fmu.*Model Exchange.*Co-Simulation"):
         read_model_description(me_only)
-    fmi3 = _rewritten(drain_tank_fmu, tmp_path / "v3.fmu", lambda xml: xml.replace('fmiVersion="2.0"', 'fmiVersion="3.0"'))
+    fmi3 = _rewritten(
+        drain_tank_fmu, tmp_path / "v3.fmu", lambda xml: xml.replace('fmiVersion="2.0"', 'fmiVersion="3.0"')
+    )
     with pytest.raises(FMUDescriptionError, match=r"v3\.fmu.*FMI 3\.0"):
         read_model_description(fmi3)
     not_a_zip = tmp_path / "broken.fmu"

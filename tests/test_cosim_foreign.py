@@ -12,7 +12,6 @@ import pytest
 
 from cosim.results import read_step_log, read_summary, windows
 from cosim.run import run_experiment
-from foreign.fixtures import drain_tank_fmu, foreign_fmu_dir, thermal_mass_fmu  # noqa: F401
 
 REPO = Path(__file__).resolve().parents[1]
 COGMECH = [sys.executable, "-m", "cosim.cli"]
@@ -55,7 +54,7 @@ active = 15
     recorded = windows(log, run_dir)
     ambient = {"winter": 268.15, "summer": 303.15}
     decay = math.exp(-0.5 * 10.0 / 800.0)  # the FMU's default step 0.5 s, G = 10 W/K, C = 800 J/K
-    for seed, rows in log.groupby("seed"):
+    for _seed, rows in log.groupby("seed"):
         temperature = 293.15
         for i, row in zip(rows.index, rows.itertuples()):
             steady = ambient[row.context] + row.action_heater_value / 10.0
@@ -68,8 +67,20 @@ active = 15
 def test_the_example_experiment_runs_through_the_cli_as_written(tmp_path, drain_tank_fmu):
     shutil.copy(REPO / "examples" / "foreign" / "drain_tank.toml", tmp_path)
     shutil.copy(drain_tank_fmu, tmp_path / "drain_tank.fmu")
-    result = subprocess.run([*COGMECH, "run", str(tmp_path / "drain_tank.toml"), "--seeds", "0-1",
-                             "--out", str(tmp_path / "run"), "--no-progress"], capture_output=True, text=True)
+    result = subprocess.run(
+        [
+            *COGMECH,
+            "run",
+            str(tmp_path / "drain_tank.toml"),
+            "--seeds",
+            "0-1",
+            "--out",
+            str(tmp_path / "run"),
+            "--no-progress",
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 0, result.stderr
     log = read_step_log(tmp_path / "run")
     assert len(log) == 2 * 500
@@ -87,8 +98,14 @@ def test_inspect_lists_every_variable_with_its_attributes_and_the_capabilities(d
     assert "pump flow rate while the pump is on" in row
     assert "  canGetAndSetFMUstate = True" in lines and "  canBeInstantiatedOnlyOncePerProcess = False" in lines
     assert "  default step size: 0.05 s" in lines
-    assert sum(1 for line in lines if line.startswith("  ") and len(line.split()) > 3
-               and line.split()[1] in ("input", "output", "parameter")) == 13
+    assert (
+        sum(
+            1
+            for line in lines
+            if line.startswith("  ") and len(line.split()) > 3 and line.split()[1] in ("input", "output", "parameter")
+        )
+        == 13
+    )
 
 
 def test_inspect_reports_a_file_that_is_not_an_fmu(tmp_path):
@@ -100,21 +117,27 @@ def test_inspect_reports_a_file_that_is_not_an_fmu(tmp_path):
 
 def test_run_reports_a_bad_experiment_without_a_traceback(tmp_path, drain_tank_fmu):
     path = tmp_path / "bad.toml"
-    path.write_text(f'[[fmu]]\npath = "{drain_tank_fmu}"\n[[action]]\nname = "v"\ninput = "valve"\nlevels = [1]\n'
-                    '[[sensor]]\noutput = "level"\n')
-    result = subprocess.run([*COGMECH, "run", str(path), "--out", str(tmp_path / "run")], capture_output=True,
-                            text=True)
+    path.write_text(
+        f'[[fmu]]\npath = "{drain_tank_fmu}"\n[[action]]\nname = "v"\ninput = "valve"\nlevels = [1]\n'
+        '[[sensor]]\noutput = "level"\n'
+    )
+    result = subprocess.run(
+        [*COGMECH, "run", str(path), "--out", str(tmp_path / "run")], capture_output=True, text=True
+    )
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "action[0].input" in result.stderr and "valve_setting" in result.stderr
 
 
 def test_the_run_and_inspect_commands_load_no_heavy_library_until_they_run():
-    code = ("import argparse, sys\n"
-            "from cosim import inspect_command, run_command\n"
-            "for module in (inspect_command, run_command):\n"
-            "    module.add_arguments(argparse.ArgumentParser())\n"
-            "heavy = [m for m in ('fmpy', 'jax', 'dolfinx', 'pyarrow', 'pandas', 'pydantic', 'numpy') if m in sys.modules]\n"
-            "print('heavy:' + ','.join(heavy))")
+    code = (
+        "import argparse, sys\n"
+        "from cosim import inspect_command, run_command\n"
+        "for module in (inspect_command, run_command):\n"
+        "    module.add_arguments(argparse.ArgumentParser())\n"
+        "heavy = ('fmpy', 'jax', 'dolfinx', 'pyarrow', 'pandas', 'pydantic', 'numpy')\n"
+        "heavy = [m for m in heavy if m in sys.modules]\n"
+        "print('heavy:' + ','.join(heavy))"
+    )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert result.stdout.strip() == "heavy:"
 

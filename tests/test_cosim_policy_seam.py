@@ -8,7 +8,6 @@ import pytest
 from cosim.policy import PolicySpec
 from cosim.results import read_step_log, read_summary, windows
 from cosim.run import run_experiment
-from foreign.fixtures import drain_tank_fmu, foreign_fmu_dir  # noqa: F401  (pytest fixtures)
 
 PRELEARNING, ACTIVE, SAMPLES = 6, 8, 3
 
@@ -34,9 +33,13 @@ class RecordingPolicy:
         self.acted.append((windows.copy(), actions.copy()))
         following = (actions + 1) % self.n_levels
         self.returned.append(following)
-        return following, {"first_sample": windows[:, 0, 0], "window_mean": windows.mean(axis=1),
-                           # a name of the master's, and one that only looks like it
-                           "action_valve": np.full(len(self.seeds), -7), "action_posterior_valve": following}
+        return following, {
+            "first_sample": windows[:, 0, 0],
+            "window_mean": windows.mean(axis=1),
+            # a name of the master's, and one that only looks like it
+            "action_valve": np.full(len(self.seeds), -7),
+            "action_posterior_valve": following,
+        }
 
     def snapshot(self):
         return {"calls": np.array([len(self.acted)])}
@@ -100,15 +103,18 @@ def run_recorded(path, seeds, out):
 
 
 def test_the_policy_is_told_the_shapes_names_and_its_sections(tmp_path, drain_tank_fmu):
-    run_dir, policy = run_recorded(tank(tmp_path, drain_tank_fmu, ""), [5, 9], tmp_path / "run")
+    _run_dir, policy = run_recorded(tank(tmp_path, drain_tank_fmu, ""), [5, 9], tmp_path / "run")
     spec = policy.spec
     assert policy.seeds == [5, 9]
     assert [(f.name, f.n_levels) for f in spec.action_factors] == [("valve", 3), ("pump", 2)]
     assert spec.sensor_names == ("level", "q") and spec.samples_per_window == SAMPLES
     assert spec.settings["encoder"] == {"reservoir_size": 12} and spec.settings["agent"] == {"context_slots": 4}
     assert spec.settings["metric"] == {"bounds": [0.1, 0.5]}
-    assert spec.settings["schedule"] == {"prelearning": PRELEARNING, "active": ACTIVE,
-                                         "model_reduction": {"step": 4, "factor": "valve"}}
+    assert spec.settings["schedule"] == {
+        "prelearning": PRELEARNING,
+        "active": ACTIVE,
+        "model_reduction": {"step": 4, "factor": "valve"},
+    }
 
 
 def test_prelearn_gets_every_recorded_window_and_act_gets_each_new_one(tmp_path, drain_tank_fmu):
@@ -152,7 +158,11 @@ def test_snapshots_are_stored_on_the_configured_interactions_and_at_the_end(tmp_
     # after pre-learning (the untrained model), active interactions 3 and 6, and at the end (8);
     # keyed by interactions done
     assert {step: int(s["calls"][0]) for step, s in snapshots.items()} == {
-        PRELEARNING: 0, PRELEARNING + 3: 3, PRELEARNING + 6: 6, PRELEARNING + 8: 8}
+        PRELEARNING: 0,
+        PRELEARNING + 3: 3,
+        PRELEARNING + 6: 6,
+        PRELEARNING + 8: 8,
+    }
 
 
 def test_a_dead_seed_keeps_giving_the_policy_its_last_good_window(tmp_path, drain_tank_fmu):

@@ -64,11 +64,12 @@ def test_frame_windows_follow_the_newmark_reference_across_interactions(tmp_path
     log = read_step_log(run_dir)
     recorded = windows(log, run_dir)
     loads = {"L": [981.0, 0, 0], "D": [0, 981.0, 0], "R": [0, 0, 2943.0]}
-    for seed, rows in log.groupby("seed"):
+    for _seed, rows in log.groupby("seed"):
         state = NewmarkState.at_rest(frame_rom.n_modes)
         for i, row in zip(rows.index, rows.itertuples()):
-            expected, state = simulate_window(frame_rom, state, 0.01, 100, row.action_k_c_value,
-                                              row.action_k_b_value, np.array(loads[row.context]))
+            expected, state = simulate_window(
+                frame_rom, state, 0.01, 100, row.action_k_c_value, row.action_k_b_value, np.array(loads[row.context])
+            )
             scale = np.abs(expected).max()
             np.testing.assert_allclose(recorded[i], expected, rtol=1e-7, atol=1e-9 * scale)
     assert read_summary(run_dir)["failures"] == []
@@ -94,7 +95,16 @@ def test_the_agent_policy_drives_the_beam_through_the_registry(tmp_path, beam_fm
     log = read_step_log(run_dir)
     active = log[log["phase"] == "active"]
     assert len(active) == 2 * 6
-    reported = set(log.columns) - {"seed", "step", "phase", "time", "context", "context_index", "window",
-                                   "action_mass_position", "action_mass_position_value"}
+    reported = set(log.columns) - {
+        "seed",
+        "step",
+        "phase",
+        "time",
+        "context",
+        "context_index",
+        "window",
+        "action_mass_position",
+        "action_mass_position_value",
+    }
     assert reported and active[sorted(reported)].notna().all().all()
     assert log[log["phase"] == "prelearning"][sorted(reported)].isna().all().all()

@@ -11,11 +11,10 @@ import time
 import numpy as np
 import pandas as pd
 import pytest
+from foreign.tank_reference import level_after
 
 from cosim.results import read_experiment, read_step_log, read_summary, windows
 from cosim.run import run_experiment
-from foreign.fixtures import drain_tank_fmu, foreign_fmu_dir  # noqa: F401  (pytest fixtures)
-from foreign.tank_reference import level_after
 
 TANK = """
 [[fmu]]
@@ -61,8 +60,9 @@ flush_seconds = {flush}
 
 def experiment(tmp_path, fmu, noise=0.05, samples=8, prelearning=20, active=30, flush=2.0, name="tank.toml"):
     path = tmp_path / name
-    path.write_text(TANK.format(fmu=fmu, noise=noise, samples=samples, prelearning=prelearning, active=active,
-                                flush=flush))
+    path.write_text(
+        TANK.format(fmu=fmu, noise=noise, samples=samples, prelearning=prelearning, active=active, flush=flush)
+    )
     return path
 
 
@@ -73,12 +73,13 @@ def test_windows_follow_the_exact_tank_response_to_the_logged_actions_and_contex
     recorded = windows(log, run_dir)
     assert recorded.shape == (2 * 50, 5, 2)
     assert set(log["phase"]) == {"prelearning", "active"} and (log["phase"] == "prelearning").sum() == 2 * 20
-    for seed, rows in log.groupby("seed"):
+    for _seed, rows in log.groupby("seed"):
         level, count = 0.2, 0
         for (_, row), window in zip(rows.iterrows(), recorded[rows.index]):
             for k in range(5):
-                level = level_after(level, row["action_inflow_value"], row["context"] == "filling",
-                                    int(row["action_valve_value"]), 0.05)
+                level = level_after(
+                    level, row["action_inflow_value"], row["context"] == "filling", int(row["action_valve_value"]), 0.05
+                )
                 count += 1
                 assert window[k, 0] == pytest.approx(level, rel=1e-12, abs=1e-15)
                 assert window[k, 1] == count
@@ -98,8 +99,9 @@ def test_the_same_seed_gives_an_identical_step_log(tmp_path, drain_tank_fmu):
 def test_a_seed_does_not_depend_on_its_batch(tmp_path, drain_tank_fmu):
     path = experiment(tmp_path, drain_tank_fmu)
     together = read_step_log(run_experiment(path, [3, 4], out=tmp_path / "both"))
-    alone = pd.concat([read_step_log(run_experiment(path, [s], out=tmp_path / f"only{s}")) for s in (3, 4)],
-                      ignore_index=True)
+    alone = pd.concat(
+        [read_step_log(run_experiment(path, [s], out=tmp_path / f"only{s}")) for s in (3, 4)], ignore_index=True
+    )
     pd.testing.assert_frame_equal(together, alone)
 
 
@@ -114,7 +116,8 @@ def test_the_run_directory_holds_the_resolved_experiment_and_a_summary(tmp_path,
     assert summary["steps"] == 50 and summary["rows"] == 150 and summary["failures"] == []
     assert 0 < summary["fmu_seconds"] < summary["wall_seconds"]
     assert summary["master_seconds"] == pytest.approx(
-        summary["wall_seconds"] - summary["fmu_seconds"] - summary["policy_seconds"])
+        summary["wall_seconds"] - summary["fmu_seconds"] - summary["policy_seconds"]
+    )
     log = read_step_log(run_dir)
     active = log[log["phase"] == "active"]
     # the random policy's report: E(U) = ||U||_F^2 / (N_l N_s), recomputed from the stored windows
@@ -125,8 +128,18 @@ def test_the_run_directory_holds_the_resolved_experiment_and_a_summary(tmp_path,
 def test_a_run_killed_midway_leaves_the_log_readable_up_to_the_last_flush(tmp_path, drain_tank_fmu):
     path = experiment(tmp_path, drain_tank_fmu, prelearning=5, active=10**7, flush=0.2, samples=20)
     run_dir = tmp_path / "killed"
-    command = [sys.executable, "-m", "cosim.cli", "run", str(path), "--seeds", "0,1", "--out", str(run_dir),
-               "--no-progress"]
+    command = [
+        sys.executable,
+        "-m",
+        "cosim.cli",
+        "run",
+        str(path),
+        "--seeds",
+        "0,1",
+        "--out",
+        str(run_dir),
+        "--no-progress",
+    ]
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 120
@@ -146,7 +159,11 @@ def test_a_run_killed_midway_leaves_the_log_readable_up_to_the_last_flush(tmp_pa
     assert written > 5 and steps[0] == list(range(written)) and steps[1] == list(range(written))
     assert read_summary(run_dir)["status"] == "running"  # it never got to write its final summary
     # the rows up to the last flush are those of an uninterrupted run of the same length
-    complete = read_step_log(run_experiment(
-        experiment(tmp_path, drain_tank_fmu, prelearning=5, active=written - 5, samples=20, name="short.toml"),
-        [0, 1], out=tmp_path / "complete"))
+    complete = read_step_log(
+        run_experiment(
+            experiment(tmp_path, drain_tank_fmu, prelearning=5, active=written - 5, samples=20, name="short.toml"),
+            [0, 1],
+            out=tmp_path / "complete",
+        )
+    )
     pd.testing.assert_frame_equal(killed, complete)

@@ -8,13 +8,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from foreign.tank_reference import level_after
 from scipy import stats
 
 from cosim.hidden_context import HiddenContext
 from cosim.results import read_step_log, windows
 from cosim.run import run_experiment
-from foreign.fixtures import drain_tank_fmu, foreign_fmu_dir  # noqa: F401  (pytest fixtures)
-from foreign.tank_reference import level_after
 
 
 def assert_proportion(successes: int, trials: int, p: float) -> None:
@@ -34,7 +33,7 @@ def test_the_chain_switches_with_the_configured_probability_to_a_uniform_other_c
     switched = before != after
     assert_proportion(int(switched.sum()), switched.size, p)
     for source in range(contexts):
-        leaving = (before == source)
+        leaving = before == source
         assert_proportion(int(switched[leaving].sum()), int(leaving.sum()), p)
         destinations = after[leaving & switched]
         for target in set(range(contexts)) - {source}:
@@ -102,14 +101,16 @@ def test_a_static_response_gets_independent_noise_of_five_percent_of_its_magnitu
 @pytest.mark.parametrize("samples", [1, 6])
 def test_noise_scales_with_the_window_rms_of_the_clean_channel(tmp_path, drain_tank_fmu, samples):
     context = "[context]\nswitching_probability = 0.0\n[context.values]\non = { pump_on = true }\n"
-    actions = ("[[action]]\nname = 'valve'\ninput = 'valve_setting'\nlevels = [0, 1, 3]\n"
-               "[[action]]\nname = 'inflow'\ninput = 'inflow'\nlevels = [0.02, 0.3]\n")
+    actions = (
+        "[[action]]\nname = 'valve'\ninput = 'valve_setting'\nlevels = [0, 1, 3]\n"
+        "[[action]]\nname = 'inflow'\ninput = 'inflow'\nlevels = [0.02, 0.3]\n"
+    )
     path = _tank(tmp_path, drain_tank_fmu, context, actions, samples=samples, prelearning=100, active=300)
     run_dir = run_experiment(path, [0, 1], out=tmp_path / "run")
     log = read_step_log(run_dir)
     noisy = windows(log, run_dir)[:, :, 0]
     z = []
-    for seed, rows in log.groupby("seed"):
+    for _seed, rows in log.groupby("seed"):
         level = 0.2
         for i, row in zip(rows.index, rows.itertuples()):
             clean = []

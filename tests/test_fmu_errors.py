@@ -11,7 +11,6 @@ import math
 
 import pytest
 from fmpy.fmi1 import FMICallException
-
 from fmu_slave import open_fmu
 
 FMI2_ERROR = 3
@@ -29,7 +28,7 @@ def _raises_error(call, *args):
 
 @pytest.mark.parametrize("position", [0.0499, 0.9501, -1.0, math.nan])
 def test_mass_position_outside_its_range_is_an_error(synthetic_beam, tmp_path, position):
-    rom, path = synthetic_beam
+    _rom, path = synthetic_beam
     fmu = open_fmu(path, tmp_path)
     _raises_error(fmu.slave.setReal, [fmu.vr["mass_position"]], [position])
     assert any("mass_position" in m and "outside its range [0.05" in m for m in _errors(fmu))
@@ -46,7 +45,7 @@ def test_support_outside_0_to_2_is_an_error(synthetic_beam, tmp_path):
 def test_stiffness_multiplier_outside_its_range_is_an_error(synthetic_frame, tmp_path, name):
     rom, path = synthetic_frame
     fmu = open_fmu(path, tmp_path)
-    lo, hi = rom.stiffness_range
+    _lo, hi = rom.stiffness_range
     _raises_error(fmu.slave.setReal, [fmu.vr[name]], [hi + 1e-6])
     assert any(name in m and "outside its range" in m for m in _errors(fmu))
 
@@ -97,13 +96,18 @@ WRONG_SEQUENCES = {
     "step before initialization": lambda f: f.slave.doStep(0.0, 0.01),
     "get before initialization": lambda f: f.slave.getReal([0]),
     "exit initialization twice": lambda f: (
-        f.slave.enterInitializationMode(), f.slave.exitInitializationMode(), f.slave.exitInitializationMode()
+        f.slave.enterInitializationMode(),
+        f.slave.exitInitializationMode(),
+        f.slave.exitInitializationMode(),
     ),
     "setup experiment after initialization": lambda f: (
-        f.slave.enterInitializationMode(), f.slave.setupExperiment(startTime=0.0)
+        f.slave.enterInitializationMode(),
+        f.slave.setupExperiment(startTime=0.0),
     ),
     "step after terminate": lambda f: (
-        f.slave.enterInitializationMode(), f.slave.exitInitializationMode(), f.slave.terminate(),
+        f.slave.enterInitializationMode(),
+        f.slave.exitInitializationMode(),
+        f.slave.terminate(),
         f.slave.doStep(0.0, 0.01),
     ),
     "terminate before initialization": lambda f: f.slave.terminate(),
@@ -144,7 +148,8 @@ def test_wrong_guid_fails_to_instantiate(synthetic_beam, tmp_path):
 
     md = read_model_description(synthetic_beam[1])
     slave = FMU2Slave(
-        guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=extract(synthetic_beam[1], unzipdir=tmp_path),
+        guid="{00000000-0000-0000-0000-000000000000}",
+        unzipDirectory=extract(synthetic_beam[1], unzipdir=tmp_path),
         modelIdentifier=md.coSimulation.modelIdentifier,
     )
     with pytest.raises(Exception, match="[Ff]ailed to instantiate"):
@@ -167,9 +172,12 @@ def test_null_pointers_are_errors_not_crashes(synthetic_frame, tmp_path):
     library.fmi2DeSerializeFMUstate.restype = ctypes.c_int
     garbage = ctypes.create_string_buffer(b"not a state" * 10)
     state = ctypes.c_void_p()
-    assert library.fmi2DeSerializeFMUstate(
-        fmu.slave.component, garbage, ctypes.c_size_t(len(garbage)), ctypes.byref(state)
-    ) == FMI2_ERROR
+    assert (
+        library.fmi2DeSerializeFMUstate(
+            fmu.slave.component, garbage, ctypes.c_size_t(len(garbage)), ctypes.byref(state)
+        )
+        == FMI2_ERROR
+    )
 
 
 def test_call_trace_is_logged_only_when_logging_is_on(synthetic_beam, tmp_path):

@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy import read_model_description
+from fmu_slave import open_fmu
 
 from fmu_build.rom import NewmarkState, simulate_window
-from fmu_slave import open_fmu
 
 TESTS = Path(__file__).parent
 RUNTIME = TESTS.parent / "fmu_build" / "runtime"
@@ -32,9 +32,22 @@ def loader(tmp_path_factory):
     """tests/c/fmu_loader.c, compiled with gcc."""
     program = tmp_path_factory.mktemp("loader") / "fmu_loader"
     subprocess.run(
-        ["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-I", str(RUNTIME), str(TESTS / "c" / "fmu_loader.c"),
-         "-o", str(program), "-ldl"],
-        check=True, capture_output=True, text=True,
+        [
+            "gcc",
+            "-std=c99",
+            "-O2",
+            "-Wall",
+            "-Wextra",
+            "-I",
+            str(RUNTIME),
+            str(TESTS / "c" / "fmu_loader.c"),
+            "-o",
+            str(program),
+            "-ldl",
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
     )
     return program
 
@@ -65,8 +78,16 @@ def test_c_program_steps_the_beam_like_the_reference(loader, beam_fmu, beam_rom,
     library, md = _library(beam_fmu, tmp_path)
     names = [c.name for c in beam_rom.outputs]
     for support, position in [(0, 0.95), (1, 0.35), (2, 0.05)]:
-        _, outputs = _run(loader, library, md, 0.1, 3, reals=[("mass_position", position)],
-                          integers=[("support", support)], outputs=names)
+        _, outputs = _run(
+            loader,
+            library,
+            md,
+            0.1,
+            3,
+            reals=[("mass_position", position)],
+            integers=[("support", support)],
+            outputs=names,
+        )
         _close(outputs, np.tile(beam_rom.response(support, position), (3, 1)))
 
 
@@ -74,8 +95,9 @@ def test_c_program_steps_the_frame_like_the_reference(loader, frame_fmu, frame_r
     library, md = _library(frame_fmu, tmp_path)
     names = [c.name for c in frame_rom.outputs]
     amplitudes = np.array([0.0, 981.0, 0.0])
-    times, outputs = _run(loader, library, md, 0.01, 100, reals=[("k_c", 0.8), ("k_b", 1.2), ("q_D", 981.0)],
-                          outputs=names)
+    times, outputs = _run(
+        loader, library, md, 0.01, 100, reals=[("k_c", 0.8), ("k_b", 1.2), ("q_D", 981.0)], outputs=names
+    )
     reference, _ = simulate_window(frame_rom, NewmarkState.at_rest(frame_rom.n_modes), 0.01, 100, 0.8, 1.2, amplitudes)
     np.testing.assert_allclose(times, 0.01 * np.arange(1, 101), rtol=1e-12)
     _close(outputs, reference)
@@ -126,8 +148,9 @@ def test_fmpy_simulate_runs_the_default_experiment(request, fixture):
     else:
         rom = request.getfixturevalue("frame_rom")
         result = simulate_fmu(path, start_values={"q_R": 2943.0, "k_b": 0.9})
-        samples, _ = simulate_window(rom, NewmarkState.at_rest(rom.n_modes), 0.01, 100, 1.0, 0.9,
-                                     np.array([0.0, 0.0, 2943.0]))
+        samples, _ = simulate_window(
+            rom, NewmarkState.at_rest(rom.n_modes), 0.01, 100, 1.0, 0.9, np.array([0.0, 0.0, 2943.0])
+        )
         expected = np.vstack([np.zeros((1, len(rom.outputs))), samples])  # t = 0: equilibrium at rest, no load
     step = float(md.defaultExperiment.stepSize)
     np.testing.assert_allclose(result["time"], step * np.arange(len(result)), atol=1e-12)

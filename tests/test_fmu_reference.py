@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from fmu_build.rom import GRAVITY, NewmarkState, newmark_step
 from fmu_slave import open_fmu
 from synthetic_roms import midspan_deflection
+
+from fmu_build.rom import GRAVITY, NewmarkState, newmark_step
 
 RELATIVE = 1e-10
 
@@ -23,7 +23,9 @@ def assert_matches(actual, reference):
     scale = np.abs(reference).max(axis=0)  # per channel, over the run
     assert np.all(scale > 0), "a reference channel is identically zero: the comparison would be vacuous"
     error = np.abs(actual - reference) / scale
-    assert error.max() <= RELATIVE, f"largest relative difference {error.max():.3e} at {np.unravel_index(error.argmax(), error.shape)}"
+    assert error.max() <= RELATIVE, (
+        f"largest relative difference {error.max():.3e} at {np.unravel_index(error.argmax(), error.shape)}"
+    )
 
 
 @pytest.fixture(params=["synthetic", "project"])
@@ -48,7 +50,9 @@ def test_beam_outputs_equal_the_reference_for_every_support_and_position(beam):
     rom, fmu = beam
     names = [c.name for c in rom.outputs]
     rng = np.random.default_rng(1)
-    positions = np.concatenate([np.round(np.arange(0.05, 0.951, 0.1), 12), rng.uniform(*rom.position_range, 7), rom.position_range])
+    positions = np.concatenate(
+        [np.round(np.arange(0.05, 0.951, 0.1), 12), rng.uniform(*rom.position_range, 7), rom.position_range]
+    )
     actual, reference, t = [], [], 0.0
     for support in range(len(rom.supports)):
         for k, x in enumerate(positions):
@@ -131,11 +135,18 @@ def test_frame_fixed_parameters_are_honoured(synthetic_frame, tmp_path):
 
     rom, path = synthetic_frame
     changed = replace(
-        rom, load_frequency=7.5, integration_step=5e-4, rayleigh_alpha=2 * rom.rayleigh_alpha,
+        rom,
+        load_frequency=7.5,
+        integration_step=5e-4,
+        rayleigh_alpha=2 * rom.rayleigh_alpha,
         rayleigh_beta=0.5 * rom.rayleigh_beta,
     )
     fmu = open_fmu(
-        path, tmp_path, load_frequency=7.5, integration_step=5e-4, rayleigh_alpha=changed.rayleigh_alpha,
+        path,
+        tmp_path,
+        load_frequency=7.5,
+        integration_step=5e-4,
+        rayleigh_alpha=changed.rayleigh_alpha,
         rayleigh_beta=changed.rayleigh_beta,
     )
     schedule = [(0.01, 0.9, 1.1, (500.0, 200.0, 0.0))] * 30
@@ -164,7 +175,9 @@ def test_frame_reaches_the_analytic_harmonic_steady_state(synthetic_frame, tmp_p
     # amplitude of the 10 Hz component over exactly ten periods (sin and cos are orthogonal there)
     phase = omega * 0.01 * np.arange(801, 901)
     samples = np.array(samples)
-    measured = np.hypot(2 * np.mean(samples * np.sin(phase)[:, None], axis=0), 2 * np.mean(samples * np.cos(phase)[:, None], axis=0))
+    measured = np.hypot(
+        2 * np.mean(samples * np.sin(phase)[:, None], axis=0), 2 * np.mean(samples * np.cos(phase)[:, None], axis=0)
+    )
     # Newmark's average acceleration rule shifts the response by ~(omega h)^2 / 12 = 3e-4 at h = 1 ms
     np.testing.assert_allclose(measured, amplitude, rtol=5e-3)
 

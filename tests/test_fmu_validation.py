@@ -27,7 +27,9 @@ def test_fmpy_validation_reports_no_problems(request, fixture):
 def test_fmpy_validate_command_reports_no_problems(request, fixture):
     result = subprocess.run(
         [sys.executable, "-m", "fmpy.cli", "validate", str(request.getfixturevalue(fixture))],
-        capture_output=True, text=True, timeout=120,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert result.returncode == 0 and "No problems found" in result.stdout, result.stdout + result.stderr
 
@@ -38,7 +40,10 @@ def test_capabilities_and_contents_are_declared(request, fixture):
     md = read_model_description(path)
     cs = md.coSimulation
     assert (cs.canGetAndSetFMUstate, cs.canSerializeFMUstate, cs.canHandleVariableCommunicationStepSize) == (
-        True, True, True)
+        True,
+        True,
+        True,
+    )
     assert not cs.canBeInstantiatedOnlyOncePerProcess and not cs.needsExecutionTool
     assert md.modelExchange is None
     files = zipfile.ZipFile(path).namelist()
@@ -63,7 +68,9 @@ def test_beam_variables_match_the_rom(beam_fmu, beam_rom):
         assert f"{k} {name}" in support.description
     assert variables["mass"].unit == "kg" and float(variables["mass"].start) == beam_rom.mass
     outputs = [v for v in md.modelVariables if v.causality == "output"]
-    assert [(v.name, v.unit, v.description) for v in outputs] == [(c.name, c.unit, c.description) for c in beam_rom.outputs]
+    assert [(v.name, v.unit, v.description) for v in outputs] == [
+        (c.name, c.unit, c.description) for c in beam_rom.outputs
+    ]
 
 
 def test_frame_variables_match_the_rom(frame_fmu, frame_rom):

@@ -119,7 +119,9 @@ def test_linear_refinement_reduces_the_locking():
     coarse, fine = BeamFOM(BeamOptions()), BeamFOM(BeamOptions(cells=(40, 8, 6)))
     eb_tip = eb_cantilever_deflection(L, (0.9, 1.0))
     assert abs(tip_deflection(fine) / eb_tip - 1) < abs(tip_deflection(coarse) / eb_tip - 1)
-    assert abs(first_frequency(fine) / eb_first_frequency() - 1) < abs(first_frequency(coarse) / eb_first_frequency() - 1)
+    assert abs(first_frequency(fine) / eb_first_frequency() - 1) < abs(
+        first_frequency(coarse) / eb_first_frequency() - 1
+    )
 
 
 def test_strain_sensors_read_the_bending_moment(quadratic_beam):

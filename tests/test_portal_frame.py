@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fmu_build.frame_mesh import BEAM, COLUMNS, PATCH_D, PATCH_L, PATCH_R
+from fmu_build.frame_mesh import BEAM, COLUMNS
 from fmu_build.modal import damped_eigenvalues, lowest_modes
 from fmu_build.portal_frame import FrameFOM, FrameOptions
 

@@ -19,7 +19,6 @@ from fmu_build.newmark import NewmarkIntegrator, NewmarkStates
 from fmu_build.rom import GRAVITY, NewmarkState, StaticModalROM, simulate_window
 from fmu_build.validation import beam_positions, simulate_windows
 
-
 # --- beam -----------------------------------------------------------------------------
 
 
@@ -39,7 +38,9 @@ def beam_errors(rom: StaticModalROM, fom, positions, signal_floor=0.01) -> np.nd
         for q, block in enumerate((slice(0, 3), slice(3, 6))):
             norms = np.linalg.norm(fom_out[:, block], axis=1)
             reference = np.maximum(norms, signal_floor * norms.max())
-            worst[:, q] = np.maximum(worst[:, q], np.linalg.norm(rom_out[:, block] - fom_out[:, block], axis=1) / reference)
+            worst[:, q] = np.maximum(
+                worst[:, q], np.linalg.norm(rom_out[:, block] - fom_out[:, block], axis=1) / reference
+            )
     return worst
 
 
@@ -72,7 +73,7 @@ def test_beam_rom_holds_at_positions_it_was_not_selected_on(beam):
 
 
 def test_beam_mode_count_is_the_smallest_that_passes(beam):
-    fom, rom, report = beam
+    fom, rom, _report = beam
     n = rom.n_modes
     shorter = StaticModalROM(
         supports=rom.supports,
@@ -119,7 +120,7 @@ def test_newmark_matches_an_analytic_damped_oscillator():
     # steady state u_p = X sin(w t - phi); the transient vanishes by t = 1 s (exp(-zeta wn) ~ 1e-4)
     X = F / np.sqrt((k - w**2) ** 2 + (c * w) ** 2)
     phi = np.arctan2(c * w, k - w**2)
-    exact = -w**2 * X * np.sin(w * t - phi)
+    exact = -(w**2) * X * np.sin(w * t - phi)
     late = t > 1.0
     # trapezoidal rule: relative frequency error (w h)^2 / 12 ~ 3e-4 per unit phase
     assert np.abs(samples[0, late, 0] - exact[late]).max() <= 2e-3 * np.abs(exact).max()
@@ -191,7 +192,7 @@ def test_frame_rom_frequency_response_at_the_load_frequency_equals_the_fom(frame
 
 
 def test_frame_rom_meets_the_tolerance_in_its_report(frame):
-    _, rom, report = frame
+    _, _rom, report = frame
     assert report["passed"]
     assert len(report["cases"]) == 35 * 2 * 3  # (25 levels + 10 random) x windows x loads
     assert max(c["relative_l2_error"] for c in report["cases"]) <= 0.01
@@ -223,8 +224,12 @@ def test_validation_integrates_the_rom_exactly_as_the_reference(frame):
     k_c, k_b, amplitudes = 0.9, 1.1, np.array([0.0, 100 * GRAVITY, 0.0])
     reference, _ = simulate_window(rom, NewmarkState.at_rest(rom.n_modes), 0.01, 50, k_c, k_b, amplitudes)
     integrator = NewmarkIntegrator(
-        np.eye(rom.n_modes), rom.damping(k_c, k_b), rom.stiffness(k_c, k_b),
-        (amplitudes @ rom.load_shapes)[:, None], rom.load_frequency, rom.integration_step,
+        np.eye(rom.n_modes),
+        rom.damping(k_c, k_b),
+        rom.stiffness(k_c, k_b),
+        (amplitudes @ rom.load_shapes)[:, None],
+        rom.load_frequency,
+        rom.integration_step,
     )
     samples, _ = integrator.window(NewmarkStates.at_rest(rom.n_modes, 1), 0.01, 50, rom.output_matrix)
     assert np.allclose(samples[0], reference, rtol=0, atol=1e-10 * np.abs(reference).max())

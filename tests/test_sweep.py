@@ -7,6 +7,7 @@ one dataset exactly once, whatever happens to the workers.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -48,8 +49,12 @@ def _assert_complete(sweep_dir: Path, agents: list[str], seeds: list[int], steps
 def test_plan_batches_every_agent_over_consecutive_seeds(tmp_path):
     tasks = plan(tmp_path / "x.toml", list(range(7)), ["aif", "random"], 3, tmp_path)
     assert [(t.agent, t.seeds) for t in tasks] == [
-        ("aif", (0, 1, 2)), ("aif", (3, 4, 5)), ("aif", (6,)),
-        ("random", (0, 1, 2)), ("random", (3, 4, 5)), ("random", (6,)),
+        ("aif", (0, 1, 2)),
+        ("aif", (3, 4, 5)),
+        ("aif", (6,)),
+        ("random", (0, 1, 2)),
+        ("random", (3, 4, 5)),
+        ("random", (6,)),
     ]
     with pytest.raises(ValueError, match="distinct"):
         plan(tmp_path / "x.toml", [1, 1], ["aif"], 3, tmp_path)
@@ -58,8 +63,9 @@ def test_plan_batches_every_agent_over_consecutive_seeds(tmp_path):
 def test_local_cluster_sweep_equals_single_runs_and_reruns_skip(tmp_path, beam_fmu):
     experiment = _experiment(tmp_path, beam_fmu, prelearning=5, active=5)
     sweep_dir = tmp_path / "sweep"
-    record = run_sweep(experiment, [0, 1, 2], ["random"], sweep_dir, batch_size=2, workers=2, progress=False,
-                       store_windows=True)
+    record = run_sweep(
+        experiment, [0, 1, 2], ["random"], sweep_dir, batch_size=2, workers=2, progress=False, store_windows=True
+    )
     assert record["skipped"] == 0 and len(record["batches"]) == 2
     _assert_complete(sweep_dir, ["random"], [0, 1, 2], 10)
 
@@ -73,8 +79,9 @@ def test_local_cluster_sweep_equals_single_runs_and_reruns_skip(tmp_path, beam_f
     np.testing.assert_array_equal(np.stack(swept["window"]), np.stack(alone["window"]))
 
     before = {p: p.stat().st_mtime_ns for p in (sweep_dir / "steps").rglob("*.parquet")}
-    again = run_sweep(experiment, [0, 1, 2], ["random"], sweep_dir, batch_size=2, workers=2, progress=False,
-                      store_windows=True)
+    again = run_sweep(
+        experiment, [0, 1, 2], ["random"], sweep_dir, batch_size=2, workers=2, progress=False, store_windows=True
+    )
     assert again["skipped"] == 2
     assert {p: p.stat().st_mtime_ns for p in (sweep_dir / "steps").rglob("*.parquet")} == before
 
@@ -96,14 +103,45 @@ def dask_cluster(tmp_path):
     """A real `dask scheduler` and two `dask worker`s (with nannies) on localhost."""
     scheduler_file = tmp_path / "scheduler.json"
     python = sys.executable
-    processes = [_start([python, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0",
-                         "--no-dashboard", "--scheduler-file", str(scheduler_file)], tmp_path / "scheduler.log")]
+    processes = [
+        _start(
+            [
+                python,
+                "-m",
+                "distributed.cli.dask_scheduler",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                "0",
+                "--no-dashboard",
+                "--scheduler-file",
+                str(scheduler_file),
+            ],
+            tmp_path / "scheduler.log",
+        )
+    ]
     try:
         _wait_for(scheduler_file.exists, 60, "the scheduler file")
         for k in range(2):
-            processes.append(_start([python, "-m", "distributed.cli.dask_worker", "--scheduler-file",
-                                     str(scheduler_file), "--nthreads", "1", "--nworkers", "1", "--no-dashboard",
-                                     "--host", "127.0.0.1"], tmp_path / f"worker{k}.log"))
+            processes.append(
+                _start(
+                    [
+                        python,
+                        "-m",
+                        "distributed.cli.dask_worker",
+                        "--scheduler-file",
+                        str(scheduler_file),
+                        "--nthreads",
+                        "1",
+                        "--nworkers",
+                        "1",
+                        "--no-dashboard",
+                        "--host",
+                        "127.0.0.1",
+                    ],
+                    tmp_path / f"worker{k}.log",
+                )
+            )
         address = json.loads(scheduler_file.read_text())["address"]
         from distributed import Client
 
@@ -112,10 +150,8 @@ def dask_cluster(tmp_path):
         yield address
     finally:
         for process in reversed(processes):
-            try:
+            with contextlib.suppress(ProcessLookupError):
                 os.killpg(process.pid, signal.SIGTERM)
-            except ProcessLookupError:
-                pass
         for process in processes:
             process.wait(timeout=30)
 
@@ -125,9 +161,13 @@ def test_sweep_through_an_external_scheduler_survives_a_killed_worker(tmp_path, 
     sweep_dir = tmp_path / "sweep"
     seeds = [0, 1, 2, 3]
     outcome = {}
-    thread = threading.Thread(target=lambda: outcome.update(
-        record=run_sweep(experiment, seeds, ["random"], sweep_dir, batch_size=1, scheduler=dask_cluster,
-                         progress=False)))
+    thread = threading.Thread(
+        target=lambda: outcome.update(
+            record=run_sweep(
+                experiment, seeds, ["random"], sweep_dir, batch_size=1, scheduler=dask_cluster, progress=False
+            )
+        )
+    )
     thread.start()
     try:
         runs = sweep_dir / "runs" / "random"
@@ -143,8 +183,11 @@ def test_sweep_through_an_external_scheduler_survives_a_killed_worker(tmp_path, 
             return None
 
         # wait for one batch to be published and another to be half-way, then kill its worker
-        _wait_for(lambda: published.is_dir() and any(published.iterdir()) and running_batch(), 240,
-                  "a published batch and a running one")
+        _wait_for(
+            lambda: published.is_dir() and any(published.iterdir()) and running_batch(),
+            240,
+            "a published batch and a running one",
+        )
         done_before = {p.name for p in published.iterdir()}
         victim_batch, victim_pid = running_batch()
         os.kill(victim_pid, signal.SIGKILL)

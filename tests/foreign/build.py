@@ -28,8 +28,21 @@ def build_drain_tank(out_dir: Path, only_once_per_process: bool = False) -> Path
     binaries.mkdir(parents=True, exist_ok=True)
     flags = ["-DONLY_ONCE_PER_PROCESS"] if only_once_per_process else []
     subprocess.run(
-        ["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-fPIC", "-shared", *flags,
-         f"-I{FMI2_HEADERS}", str(HERE / "drain_tank.c"), "-lm", "-o", str(binaries / "drain_tank.so")],
+        [
+            "gcc",
+            "-std=c99",
+            "-O2",
+            "-Wall",
+            "-Wextra",
+            "-fPIC",
+            "-shared",
+            *flags,
+            f"-I{FMI2_HEADERS}",
+            str(HERE / "drain_tank.c"),
+            "-lm",
+            "-o",
+            str(binaries / "drain_tank.so"),
+        ],
         check=True,
     )
     xml = (HERE / "drain_tank.xml").read_text().replace("@ONLY_ONCE@", str(only_once_per_process).lower())
@@ -60,7 +73,9 @@ def build_thermal_mass(out_dir: Path) -> Path:
 if __name__ == "__main__":
     import argparse
 
-    parser = argparse.ArgumentParser(description="build the foreign test FMUs (drain_tank with gcc, ThermalMass with pythonfmu)")
+    parser = argparse.ArgumentParser(
+        description="build the foreign test FMUs (drain_tank with gcc, ThermalMass with pythonfmu)"
+    )
     parser.add_argument("--out", default=".", help="directory for the .fmu files")
     parser.add_argument("--only", choices=("drain_tank", "thermal_mass"), default=None)
     args = parser.parse_args()

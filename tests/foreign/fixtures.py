@@ -1,4 +1,4 @@
-"""Session fixtures for the foreign FMUs; test files import the ones they use."""
+"""Session fixtures for the foreign FMUs, registered for every test by conftest.py."""
 
 from __future__ import annotations
 

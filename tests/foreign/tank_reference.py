@@ -5,8 +5,15 @@ from __future__ import annotations
 import math
 
 
-def level_after(level: float, inflow: float, pump_on: bool, valve_setting: int, dt: float,
-                area: float = 0.5, valve_coefficient: float = 0.1) -> float:
+def level_after(
+    level: float,
+    inflow: float,
+    pump_on: bool,
+    valve_setting: int,
+    dt: float,
+    area: float = 0.5,
+    valve_coefficient: float = 0.1,
+) -> float:
     """Exact level after ``dt`` s with the inputs held: area dh/dt = q - c s h."""
     q = inflow if pump_on else 0.0
     conductance = valve_coefficient * valve_setting

@@ -23,12 +23,20 @@ class ThermalMass(Fmi2Slave):
         self.ambient_temperature = 293.15  # K
         self.temperature = 293.15  # K
         self.register_variable(
-            Real("heat_capacity", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
-                 description="heat capacity, J/K")
+            Real(
+                "heat_capacity",
+                causality=Fmi2Causality.parameter,
+                variability=Fmi2Variability.fixed,
+                description="heat capacity, J/K",
+            )
         )
         self.register_variable(
-            Real("conductance", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
-                 description="thermal conductance to ambient, W/K")
+            Real(
+                "conductance",
+                causality=Fmi2Causality.parameter,
+                variability=Fmi2Variability.fixed,
+                description="thermal conductance to ambient, W/K",
+            )
         )
         self.register_variable(Real("heater_power", causality=Fmi2Causality.input, description="heater power, W"))
         self.register_variable(
