@@ -17,9 +17,10 @@ import json
 import tomllib
 from pathlib import Path
 
-from cosim import toml_writer
-from cosim.report import build_report
-from cosim.sweep import run_sweep
+import tomli_w
+
+from cosim.study.report import build_report
+from cosim.study.sweep import run_sweep
 
 REPO = Path(__file__).resolve().parents[1]
 SETTINGS = {
@@ -48,7 +49,7 @@ def main() -> None:
         case_dir = args.out / f"{args.experiment.stem}-{args.setting}-{value}"
         case_dir.mkdir(parents=True, exist_ok=True)
         experiment = case_dir / "experiment.toml"
-        experiment.write_text(toml_writer.dumps(document))
+        experiment.write_text(tomli_w.dumps(document))
         run_sweep(
             experiment,
             list(range(args.seeds)),

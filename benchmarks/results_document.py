@@ -21,7 +21,7 @@ import re
 import shutil
 from pathlib import Path
 
-from cosim.report import build_report
+from cosim.study.report import build_report
 
 REPO = Path(__file__).resolve().parents[1]
 CASES = ("pinball_beam", "pinball_beam_reserve_bmr", "pinball_beam_strain", "portal_frame")

@@ -1,0 +1,16 @@
+"""The master: FMI co-simulation of structures driven by a decision maker.
+
+Layers, each a sub-package; imports run one way, from the top of this list down
+(tests/test_architecture.py enforces it):
+
+- ``cli``        the ``cogmech`` commands, one module each
+- ``study``      results of runs and sweeps: reading, sweeps on Dask, metrics, reports, figures
+- ``master``     the run loop: seed batch, connected FMU system, scenario, recorder, step log
+- ``experiment`` the experiment file: schema, and its names bound to FMU variables
+- ``policy``     the seam to decision makers: protocol, registry, the random policy
+- ``fmi``        FMI 2.0 Co-Simulation: model descriptions, instances, fmpy's internals
+
+``experiment`` may use ``fmi`` (names are looked up in model descriptions); ``fmi`` and
+``policy`` use no other layer. ``agent`` (arrays only) may be used by any layer and
+never imports ``cosim``. See docs/architecture.md.
+"""

@@ -15,12 +15,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+import tomli_w
 
-from cosim import case_metrics, toml_writer
-from cosim.bindings import bind
-from cosim.experiment import load_experiment
-from cosim.report import build_report
-from cosim.sweep import read_sweep, run_sweep
+from cosim.experiment.bindings import bind
+from cosim.experiment.schema import load_experiment
+from cosim.study import case_metrics
+from cosim.study.report import build_report
+from cosim.study.sweep import read_sweep, run_sweep
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 CASES = ["pinball_beam.toml", "pinball_beam_reserve_bmr.toml", "pinball_beam_strain.toml", "portal_frame.toml"]
@@ -32,7 +33,7 @@ def _shortened(tmp_path: Path, name: str, fmu: Path, prelearning: int, active: i
     document["schedule"].update(prelearning=prelearning, active=active, **schedule)
     document["results"]["snapshot_every"] = 10
     path = tmp_path / name
-    path.write_text(toml_writer.dumps(document))
+    path.write_text(tomli_w.dumps(document))
     return path
 
 
@@ -131,8 +132,8 @@ def test_frame_sweep_report_scores_equal_the_papers_formulas_on_the_log(tmp_path
 
 
 def test_beam_run_with_model_reduction_reports_before_and_after(tmp_path, beam_fmu):
-    from cosim.results import read_snapshots, read_step_log
-    from cosim.run import run_experiment
+    from cosim.master.run import run_experiment
+    from cosim.study.results import read_snapshots, read_step_log
 
     experiment = _shortened(
         tmp_path,

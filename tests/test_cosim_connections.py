@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 from foreign.tank_reference import level_after
 
-from cosim.results import read_step_log, windows
-from cosim.run import run_experiment
+from cosim.master.run import run_experiment
+from cosim.study.results import read_step_log, windows
 
 C = 0.1  # m^2/s per valve setting, the tank's default valve_coefficient
 

@@ -6,9 +6,8 @@ import tomllib
 
 import pytest
 
-from cosim.bindings import bind
-from cosim.experiment import ExperimentError, load_experiment, parse_experiment, resolved_document
-from cosim.toml_writer import dumps
+from cosim.experiment.bindings import bind
+from cosim.experiment.schema import ExperimentError, load_experiment, parse_experiment, resolved_document
 
 TANK = """
 [[fmu]]
@@ -124,23 +123,10 @@ def test_the_resolved_document_reads_back_to_the_same_experiment(tmp_path, drain
     assert again.policy_settings()["agent"] == {"gamma": 16.0, "name": 'x "y"'}
 
 
-def test_toml_writer_round_trips_nested_tables_and_quoted_keys():
-    document = {
-        "a": 1,
-        "b": [1.5, -2.0],
-        "flag": False,
-        "text": "line\nnext",
-        "huge": float("inf"),
-        "table": {"dotted.key": 3, "inner": {"x": [True, False]}},
-        "rows": [{"name": "one", "values": {"k": 1}}, {"name": "two", "values": {}}],
-    }
-    assert tomllib.loads(dumps(document)) == document
-
-
 def test_a_fixed_step_fmu_stepped_by_another_step_is_warned_about(tmp_path, drain_tank_fmu):
     import zipfile
 
-    from cosim.bindings import FixedStepWarning
+    from cosim.experiment.bindings import FixedStepWarning
 
     fixed = tmp_path / "fixed_step.fmu"
     with zipfile.ZipFile(drain_tank_fmu) as original, zipfile.ZipFile(fixed, "w") as copy:

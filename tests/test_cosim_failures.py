@@ -11,8 +11,8 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from cosim.results import read_step_log, read_summary
-from cosim.run import run_experiment
+from cosim.master.run import run_experiment
+from cosim.study.results import read_step_log, read_summary
 
 SEEDS = list(range(8))
 STEPS, SAMPLES, STEP = 50, 4, 0.05

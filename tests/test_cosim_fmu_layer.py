@@ -9,8 +9,8 @@ import zipfile
 import pytest
 from foreign.tank_reference import level_after
 
-from cosim.fmu_instance import FMUCallError, FMUCapabilityError, FMUInstance
-from cosim.model_description import FMUDescriptionError, FMUValidationWarning, read_model_description
+from cosim.fmi.instance import FMUCallError, FMUCapabilityError, FMUInstance
+from cosim.fmi.model_description import FMUDescriptionError, FMUValidationWarning, read_model_description
 
 VR_INFLOW, VR_LEVEL, VR_OUTFLOW, VR_FAIL_TIME = 0, 1, 2, 7
 VR_VALVE_SETTING, VR_STEPS_TAKEN = 0, 1

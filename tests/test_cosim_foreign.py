@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from cosim.results import read_step_log, read_summary, windows
-from cosim.run import run_experiment
+from cosim.master.run import run_experiment
+from cosim.study.results import read_step_log, read_summary, windows
 
 REPO = Path(__file__).resolve().parents[1]
 COGMECH = [sys.executable, "-m", "cosim.cli"]
@@ -131,8 +131,8 @@ def test_run_reports_a_bad_experiment_without_a_traceback(tmp_path, drain_tank_f
 def test_the_run_and_inspect_commands_load_no_heavy_library_until_they_run():
     code = (
         "import argparse, sys\n"
-        "from cosim import inspect_command, run_command\n"
-        "for module in (inspect_command, run_command):\n"
+        "from cosim.cli import inspect, run\n"
+        "for module in (inspect, run):\n"
         "    module.add_arguments(argparse.ArgumentParser())\n"
         "heavy = ('fmpy', 'jax', 'dolfinx', 'pyarrow', 'pandas', 'pydantic', 'numpy')\n"
         "heavy = [m for m in heavy if m in sys.modules]\n"
@@ -143,7 +143,7 @@ def test_the_run_and_inspect_commands_load_no_heavy_library_until_they_run():
 
 
 def test_seed_lists_and_ranges_parse():
-    from cosim.run_command import parse_seeds
+    from cosim.cli.run import parse_seeds
 
     assert parse_seeds("0-7") == list(range(8))
     assert parse_seeds("0,1,2") == [0, 1, 2]

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cosim.policy import PolicySpec
-from cosim.results import read_step_log, read_summary, windows
-from cosim.run import run_experiment
+from cosim.master.run import run_experiment
+from cosim.policy.protocol import PolicySpec
+from cosim.study.results import read_step_log, read_summary, windows
 
 PRELEARNING, ACTIVE, SAMPLES = 6, 8, 3
 
@@ -151,7 +151,7 @@ def test_prelearn_gets_every_recorded_window_and_act_gets_each_new_one(tmp_path,
 
 
 def test_snapshots_are_stored_on_the_configured_interactions_and_at_the_end(tmp_path, drain_tank_fmu):
-    from cosim.results import read_snapshots
+    from cosim.study.results import read_snapshots
 
     run_dir, _ = run_recorded(tank(tmp_path, drain_tank_fmu, ""), [0], tmp_path / "run")
     snapshots = read_snapshots(run_dir)

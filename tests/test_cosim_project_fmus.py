@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.results import read_step_log, read_summary, windows
-from cosim.run import run_experiment
+from cosim.master.run import run_experiment
+from cosim.study.results import read_step_log, read_summary, windows
 
 EXPERIMENTS = Path(__file__).parent / "experiments"
 DISPLACEMENTS = ("displacement_x025", "displacement_x050", "displacement_x075")

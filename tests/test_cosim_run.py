@@ -13,8 +13,8 @@ import pandas as pd
 import pytest
 from foreign.tank_reference import level_after
 
-from cosim.results import read_experiment, read_step_log, read_summary, windows
-from cosim.run import run_experiment
+from cosim.master.run import run_experiment
+from cosim.study.results import read_experiment, read_step_log, read_summary, windows
 
 TANK = """
 [[fmu]]

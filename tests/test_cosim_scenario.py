@@ -11,9 +11,9 @@ import pytest
 from foreign.tank_reference import level_after
 from scipy import stats
 
-from cosim.hidden_context import HiddenContext
-from cosim.results import read_step_log, windows
-from cosim.run import run_experiment
+from cosim.master.hidden_context import HiddenContext
+from cosim.master.run import run_experiment
+from cosim.study.results import read_step_log, windows
 
 
 def assert_proportion(successes: int, trials: int, p: float) -> None:

@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.results import read_step_log
-from cosim.sweep import plan, read_sweep, run_sweep
+from cosim.study.results import read_step_log
+from cosim.study.sweep import plan, read_sweep, run_sweep
 
 EXPERIMENTS = Path(__file__).parent / "experiments"
 
@@ -70,7 +70,7 @@ def test_local_cluster_sweep_equals_single_runs_and_reruns_skip(tmp_path, beam_f
     _assert_complete(sweep_dir, ["random"], [0, 1, 2], 10)
 
     # a seed's rows in the sweep are those of `cogmech run` of that seed alone
-    from cosim.run import run_experiment
+    from cosim.master.run import run_experiment
 
     alone = read_step_log(run_experiment(experiment, [2], policy="random", out=tmp_path / "alone"))
     swept = read_sweep(sweep_dir)

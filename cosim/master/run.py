@@ -22,15 +22,15 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.bindings import Assignment, Bindings, bind
-from cosim.experiment import Experiment, load_experiment, resolved_document
-from cosim.hidden_context import HiddenContext
-from cosim.policies import make_policy
-from cosim.policy import ActionFactor, Policy, PolicySpec
-from cosim.seed_batch import SeedBatch, SeedFailure
-from cosim.seeding import SeedStreams
-from cosim.sensor_noise import add_sensor_noise
-from cosim.step_log import StepLog
+from cosim.experiment.bindings import Assignment, Bindings, bind
+from cosim.experiment.schema import Experiment, load_experiment, resolved_document
+from cosim.master.hidden_context import HiddenContext
+from cosim.master.seed_batch import SeedBatch, SeedFailure
+from cosim.master.seeding import SeedStreams
+from cosim.master.sensor_noise import add_sensor_noise
+from cosim.master.step_log import StepLog
+from cosim.policy.protocol import ActionFactor, Policy, PolicySpec
+from cosim.policy.registry import make_policy
 
 PolicyFactory = Callable[[str, PolicySpec, list[int]], Policy]
 MASTER_COLUMNS = ("seed", "step", "phase", "time", "context", "context_index", "window")
@@ -52,7 +52,7 @@ def run_experiment(
     ``separate_processes`` forces (or forbids) one worker process per seed, by default
     only FMUs that declare canBeInstantiatedOnlyOncePerProcess get them.
     ``policy_factory(name, spec, seeds)`` builds the policy; the default is the registry
-    (``cosim.policies``), a script may pass its own decision maker. ``store_windows``
+    (``cosim.policy.registry``), a script may pass its own decision maker. ``store_windows``
     overrides the experiment's ``results.windows`` (sweeps leave the windows out).
     """
     experiment_path = Path(experiment_path)

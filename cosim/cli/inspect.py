@@ -14,7 +14,7 @@ def describe(path: str) -> str:
     """The text `cogmech inspect` prints for the FMU at ``path``."""
     import warnings
 
-    from cosim.model_description import capabilities, default_step_size, read_model_description
+    from cosim.fmi.model_description import capabilities, default_step_size, read_model_description
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -55,7 +55,7 @@ def describe(path: str) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from cosim.model_description import FMUDescriptionError
+    from cosim.fmi.model_description import FMUDescriptionError
 
     try:
         print(describe(args.fmu))

@@ -83,8 +83,8 @@ def is_published(task: BatchTask) -> bool:
 
 def run_batch(task: BatchTask) -> dict:
     """Run one batch (on a Dask worker) and publish its step log; returns its summary."""
-    from cosim.results import read_summary
-    from cosim.run import run_experiment
+    from cosim.master.run import run_experiment
+    from cosim.study.results import read_summary
 
     if is_published(task):
         return {"batch": task.name, "skipped": True, **read_summary(task.run_dir)}
@@ -133,7 +133,7 @@ def run_sweep(
     from distributed import Client, LocalCluster, as_completed
     from tqdm import tqdm
 
-    from cosim.experiment import load_experiment
+    from cosim.experiment.schema import load_experiment
 
     load_experiment(experiment)  # a bad file fails here, before any worker starts
     sweep_dir = Path(sweep_dir)

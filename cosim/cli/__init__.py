@@ -9,15 +9,14 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import sys
 
 SUBCOMMANDS = {
     "build": ("fmu_build.command", "build a structure's FMU (DOLFINx -> modal ROM -> FMI 2.0 CS)"),
-    "inspect": ("cosim.inspect_command", "list a foreign FMU's variables and capabilities"),
-    "run": ("cosim.run_command", "run an experiment file"),
-    "sweep": ("cosim.sweep_command", "run an experiment over seeds and agent variants on Dask"),
-    "report": ("cosim.report_command", "figures and tables from a results directory"),
-    "demo": ("cosim.demo_command", "the main job: build the FMUs and run the Pinball-beam case"),
+    "inspect": ("cosim.cli.inspect", "list a foreign FMU's variables and capabilities"),
+    "run": ("cosim.cli.run", "run an experiment file"),
+    "sweep": ("cosim.cli.sweep", "run an experiment over seeds and agent variants on Dask"),
+    "report": ("cosim.cli.report", "figures and tables from a results directory"),
+    "demo": ("cosim.cli.demo", "the main job: build the FMUs and run the Pinball-beam case"),
 }
 
 
@@ -40,7 +39,3 @@ def main(argv: list[str] | None = None) -> int:
     if args.command not in modules:
         parser.error(f"'{args.command}' is not available in this version ({getattr(args, 'unavailable', '?')} missing)")
     return int(modules[args.command].run(args) or 0)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

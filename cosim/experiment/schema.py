@@ -2,7 +2,7 @@
 
 Every section is documented with an example in ``docs/experiment.md``. Errors name the
 file, the key (``action[0].levels``) and what is expected. Names of FMU variables are
-checked later, against the FMUs themselves (``cosim.bindings``).
+checked later, against the FMUs themselves (``cosim.experiment.bindings``).
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from agent.validation import problems
-from cosim.toml_writer import dumps as toml_dumps
 
 Scalar = bool | int | float  # bool first: TOML true must stay a bool
 
@@ -192,4 +191,6 @@ def _describe(error: ValidationError, source: str) -> str:
 def resolved_document(experiment: Experiment) -> str:
     """The experiment as TOML with every default filled in and absolute FMU paths."""
     document = experiment.model_dump(by_alias=True, exclude_none=True)
-    return toml_dumps(document)
+    import tomli_w
+
+    return tomli_w.dumps(document)

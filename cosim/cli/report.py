@@ -24,7 +24,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from cosim.report import build_report
+    from cosim.study.report import build_report
 
     try:
         out = build_report(args.results, args.out, args.seed, args.final_steps)

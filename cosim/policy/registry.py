@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from cosim.policy import Policy, PolicySpec
+from cosim.policy.protocol import Policy, PolicySpec
 
 AGENT_VARIANTS = ("aif", "utility_learning", "random_learning", "utility_only")
 POLICY_NAMES = ("random",) + AGENT_VARIANTS
@@ -11,7 +11,7 @@ POLICY_NAMES = ("random",) + AGENT_VARIANTS
 def make_policy(name: str, spec: PolicySpec, seeds: list[int]) -> Policy:
     """Build policy ``name`` for a batch of ``seeds`` (one row per seed in every array)."""
     if name == "random":
-        from cosim.random_policy import RandomPolicy
+        from cosim.policy.random_policy import RandomPolicy
 
         return RandomPolicy(spec, list(seeds))
     if name in AGENT_VARIANTS:

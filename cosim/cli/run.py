@@ -48,11 +48,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from cosim.experiment import ExperimentError
-    from cosim.model_description import FMUDescriptionError
-    from cosim.policies import POLICY_NAMES
-    from cosim.results import read_summary
-    from cosim.run import run_experiment
+    from cosim.experiment.schema import ExperimentError
+    from cosim.fmi.model_description import FMUDescriptionError
+    from cosim.master.run import run_experiment
+    from cosim.policy.registry import POLICY_NAMES
+    from cosim.study.results import read_summary
 
     if args.policy is not None and args.policy not in POLICY_NAMES:
         print(

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cosim.bindings import Assignment, Bindings
-from cosim.fmu_instance import FMUCallError
-from cosim.fmu_system import FMUSystem
+from cosim.experiment.bindings import Assignment, Bindings
+from cosim.fmi.instance import FMUCallError
+from cosim.master.connected_system import FMUSystem
 
 
 @dataclass

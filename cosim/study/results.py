@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.step_log import PART_PATTERN
+from cosim.master.step_log import PART_PATTERN
 
 
 def read_step_log(run_dir: str | Path):

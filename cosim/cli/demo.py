@@ -53,10 +53,11 @@ def run(args: argparse.Namespace) -> int:
     import time
     import tomllib
 
-    from cosim import toml_writer
-    from cosim.report import build_report
-    from cosim.results import read_summary
-    from cosim.run import run_experiment
+    import tomli_w
+
+    from cosim.master.run import run_experiment
+    from cosim.study.report import build_report
+    from cosim.study.results import read_summary
 
     fmu_dir = Path(args.fmu_dir).resolve()
     print("\n".join(validation_summary(fmu_dir)))
@@ -69,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
         shutil.rmtree(out)
     out.mkdir(parents=True)
     source = out / experiment_path.name
-    source.write_text(toml_writer.dumps(document))
+    source.write_text(tomli_w.dumps(document))
     print(f"running {experiment_path.name} (policy {document.get('policy', 'random')}, seed {args.seed}) ...")
     started = time.perf_counter()
     run_dir = run_experiment(source, [args.seed], out=out / "run", progress=sys.stderr.isatty())

@@ -14,8 +14,8 @@ from collections import defaultdict
 
 import numpy as np
 
-from cosim.bindings import Assignment, Bindings, VariableRef
-from cosim.fmu_instance import FMUCallError, FMUInstance
+from cosim.experiment.bindings import Assignment, Bindings, VariableRef
+from cosim.fmi.instance import FMUCallError, FMUInstance
 
 
 class FMUSystem:

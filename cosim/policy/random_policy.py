@@ -1,6 +1,6 @@
 """A policy that picks every action level uniformly at random: the baseline that needs no agent.
 
-It follows ``cosim.policy.Policy``. Each seed draws from its own stream, spawned from
+It follows ``cosim.policy.protocol.Policy``. Each seed draws from its own stream, spawned from
 ``SeedSequence(seed, spawn_key=(POLICY_KEY,))``, so a seed's actions do not depend on the
 batch it runs in.
 """
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cosim.policy import PolicySpec, Report
+from cosim.policy.protocol import PolicySpec, Report
 
 POLICY_KEY = 0x72616E  # "ran"
 

@@ -1,8 +1,8 @@
 """`cogmech report`: figures, tables and a Markdown summary of a sweep or of a single run.
 
 Reads only what the runs wrote (the step log, the resolved experiment, the snapshots),
-computes the paper's metrics per agent and seed (``cosim.case_metrics``), draws the
-paper's figure types (``cosim.figures``) and writes ``report.json`` and ``report.md``
+computes the paper's metrics per agent and seed (``cosim.study.case_metrics``), draws the
+paper's figure types (``cosim.study.figures``) and writes ``report.json`` and ``report.md``
 into the output directory.
 """
 
@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim import case_metrics, figures
-from cosim.report_markdown import markdown
-from cosim.results import read_snapshots, read_step_log, read_summary
+from cosim.study import case_metrics, figures
+from cosim.study.report_markdown import markdown
+from cosim.study.results import read_snapshots, read_step_log, read_summary
 
 AGENT_ORDER = ("aif", "utility_learning", "random_learning", "utility_only", "random")
 
@@ -50,7 +50,7 @@ class Results:
         import pyarrow.dataset as ds
 
         if self.sweep is not None:
-            from cosim.sweep import read_sweep
+            from cosim.study.sweep import read_sweep
 
             return read_sweep(self.path, columns=columns, filters=None if seed is None else ds.field("seed") == seed)
         log = read_step_log(self.path)
@@ -61,7 +61,7 @@ class Results:
 
     def available_columns(self) -> list[str]:
         if self.sweep is not None:
-            from cosim.sweep import sweep_columns
+            from cosim.study.sweep import sweep_columns
 
             return sweep_columns(self.path)
         import pyarrow as pa
@@ -262,7 +262,7 @@ def _reservoir_figure(results: Results, agent: str, seed: int, context_names, ac
     ):
         return {}
     from agent import ActiveInferencePolicy
-    from cosim.results import windows as window_array
+    from cosim.study.results import windows as window_array
 
     log = results.step_log(seed=seed)
     log = log[(log["agent"] == agent) & (log["phase"] == "prelearning")].sort_values("step")

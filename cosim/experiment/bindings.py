@@ -17,8 +17,8 @@ from pathlib import Path
 
 from fmpy.model_description import ModelDescription
 
-from cosim.experiment import Experiment, ExperimentError
-from cosim.model_description import (
+from cosim.experiment.schema import Experiment, ExperimentError
+from cosim.fmi.model_description import (
     SUPPORTED_TYPES,
     UnknownVariableError,
     default_step_size,

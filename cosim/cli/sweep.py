@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from cosim.run_command import parse_seeds
+from cosim.cli.run import parse_seeds
 
 
 def _seeds(text: str) -> list[int]:
@@ -48,9 +48,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from cosim.experiment import ExperimentError
-    from cosim.policies import POLICY_NAMES
-    from cosim.sweep import run_sweep
+    from cosim.experiment.schema import ExperimentError
+    from cosim.policy.registry import POLICY_NAMES
+    from cosim.study.sweep import run_sweep
 
     agents = [a.strip() for a in args.agents.split(",") if a.strip()]
     unknown = [a for a in agents if a not in POLICY_NAMES]

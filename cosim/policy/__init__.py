@@ -1,0 +1,1 @@
+"""The seam between the master and decision makers: the protocol, the registry, the random policy."""
