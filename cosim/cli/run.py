@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from cosim.policy.registry import POLICY_NAMES
+
 
 def parse_seeds(text: str) -> list[int]:
     """``"0,1,2"``, ``"0-7"`` or a mix (``"0-3,8"``) -> distinct seeds in the given order."""
@@ -23,9 +25,12 @@ def parse_seeds(text: str) -> list[int]:
             raise argparse.ArgumentTypeError(
                 f"--seeds {text!r}: {part!r} is not a seed or a range; write e.g. 0,1,2 or 0-7"
             ) from None
-    if not seeds or len(set(seeds)) != len(seeds) or min(seeds) < 0:
-        raise argparse.ArgumentTypeError(f"--seeds {text!r}: give distinct integers >= 0, e.g. 0,1,2 or 0-7")
-    return seeds
+    from cosim.master.seeding import check_seeds
+
+    try:
+        return check_seeds(seeds)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--seeds {text!r}: give distinct integers >= 0, e.g. 0,1,2 or 0-7") from None
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -34,8 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--policy",
         default=None,
-        help="random, aif, utility_learning, random_learning, utility_only "
-        "(default: the experiment's `policy`, else random)",
+        choices=POLICY_NAMES,
+        help="the decision maker (default: the experiment's `policy`, else random)",
     )
     parser.add_argument("--out", default=None, help="run directory (default: runs/<experiment>-<time> beside it)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -51,14 +56,8 @@ def run(args: argparse.Namespace) -> int:
     from cosim.experiment.schema import ExperimentError
     from cosim.fmi.model_description import FMUDescriptionError
     from cosim.master.run import run_experiment
-    from cosim.policy.registry import POLICY_NAMES
     from cosim.study.results import read_summary
 
-    if args.policy is not None and args.policy not in POLICY_NAMES:
-        print(
-            f"cogmech run: unknown --policy {args.policy!r}; expected one of {', '.join(POLICY_NAMES)}", file=sys.stderr
-        )
-        return 2
     separate = {"auto": None, "always": True, "never": False}[args.processes]
     try:
         run_dir = run_experiment(

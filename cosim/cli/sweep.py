@@ -6,6 +6,19 @@ import argparse
 import sys
 
 from cosim.cli.run import parse_seeds
+from cosim.policy.registry import AGENT_VARIANTS, POLICY_NAMES
+
+
+def _policies(text: str) -> list[str]:
+    """``aif,random`` -> the named policies, each registered, none twice."""
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    unknown = [name for name in names if name not in POLICY_NAMES]
+    if unknown or not names or len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(
+            f"--agents {text!r}: give distinct names from {', '.join(POLICY_NAMES)}"
+            + (f" (unknown: {', '.join(unknown)})" if unknown else "")
+        )
+    return names
 
 
 def _seeds(text: str) -> list[int]:
@@ -28,8 +41,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--agents",
-        default="aif,utility_learning,random_learning,utility_only",
-        help="comma-separated policies (default: the four agent variants)",
+        type=_policies,
+        default=list(AGENT_VARIANTS),
+        help=f"comma-separated policies, some of {', '.join(POLICY_NAMES)} (default: the agent's variants)",
     )
     parser.add_argument("--batch-size", type=int, default=25, help="seeds stepping in lockstep per task (default 25)")
     parser.add_argument(
@@ -49,17 +63,9 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from cosim.experiment.schema import ExperimentError
-    from cosim.policy.registry import POLICY_NAMES
     from cosim.study.sweep import run_sweep
 
-    agents = [a.strip() for a in args.agents.split(",") if a.strip()]
-    unknown = [a for a in agents if a not in POLICY_NAMES]
-    if unknown:
-        print(
-            f"cogmech sweep: unknown agent(s) {', '.join(unknown)}; expected some of {', '.join(POLICY_NAMES)}",
-            file=sys.stderr,
-        )
-        return 2
+    agents = args.agents
     experiment = Path(args.experiment)
     out = Path(args.out) if args.out else experiment.parent / "results" / experiment.stem
     try:

@@ -9,65 +9,18 @@ messages (captured through the logger callback).
 
 from __future__ import annotations
 
-import atexit
-import shutil
 import time as clock
-from collections import deque
-from ctypes import byref
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from fmpy.model_description import ModelDescription
 
-STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
-LOG_LENGTH = 20  # messages kept per instance for error reports
+from cosim.fmi import fmpy_bridge, fmu_log
+from cosim.fmi.archive import unzip_directory
 
-_extracted: dict[tuple[str, float], str] = {}  # (FMU path, mtime) -> unzip directory, per process
-
-
-# One logger callback per process, dispatching on the instance name: fmpy's native proxy
-# (which expands the printf-style arguments of FMU messages) keeps a single Python target.
-_logs: dict[str, list[deque[str]]] = {}  # live instance name -> their logs
-_callback_struct = None
-
-
-def _callbacks():
-    global _callback_struct
-    if _callback_struct is None:
-        from fmpy import calloc, free
-        from fmpy.fmi2 import (
-            fmi2CallbackAllocateMemoryTYPE,
-            fmi2CallbackFreeMemoryTYPE,
-            fmi2CallbackFunctions,
-            fmi2CallbackLoggerTYPE,
-        )
-
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(_dispatch_log)
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(byref(callbacks))
-        except Exception:  # without the proxy, messages arrive unexpanded, which is still useful
-            pass
-        _callback_struct = callbacks
-    return _callback_struct
-
-
-def _dispatch_log(environment, instance_name, status, category, message) -> None:
-    name = instance_name.decode("utf-8", "replace") if instance_name else ""
-    label = STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else str(status)
-    text = message.decode("utf-8", "replace") if message else ""
-    entry = f"[{label}] {text}"
-    if name in _logs:
-        targets = _logs[name]
-    else:  # an FMU that logs under another name: every live instance may need to know
-        targets = [log for logs in _logs.values() for log in logs]
-        entry = f"[{label}] ({name}) {text}"
-    for log in targets:
-        log.append(entry)
+if TYPE_CHECKING:
+    from fmpy.model_description import ModelDescription
 
 
 class FMUCallError(RuntimeError):
@@ -107,46 +60,27 @@ class FMUCapabilityError(RuntimeError):
     """A call the FMU does not declare it supports."""
 
 
-def unzip_directory(path: Path) -> str:
-    """Extract the FMU once per process and reuse the directory for all its instances."""
-    from fmpy import extract
-
-    key = (str(path.resolve()), path.stat().st_mtime)
-    if key not in _extracted:
-        directory = extract(str(path))
-        _extracted[key] = directory
-        atexit.register(shutil.rmtree, directory, True)
-    return _extracted[key]
-
-
 class FMUInstance:
     """An instantiated FMU: ``instantiate`` ... ``doStep`` ... ``terminate``, ``freeInstance``."""
 
     def __init__(self, path: str | Path, instance_name: str, description: ModelDescription):
-        from fmpy.fmi2 import FMU2Slave
-
         self.path = Path(path)
         self.instance_name = instance_name
         self.description = description
         self.time = 0.0  # s, the current communication point
         self.fmu_seconds = 0.0  # s, wall time spent inside FMI calls
-        self.log: deque[str] = deque(maxlen=LOG_LENGTH)
-        self._slave = FMU2Slave(
-            guid=description.guid,
-            unzipDirectory=unzip_directory(self.path),
-            modelIdentifier=description.coSimulation.modelIdentifier,
-            instanceName=instance_name,
+        self.log = fmu_log.new_log()
+        self._slave = fmpy_bridge.new_slave(
+            unzip_directory(self.path), description.guid, description.coSimulation.modelIdentifier, instance_name
         )
         self.instantiated = False
 
     def _call(self, call: str, function, *args):
-        from fmpy.fmi1 import FMICallException
-
         start = clock.perf_counter()
         try:
             return function(*args)
-        except FMICallException as error:
-            raise self.error(call, STATUS_NAMES[error.status] if 0 <= error.status < 6 else str(error.status)) from None
+        except fmpy_bridge.call_exception() as error:
+            raise self.error(call, fmu_log.status_name(error.status)) from None
         except Exception as error:  # fmpy raises a plain Exception when fmi2Instantiate returns NULL
             raise self.error(call, "failure", str(error)) from None
         finally:
@@ -158,23 +92,13 @@ class FMUInstance:
     # creation, initialization, destruction
 
     def instantiate(self, logging_on: bool = False) -> None:
-        self._register()
+        fmu_log.register(self.instance_name, self.log)
         try:
-            self._call("fmi2Instantiate", self._slave.instantiate, False, _callbacks(), logging_on)
+            self._call("fmi2Instantiate", self._slave.instantiate, False, fmu_log.callbacks(), logging_on)
         except FMUCallError:
-            self._unregister()
+            fmu_log.unregister(self.instance_name, self.log)
             raise
         self.instantiated = True
-
-    def _register(self) -> None:
-        _logs.setdefault(self.instance_name, []).append(self.log)
-
-    def _unregister(self) -> None:
-        logs = _logs.get(self.instance_name, [])
-        if any(log is self.log for log in logs):
-            logs[:] = [log for log in logs if log is not self.log]
-        if not logs:
-            _logs.pop(self.instance_name, None)
 
     def setupExperiment(self, start_time: float = 0.0, stop_time: float | None = None) -> None:
         self.time = start_time
@@ -192,21 +116,14 @@ class FMUInstance:
     def freeInstance(self) -> None:
         if self.instantiated:
             self.instantiated = False
-            self._unregister()
+            fmu_log.unregister(self.instance_name, self.log)
             self._call("fmi2FreeInstance", self._slave.freeInstance)
 
     # stepping
 
     def doStep(self, current_communication_point: float, communication_step_size: float) -> None:
         self.time = current_communication_point
-        self._call(
-            "fmi2DoStep",
-            self._slave.fmi2DoStep,
-            self._slave.component,
-            current_communication_point,
-            communication_step_size,
-            1,
-        )  # noSetFMUStatePriorToCurrentPoint: the master never rolls back
+        self._call("fmi2DoStep", fmpy_bridge.do_step, self._slave, current_communication_point, communication_step_size)
         self.time = current_communication_point + communication_step_size
 
     # variables, by value reference
@@ -214,22 +131,13 @@ class FMUInstance:
     def getReal(self, vr: list[int]) -> list[float]:
         return self._call("fmi2GetReal", self._slave.getReal, vr)
 
-    def real_reader(self, vr: list[int]):
+    def real_reader(self, vr: list[int]) -> Callable[[], np.ndarray]:
         """fmi2GetReal of the same variables again and again, with its buffers built once.
 
         Returns a function that reads them into a numpy view (valid until the next read).
         """
-        from fmpy.fmi2 import fmi2Real, fmi2ValueReference
-
-        refs = (fmi2ValueReference * len(vr))(*vr)
-        values = (fmi2Real * len(vr))()
-        view = np.ctypeslib.as_array(values)
-
-        def read() -> np.ndarray:
-            self._call("fmi2GetReal", self._slave.fmi2GetReal, self._slave.component, refs, len(vr), values)
-            return view
-
-        return read
+        read = fmpy_bridge.real_reader(self._slave, vr)
+        return lambda: self._call("fmi2GetReal", read)
 
     def getInteger(self, vr: list[int]) -> list[int]:
         return self._call("fmi2GetInteger", self._slave.getInteger, vr)

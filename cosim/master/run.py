@@ -26,7 +26,7 @@ from cosim.experiment.bindings import Assignment, Bindings, bind
 from cosim.experiment.schema import Experiment, load_experiment, resolved_document
 from cosim.master.hidden_context import HiddenContext
 from cosim.master.seed_batch import SeedBatch, SeedFailure
-from cosim.master.seeding import SeedStreams
+from cosim.master.seeding import SeedStreams, check_seeds
 from cosim.master.sensor_noise import add_sensor_noise
 from cosim.master.step_log import StepLog
 from cosim.policy.protocol import ActionFactor, Policy, PolicySpec
@@ -63,8 +63,7 @@ def run_experiment(
         experiment.policy = policy
     if store_windows is not None:
         experiment.results.windows = store_windows
-    if not seeds or len(set(seeds)) != len(seeds):
-        raise ValueError(f"seeds must be distinct and at least one, got {seeds}")
+    seeds = check_seeds(seeds)
     if out is None:
         stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
         out = experiment_path.parent / "runs" / f"{experiment_path.stem}-{stamp}"

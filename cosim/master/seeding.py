@@ -17,6 +17,18 @@ MASTER_KEY = 0x636F73  # "cos"
 STREAMS = ("context", "noise", "prelearning_actions")
 
 
+def check_seeds(seeds) -> list[int]:
+    """The batch's seeds as a list, or ValueError: distinct integers >= 0, at least one."""
+    seeds = list(seeds)
+    if (
+        not seeds
+        or len(set(seeds)) != len(seeds)
+        or any(isinstance(s, bool) or not isinstance(s, int | np.integer) or s < 0 for s in seeds)
+    ):
+        raise ValueError(f"seeds must be distinct integers >= 0, at least one; got {seeds}")
+    return [int(s) for s in seeds]
+
+
 @dataclass(frozen=True)
 class SeedStreams:
     seed: int
@@ -26,8 +38,7 @@ class SeedStreams:
 
     @classmethod
     def from_seed(cls, seed: int) -> SeedStreams:
-        if seed < 0:
-            raise ValueError(f"seed {seed} is negative; seeds are integers >= 0")
+        (seed,) = check_seeds([seed])
         root = np.random.SeedSequence(seed, spawn_key=(MASTER_KEY,))
         children = root.spawn(len(STREAMS))
         return cls(seed, *(np.random.default_rng(child) for child in children))

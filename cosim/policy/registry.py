@@ -1,16 +1,54 @@
-"""Policies by name: ``random`` here, the agent's variants from ``agent`` (imported lazily)."""
+"""Decision makers by name: the agent's variants (``agent``) and the random baseline.
+
+The one list of policy names: the CLI's choices and the sweep's default agents, the
+report's order, the figures' labels and colours all come from here. Building a policy
+loads its library only then (JAX and pymdp for the agent).
+"""
 
 from __future__ import annotations
 
-from cosim.policy.protocol import Policy, PolicySpec
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-AGENT_VARIANTS = ("aif", "utility_learning", "random_learning", "utility_only")
-POLICY_NAMES = ("random",) + AGENT_VARIANTS
+from agent.variants import VARIANTS, variant
+
+if TYPE_CHECKING:
+    from cosim.policy.protocol import Policy, PolicySpec
+
+
+@dataclass(frozen=True)
+class PolicyEntry:
+    name: str
+    label: str  # as figures and tables name it
+    colour: str  # a matplotlib colour, the same in every figure
+    agent_variant: bool  # one of the agent's variants (it learns and reports beliefs)
+
+
+_AGENT_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red")  # in the agent's variant order
+RANDOM = PolicyEntry("random", "random", "tab:gray", agent_variant=False)
+POLICIES: dict[str, PolicyEntry] = {
+    entry.name: entry
+    for entry in [
+        *(
+            PolicyEntry(name, variant(name).label, colour, agent_variant=True)
+            for name, colour in zip(VARIANTS, _AGENT_COLOURS, strict=True)
+        ),
+        RANDOM,
+    ]
+}
+POLICY_NAMES: tuple[str, ...] = tuple(POLICIES)  # the report's order: the agent's variants, then random
+AGENT_VARIANTS: tuple[str, ...] = VARIANTS
+FULL_AGENT = VARIANTS[0]  # the complete AIF agent; the other variants are its ablations
+
+
+def entry(name: str) -> PolicyEntry:
+    """The registered entry, or a plain one for a policy a script brings (``policy_factory``)."""
+    return POLICIES.get(name) or PolicyEntry(name, name, "tab:purple", agent_variant=False)
 
 
 def make_policy(name: str, spec: PolicySpec, seeds: list[int]) -> Policy:
     """Build policy ``name`` for a batch of ``seeds`` (one row per seed in every array)."""
-    if name == "random":
+    if name == RANDOM.name:
         from cosim.policy.random_policy import RandomPolicy
 
         return RandomPolicy(spec, list(seeds))

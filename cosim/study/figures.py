@@ -13,21 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from agent import metrics
-
-AGENT_COLOURS = {
-    "aif": "tab:blue",
-    "utility_learning": "tab:orange",
-    "random_learning": "tab:green",
-    "utility_only": "tab:red",
-    "random": "tab:gray",
-}
-AGENT_LABELS = {
-    "aif": "AIF",
-    "utility_learning": "utility + learning",
-    "random_learning": "random + learning",
-    "utility_only": "utility only",
-    "random": "random",
-}
+from cosim.policy.registry import entry
 
 
 def _pyplot():
@@ -118,8 +104,8 @@ def temporal(path: Path, curves: dict[str, np.ndarray], ylabel: str, title: str 
     for agent, values in curves.items():
         mean, sem = metrics.temporal(values)
         steps = np.arange(len(mean))
-        colour = AGENT_COLOURS.get(agent)
-        ax.plot(steps, mean, lw=1.0, color=colour, label=AGENT_LABELS.get(agent, agent))
+        colour = entry(agent).colour
+        ax.plot(steps, mean, lw=1.0, color=colour, label=entry(agent).label)
         ax.fill_between(steps, mean - 2 * sem, mean + 2 * sem, color=colour, alpha=0.2, lw=0)
         top = max(top, float(np.nanmax((mean + 2 * sem)[min(10, len(mean) - 1) :])))
     if top > 0:  # the first steps (D's arbitrary slot, not yet aligned) may lie off the scale
@@ -138,9 +124,9 @@ def violins(path: Path, per_seed: dict[str, np.ndarray], ylabel: str, title: str
     fig, ax = plt.subplots(figsize=(1.3 * len(agents) + 1.5, 3.4))
     parts = ax.violinplot([per_seed[a] for a in agents], showmeans=True, showextrema=True)
     for body, agent in zip(parts["bodies"], agents):
-        body.set_facecolor(AGENT_COLOURS.get(agent, "tab:gray"))
+        body.set_facecolor(entry(agent).colour)
         body.set_alpha(0.5)
-    ax.set_xticks(range(1, len(agents) + 1), [AGENT_LABELS.get(a, a) for a in agents], fontsize=7, rotation=15)
+    ax.set_xticks(range(1, len(agents) + 1), [entry(a).label for a in agents], fontsize=7, rotation=15)
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
     return _save(fig, path)

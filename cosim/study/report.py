@@ -14,11 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
+from cosim.policy.registry import AGENT_VARIANTS, FULL_AGENT, POLICY_NAMES
 from cosim.study import case_metrics, figures
 from cosim.study.report_markdown import markdown
 from cosim.study.results import read_snapshots, read_step_log, read_summary
-
-AGENT_ORDER = ("aif", "utility_learning", "random_learning", "utility_only", "random")
 
 
 class Results:
@@ -42,7 +41,7 @@ class Results:
             )
         if not self.run_dirs:
             raise FileNotFoundError(f"{self.path}: no finished batches yet")
-        self.agents = [a for a in AGENT_ORDER if a in self.run_dirs] + sorted(set(self.run_dirs) - set(AGENT_ORDER))
+        self.agents = [a for a in POLICY_NAMES if a in self.run_dirs] + sorted(set(self.run_dirs) - set(POLICY_NAMES))
         first = self.run_dirs[self.agents[0]][0]
         self.experiment = tomllib.loads((first / "experiment.toml").read_text())
 
@@ -132,7 +131,7 @@ def build_report(
             out / f"a_entropy_{modality}.png", curves, "normalised entropy of A", f"A entropy: {modality}"
         )
 
-    panel_agent = "aif" if "aif" in runs else results.agents[0]
+    panel_agent = FULL_AGENT if FULL_AGENT in runs else results.agents[0]
     seed = int(runs[panel_agent].seeds[0]) if panel_seed is None else panel_seed
     made.update(_panel(results, panel_agent, seed, context_names, action_names, action_levels, out))
     made.update(_observation_model_figures(results, panel_agent, seed, action_names, out))
@@ -254,12 +253,7 @@ def _reservoir_figure(results: Results, agent: str, seed: int, context_names, ac
     Needs the windows in the step log (``cogmech run`` keeps them; sweeps do not). The
     encoder is rebuilt from the seed exactly as the agent built it during the run.
     """
-    if "window" not in results.available_columns() or agent not in (
-        "aif",
-        "utility_learning",
-        "random_learning",
-        "utility_only",
-    ):
+    if "window" not in results.available_columns() or agent not in AGENT_VARIANTS:
         return {}
     from agent import ActiveInferencePolicy
     from cosim.study.results import windows as window_array
@@ -307,16 +301,16 @@ def _comparisons(per_seed: dict[str, dict[str, np.ndarray]], seeds: dict[str, np
     """
     from scipy import stats
 
-    if "aif" not in per_seed:
+    if FULL_AGENT not in per_seed:
         return {}
     out = {}
     for other in per_seed:
-        if other == "aif":
+        if other == FULL_AGENT:
             continue
-        paired = np.array_equal(seeds["aif"], seeds[other])
+        paired = np.array_equal(seeds[FULL_AGENT], seeds[other])
         out[other] = {}
-        for name in per_seed["aif"]:
-            a, b = per_seed["aif"][name], per_seed[other][name]
+        for name in per_seed[FULL_AGENT]:
+            a, b = per_seed[FULL_AGENT][name], per_seed[other][name]
             relative = float(a.mean() / b.mean() - 1.0) if b.mean() != 0 else float("nan")
             if len(a) < 2 or len(b) < 2:
                 p = float("nan")

@@ -24,6 +24,8 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from cosim.master.seeding import check_seeds
+
 STEPS = "steps"
 RUNS = "runs"
 
@@ -63,8 +65,7 @@ def plan(
     """Batches of at most ``batch_size`` consecutive seeds, for every agent."""
     if batch_size < 1:
         raise ValueError(f"batch size must be at least 1, got {batch_size}")
-    if not seeds or len(set(seeds)) != len(seeds):
-        raise ValueError(f"seeds must be distinct and at least one, got {seeds}")
+    seeds = check_seeds(seeds)
     if not agents or len(set(agents)) != len(agents):
         raise ValueError(f"agents must be distinct and at least one, got {agents}")
     experiment = str(Path(experiment).resolve())

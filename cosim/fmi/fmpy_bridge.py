@@ -1,0 +1,88 @@
+"""The parts of fmpy below its documented API that cosim relies on, in one place.
+
+fmpy's public functions (``read_model_description``, ``extract``, ``validate_fmu``,
+``FMU2Slave``'s methods) are used as they are. Below them cosim needs four things:
+
+- the ctypes callback types of ``fmpy.fmi2`` and the logger proxy of ``fmpy.logging``,
+  which expands the printf-style arguments of an FMU's log messages in C;
+- ``fmpy.fmi1.FMICallException``, the exception that carries a failed call's status;
+- the raw ``fmi2DoStep`` and ``fmi2GetReal`` of an ``FMU2Slave``: its methods build
+  ctypes arrays on every call, and the master reads the same sensors every sample.
+
+tests/test_fmpy_bridge.py checks each of them against the installed fmpy, so that an
+fmpy release that moves one fails there, with its name (pyproject pins fmpy < 0.4).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from ctypes import byref
+
+import numpy as np
+
+# logger(environment, instance_name: bytes, status: int, category: bytes, message: bytes)
+Logger = Callable[[object, bytes, int, bytes, bytes], None]
+
+
+def callback_functions(logger: Logger):
+    """An ``fmi2CallbackFunctions`` struct whose logger calls ``logger`` with expanded messages.
+
+    Keep the struct alive as long as any instance made with it.
+    """
+    from fmpy import calloc, free
+    from fmpy.fmi2 import (
+        fmi2CallbackAllocateMemoryTYPE,
+        fmi2CallbackFreeMemoryTYPE,
+        fmi2CallbackFunctions,
+        fmi2CallbackLoggerTYPE,
+    )
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    try:
+        from fmpy.logging import addLoggerProxy
+
+        addLoggerProxy(byref(callbacks))
+    except Exception:  # without the proxy, messages arrive unexpanded, which is still useful
+        pass
+    return callbacks
+
+
+def call_exception() -> type[Exception]:
+    """The exception fmpy raises for a call that returns Discard, Error or Fatal (``.status``)."""
+    from fmpy.fmi1 import FMICallException
+
+    return FMICallException
+
+
+def new_slave(unzip_directory: str, guid: str, model_identifier: str, instance_name: str):
+    from fmpy.fmi2 import FMU2Slave
+
+    return FMU2Slave(
+        guid=guid, unzipDirectory=unzip_directory, modelIdentifier=model_identifier, instanceName=instance_name
+    )
+
+
+def do_step(slave, current_communication_point: float, communication_step_size: float) -> None:
+    """``fmi2DoStep`` with noSetFMUStatePriorToCurrentPoint = true: the master never rolls back."""
+    slave.fmi2DoStep(slave.component, current_communication_point, communication_step_size, 1)
+
+
+def real_reader(slave, value_references: list[int]) -> Callable[[], np.ndarray]:
+    """``fmi2GetReal`` of the same variables again and again, with its buffers built once.
+
+    The function returned reads them into a numpy view, valid until its next call.
+    """
+    from fmpy.fmi2 import fmi2Real, fmi2ValueReference
+
+    refs = (fmi2ValueReference * len(value_references))(*value_references)
+    values = (fmi2Real * len(value_references))()
+    view = np.ctypeslib.as_array(values)
+
+    def read() -> np.ndarray:
+        slave.fmi2GetReal(slave.component, refs, len(value_references), values)
+        return view
+
+    return read

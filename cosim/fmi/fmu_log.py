@@ -1,0 +1,59 @@
+"""FMU log messages, routed to the instance that logged them.
+
+fmpy's native logger proxy keeps a single Python target, so there is one logger callback
+per process; it dispatches on the instance name each message carries. Each live instance
+keeps its last messages for the error reports (``FMUCallError``).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+from cosim.fmi import fmpy_bridge
+
+STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+LOG_LENGTH = 20  # messages kept per instance for error reports
+
+_logs: dict[str, list[deque[str]]] = {}  # live instance name -> their logs
+_callback_struct = None
+
+
+def status_name(status: int) -> str:
+    return STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else str(status)
+
+
+def callbacks():
+    """The process's callback struct, made on first use and kept alive for every instance."""
+    global _callback_struct
+    if _callback_struct is None:
+        _callback_struct = fmpy_bridge.callback_functions(_dispatch)
+    return _callback_struct
+
+
+def new_log() -> deque[str]:
+    return deque(maxlen=LOG_LENGTH)
+
+
+def register(instance_name: str, log: deque[str]) -> None:
+    _logs.setdefault(instance_name, []).append(log)
+
+
+def unregister(instance_name: str, log: deque[str]) -> None:
+    logs = _logs.get(instance_name, [])
+    logs[:] = [other for other in logs if other is not log]
+    if not logs:
+        _logs.pop(instance_name, None)
+
+
+def _dispatch(environment, instance_name, status, category, message) -> None:
+    name = instance_name.decode("utf-8", "replace") if instance_name else ""
+    label = status_name(status)
+    text = message.decode("utf-8", "replace") if message else ""
+    entry = f"[{label}] {text}"
+    if name in _logs:
+        targets = _logs[name]
+    else:  # an FMU that logs under another name: every live instance may need to know
+        targets = [log for logs in _logs.values() for log in logs]
+        entry = f"[{label}] ({name}) {text}"
+    for log in targets:
+        log.append(entry)

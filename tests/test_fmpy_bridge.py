@@ -1,0 +1,76 @@
+"""The fmpy internals cosim relies on (cosim/fmi/fmpy_bridge.py), against the installed fmpy.
+
+If an fmpy release moves one of them, the test named after it fails here first.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description
+from foreign.tank_reference import level_after
+
+from cosim.fmi import fmpy_bridge
+
+VR_INFLOW, VR_LEVEL, VR_OUTFLOW, VR_FAIL_TIME = 0, 1, 2, 7
+
+
+@pytest.fixture
+def tank(drain_tank_fmu, tmp_path):
+    """An initialized drain tank made with the bridge's own callbacks; yields (slave, messages)."""
+    description = read_model_description(str(drain_tank_fmu))
+    messages = []
+    callbacks = fmpy_bridge.callback_functions(
+        lambda env, name, status, category, message: messages.append((name.decode(), status, message.decode()))
+    )
+    slave = fmpy_bridge.new_slave(
+        extract(str(drain_tank_fmu), unzipdir=str(tmp_path)),
+        description.guid,
+        description.coSimulation.modelIdentifier,
+        "bridged",
+    )
+    slave.instantiate(callbacks=callbacks, loggingOn=True)
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    yield slave, messages
+    slave.freeInstance()
+    del callbacks
+
+
+def test_raw_do_step_advances_the_fmu_like_its_exact_solution(tank):
+    slave, _ = tank
+    slave.setReal([VR_INFLOW], [0.3])
+    expected = 0.0
+    for k in range(10):
+        fmpy_bridge.do_step(slave, k * 0.05, 0.05)
+        expected = level_after(expected, 0.3, True, 1, 0.05)
+    assert slave.getReal([VR_LEVEL])[0] == pytest.approx(expected, rel=1e-12)
+
+
+def test_real_reader_reads_what_get_real_reads_into_one_reused_view(tank):
+    slave, _ = tank
+    read = fmpy_bridge.real_reader(slave, [VR_LEVEL, VR_OUTFLOW])
+    slave.setReal([VR_INFLOW], [0.2])
+    fmpy_bridge.do_step(slave, 0.0, 0.05)
+    first = read()
+    assert np.array_equal(first, slave.getReal([VR_LEVEL, VR_OUTFLOW]))
+    fmpy_bridge.do_step(slave, 0.05, 0.05)
+    again = read()
+    assert again is first and np.array_equal(again, slave.getReal([VR_LEVEL, VR_OUTFLOW]))
+
+
+def test_a_failed_call_raises_fmpys_call_exception_with_the_status(tank):
+    slave, messages = tank
+    slave.setReal([VR_FAIL_TIME], [0.0])
+    with pytest.raises(fmpy_bridge.call_exception()) as raised:
+        fmpy_bridge.do_step(slave, 0.0, 0.05)
+    assert raised.value.status == 3  # fmi2Error
+    # the FMU's message reached the logger through the proxy, with the instance's name
+    assert any(name == "bridged" and status == 3 and "valve jammed" in text for name, status, text in messages)
+
+
+def test_the_logger_proxy_is_where_the_bridge_expects_it():
+    import fmpy.logging
+
+    assert callable(fmpy.logging.addLoggerProxy)
