@@ -18,7 +18,7 @@ import pytest
 import tomli_w
 
 from cosim.experiment.bindings import bind
-from cosim.experiment.schema import load_experiment
+from cosim.experiment.schema import ExperimentError, load_experiment, parse_experiment
 from cosim.study import case_metrics
 from cosim.study.report import build_report
 from cosim.study.sweep import read_sweep, run_sweep
@@ -49,13 +49,20 @@ def test_example_files_bind_to_the_project_fmus_and_differ_only_in_data(name, be
 
 
 def test_metric_spec_reads_the_metric_section_and_names_bad_keys():
-    experiment = {"action": [{"name": "k_c"}, {"name": "k_b"}], "metric": {"kind": "efficiency"}}
-    spec = case_metrics.MetricSpec.from_experiment(experiment)
+    def experiment(metric: dict):
+        document = tomllib.loads((EXAMPLES / "portal_frame.toml").read_text())
+        return parse_experiment({**document, "metric": metric}, "portal_frame.toml")
+
+    spec = case_metrics.MetricSpec.from_experiment(experiment({"kind": "efficiency"}))
+    # the paper's eta bounds (Supplementary B) and every action factor as effort by default
     assert spec.effort == ("k_c", "k_b") and spec.bounds == (0.07, 0.625) and spec.score_name == "J_eta"
-    with pytest.raises(ValueError, match="metric.kind"):
-        case_metrics.MetricSpec.from_experiment({"metric": {"kind": "speed"}})
-    with pytest.raises(ValueError, match="metric.effort"):
-        case_metrics.MetricSpec.from_experiment({**experiment, "metric": {"kind": "efficiency", "effort": ["k_x"]}})
+    assert case_metrics.MetricSpec.from_experiment(experiment({})).effort == ()
+    with pytest.raises(ExperimentError, match="metric.kind"):
+        experiment({"kind": "speed"})
+    with pytest.raises(ExperimentError, match="metric.effort"):
+        experiment({"kind": "efficiency", "effort": ["k_x"]})
+    with pytest.raises(ExperimentError, match="metric.bounds"):
+        experiment({"kind": "efficiency", "bounds": [0.6, 0.1]})
 
 
 def test_strategies_pick_the_most_frequent_values_per_context():

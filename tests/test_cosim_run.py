@@ -109,8 +109,8 @@ def test_the_run_directory_holds_the_resolved_experiment_and_a_summary(tmp_path,
     path = experiment(tmp_path, drain_tank_fmu)
     run_dir = run_experiment(path, [0, 1, 2], out=tmp_path / "run")
     resolved = read_experiment(run_dir)
-    assert resolved["fmu"][0]["path"] == str(drain_tank_fmu.resolve())
-    assert resolved["window"]["step"] == 0.05 and resolved["context"]["initial"] == "filling"
+    assert resolved.fmu[0].path == str(drain_tank_fmu.resolve())
+    assert resolved.window.step == 0.05 and resolved.context.initial == "filling"
     summary = read_summary(run_dir)
     assert summary["status"] == "complete" and summary["seeds"] == [0, 1, 2]
     assert summary["steps"] == 50 and summary["rows"] == 150 and summary["failures"] == []

@@ -49,6 +49,7 @@ def validation_summary(fmu_dir: Path) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
+    import math
     import shutil
     import time
     import tomllib
@@ -86,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"{score} = {scores[score]['mean']:.2f} (last 100 steps {scores[score + '_final']['mean']:.2f}), "
         f"contextual cross-entropy J_H = {scores['J_H']['mean']:.3f} nats "
-        f"(uniform belief: {__import__('math').log(len(document['context']['values'])):.3f})"
+        f"(uniform belief: {math.log(len(document['context']['values'])):.3f})"
     )
     print(f"run directory: {run_dir}")
     print(f"perception-action figure: {report_dir / report['figures'].get('perception_action', '')}")

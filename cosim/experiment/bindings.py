@@ -102,59 +102,80 @@ def bind(experiment: Experiment, source: str | Path) -> Bindings:
     """Check every name in ``experiment`` against its FMUs; ``source`` is the file, for errors."""
     source = str(source)
     descriptions: dict[str, ModelDescription] = {}
-    fmus = []
     for i, entry in enumerate(experiment.fmu):
         try:
-            description = read_model_description(entry.path)
+            descriptions[entry.instance] = read_model_description(entry.path)
         except ValueError as error:
             raise ExperimentError(f"{source}: fmu[{i}].path: {error}") from None
-        descriptions[entry.instance] = description
     lookup = _Lookup(descriptions, source)
+    fmus = _bind_fmus(experiment, lookup)
+    connections = _bind_connections(experiment, lookup)
+    actions = []
+    for i, action in enumerate(experiment.action):
+        ref = lookup.ref(action.input, f"action[{i}].input", SETTABLE)
+        actions.append(ActionBinding(action.name, ref, lookup.values(ref, action.levels, f"action[{i}].levels")))
+    contexts = _bind_contexts(experiment, lookup)
+    sensors = [  # Integer and Boolean outputs are read as floats
+        SensorBinding(sensor.name, lookup.ref(sensor.output, f"sensor[{i}].output", READABLE), sensor.noise)
+        for i, sensor in enumerate(experiment.sensor)
+    ]
+    _check_single_writer(source, connections, actions, contexts)
+    step = experiment.window.step or _default_step(fmus, source)
+    _warn_about_fixed_steps(fmus, step)
+    return Bindings(
+        tuple(fmus),
+        tuple(connections),
+        tuple(actions),
+        tuple(contexts),
+        tuple(sensors),
+        step,
+        experiment.window.samples,
+    )
+
+
+def _bind_fmus(experiment: Experiment, lookup: _Lookup) -> list[FMUBinding]:
+    fmus = []
     for i, entry in enumerate(experiment.fmu):
         parameters = []
         for name, value in entry.parameters.items():
             where = f"fmu[{i}].parameters.{name}"
             ref = lookup.ref(f"{entry.instance}.{name}", where, SETTABLE)
-            parameters.append((ref, _convert(ref, value, source, where)))
-        fmus.append(FMUBinding(Path(entry.path), entry.instance, descriptions[entry.instance], tuple(parameters)))
+            parameters.append((ref, lookup.value(ref, value, where)))
+        fmus.append(
+            FMUBinding(Path(entry.path), entry.instance, lookup.descriptions[entry.instance], tuple(parameters))
+        )
+    return fmus
 
+
+def _bind_connections(experiment: Experiment, lookup: _Lookup) -> list[tuple[VariableRef, VariableRef]]:
     connections = []
     for i, connection in enumerate(experiment.connection):
         output = lookup.ref(connection.source, f"connection[{i}].from", {"output"})
         target = lookup.ref(connection.to, f"connection[{i}].to", {"input"})
         if output.type != target.type:
             raise ExperimentError(
-                f"{source}: connection[{i}]: {output.qualified} is {output.type} but {target.qualified} is "
+                f"{lookup.source}: connection[{i}]: {output.qualified} is {output.type} but {target.qualified} is "
                 f"{target.type}; connect variables of the same type"
             )
         connections.append((output, target))
+    return connections
 
-    actions = []
-    for i, action in enumerate(experiment.action):
-        where = f"action[{i}].input"
-        ref = lookup.ref(action.input, where, SETTABLE)
-        levels = tuple(_convert(ref, v, source, f"action[{i}].levels[{j}]") for j, v in enumerate(action.levels))
-        actions.append(ActionBinding(action.name, ref, levels))
 
-    contexts = []
+def _bind_contexts(experiment: Experiment, lookup: _Lookup) -> list[ContextBinding]:
     if experiment.context is None:
-        contexts.append(ContextBinding("none", ()))
-    else:
-        for name, assignments in experiment.context.values.items():
-            bound = []
-            for variable, value in assignments.items():
-                where = f"context.values.{name}.{variable}"
-                ref = lookup.ref(variable, where, SETTABLE)
-                bound.append((ref, _convert(ref, value, source, where)))
-            contexts.append(ContextBinding(name, tuple(bound)))
+        return [ContextBinding("none", ())]
+    contexts = []
+    for name, assignments in experiment.context.values.items():
+        bound = []
+        for variable, value in assignments.items():
+            where = f"context.values.{name}.{variable}"
+            ref = lookup.ref(variable, where, SETTABLE)
+            bound.append((ref, lookup.value(ref, value, where)))
+        contexts.append(ContextBinding(name, tuple(bound)))
+    return contexts
 
-    sensors = []
-    for i, sensor in enumerate(experiment.sensor):
-        ref = lookup.ref(sensor.output, f"sensor[{i}].output", READABLE)  # Integer, Boolean read as floats
-        sensors.append(SensorBinding(sensor.name, ref, sensor.noise))
 
-    _check_single_writer(source, connections, actions, contexts)
-    step = experiment.window.step or _default_step(fmus, source)
+def _warn_about_fixed_steps(fmus: list[FMUBinding], step: float) -> None:
     for fmu in fmus:
         declared = default_step_size(fmu.description)
         if (
@@ -166,17 +187,8 @@ def bind(experiment: Experiment, source: str | Path) -> Bindings:
                 f"{fmu.path}: declares a fixed communication step ({declared} s, "
                 f"canHandleVariableCommunicationStepSize=false) but the experiment steps it by {step} s",
                 FixedStepWarning,
-                stacklevel=2,
+                stacklevel=3,
             )
-    return Bindings(
-        tuple(fmus),
-        tuple(connections),
-        tuple(actions),
-        tuple(contexts),
-        tuple(sensors),
-        step,
-        experiment.window.samples,
-    )
 
 
 class _Lookup:
@@ -203,6 +215,12 @@ class _Lookup:
             )
         kind = "Integer" if variable.type == "Enumeration" else variable.type
         return VariableRef(instance, name, kind, variable.valueReference, variable.causality, variable.variability)
+
+    def value(self, ref: VariableRef, value, where: str):
+        return _convert(ref, value, self.source, where)
+
+    def values(self, ref: VariableRef, values, where: str) -> tuple:
+        return tuple(_convert(ref, v, self.source, f"{where}[{j}]") for j, v in enumerate(values))
 
     def _split(self, text: str, where: str) -> tuple[str, str]:
         head, dot, tail = text.partition(".")

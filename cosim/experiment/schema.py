@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import tomllib
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from agent.metrics import EFFICIENCY_MAX, EFFICIENCY_MIN
 from agent.validation import problems
 
 Scalar = bool | int | float  # bool first: TOML true must stay a bool
@@ -104,6 +105,26 @@ class ResultsSection(_Section):
     windows: bool = True  # store each noisy window in the step log
 
 
+class MetricSection(_Section):
+    """``[metric]``: the case's score (paper, Supplementary B), computed by ``cogmech report``.
+
+    ``performance``: J_E, the time mean of the signal-norm level (beam). ``efficiency``:
+    J_eta with o_k the sum of the ``effort`` factors' values (default: every action
+    factor) and eta min-max scaled by ``bounds`` (frame).
+    """
+
+    kind: Literal["performance", "efficiency"] = "performance"
+    effort: list[str] | None = None
+    bounds: tuple[float, float] = (EFFICIENCY_MIN, EFFICIENCY_MAX)
+
+    @field_validator("bounds")
+    @classmethod
+    def _bounds_are_ordered(cls, bounds: tuple[float, float]) -> tuple[float, float]:
+        if not bounds[0] < bounds[1]:
+            raise ValueError(f"expected [eta_min, eta_max] with eta_min < eta_max, got {list(bounds)}")
+        return bounds
+
+
 class Experiment(_Section):
     fmu: list[FMUEntry] = Field(min_length=1)
     connection: list[Connection] = Field(default_factory=list)
@@ -116,7 +137,7 @@ class Experiment(_Section):
     policy: str = "random"  # default decision maker; `cogmech run --policy` overrides it
     encoder: dict[str, Any] = Field(default_factory=dict)
     agent: dict[str, Any] = Field(default_factory=dict)
-    metric: dict[str, Any] = Field(default_factory=dict)
+    metric: MetricSection = Field(default_factory=MetricSection)
 
     @field_validator("fmu")
     @classmethod
@@ -138,7 +159,18 @@ class Experiment(_Section):
             repeated = sorted({n for n in names if names.count(n) > 1})
             if repeated:
                 raise ValueError(f"[[{section}]] names must be unique, repeated: {repeated}")
+        actions = [a.name for a in self.action]
+        unknown = [name for name in self.metric.effort or () if name not in actions]
+        if unknown:
+            raise ValueError(f"metric.effort: {unknown} are not action factors (expected some of {actions})")
         return self
+
+    @property
+    def effort(self) -> tuple[str, ...]:
+        """The action factors whose values add up to the effort o_k of the efficiency score."""
+        if self.metric.effort is not None:
+            return tuple(self.metric.effort)
+        return tuple(a.name for a in self.action) if self.metric.kind == "efficiency" else ()
 
     @property
     def context_names(self) -> tuple[str, ...]:
@@ -150,7 +182,7 @@ class Experiment(_Section):
             "encoder": dict(self.encoder),
             "agent": dict(self.agent),
             "schedule": self.schedule.model_dump(),
-            "metric": dict(self.metric),
+            "metric": self.metric.model_dump(mode="json", exclude_unset=True),
         }
 
 

@@ -10,11 +10,13 @@ actions. Every seed's step is a row of the step log, with the true context, the 
 A seed whose FMU fails stops there: its error goes to the summary, its rows so far stay
 in the log, and the policy keeps receiving that seed's last good window so that the
 batch keeps its shape (its actions are ignored).
+
+``Run`` is the loop only: the ``Scenario`` acts on the FMUs from outside (context, noise),
+the ``Recorder`` writes what happened, the ``SeedBatch`` steps the FMUs.
 """
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable
 from datetime import UTC, datetime
@@ -24,16 +26,15 @@ import numpy as np
 
 from cosim.experiment.bindings import Assignment, Bindings, bind
 from cosim.experiment.schema import Experiment, load_experiment, resolved_document
-from cosim.master.hidden_context import HiddenContext
-from cosim.master.seed_batch import SeedBatch, SeedFailure
+from cosim.master.atomic_file import write_atomically
+from cosim.master.recorder import Recorder
+from cosim.master.scenario import Scenario
+from cosim.master.seed_batch import SeedBatch
 from cosim.master.seeding import SeedStreams, check_seeds
-from cosim.master.sensor_noise import add_sensor_noise
-from cosim.master.step_log import StepLog
-from cosim.policy.protocol import ActionFactor, Policy, PolicySpec
+from cosim.policy.protocol import ActionFactor, Policy, PolicySpec, checked_actions, checked_report
 from cosim.policy.registry import make_policy
 
 PolicyFactory = Callable[[str, PolicySpec, list[int]], Policy]
-MASTER_COLUMNS = ("seed", "step", "phase", "time", "context", "context_index", "window")
 
 
 def run_experiment(
@@ -71,8 +72,8 @@ def run_experiment(
     if (run_dir / "steps").exists() and any((run_dir / "steps").iterdir()):
         raise FileExistsError(f"{run_dir} already holds a step log; choose another --out")
     run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "experiment.toml").write_text(resolved_document(experiment))
-    return Run(experiment, bindings, list(seeds), run_dir, progress, separate_processes, policy_factory).execute()
+    write_atomically(run_dir / "experiment.toml", resolved_document(experiment))
+    return Run(experiment, bindings, seeds, run_dir, progress, separate_processes, policy_factory).execute()
 
 
 class Run:
@@ -89,32 +90,19 @@ class Run:
         self.experiment = experiment
         self.bindings = bindings
         self.seeds = seeds
-        self.run_dir = run_dir
         self.progress = progress
         self.separate_processes = separate_processes
         self.policy_factory = policy_factory
         self.streams = [SeedStreams.from_seed(seed) for seed in seeds]
         self.n_levels = np.array([len(action.levels) for action in bindings.actions])
-        # the columns a policy's report must not overwrite
-        self.master_columns = set(MASTER_COLUMNS) | {
-            column for a in bindings.actions for column in (f"action_{a.name}", f"action_{a.name}_value")
-        }
         self.spec = PolicySpec(
             action_factors=tuple(ActionFactor(a.name, len(a.levels)) for a in bindings.actions),
             sensor_names=tuple(s.name for s in bindings.sensors),
             samples_per_window=bindings.samples,
             settings=experiment.policy_settings(),
         )
-        context = experiment.context
-        names = [c.name for c in bindings.contexts]
-        self.context = HiddenContext(
-            len(names),
-            context.switching_probability if context else 0.0,
-            names.index(context.initial) if context else 0,
-            [s.context for s in self.streams],
-        )
-        self.noise_levels = np.array([s.noise for s in bindings.sensors])
-        self.log = StepLog(run_dir / "steps", experiment.results.flush_seconds)
+        self.scenario = Scenario(bindings, experiment.context, self.streams)
+        self.recorder = Recorder(run_dir, experiment, bindings, seeds)
         self.last_good = np.zeros((len(seeds), bindings.samples, len(bindings.sensors)))
         self.policy_seconds = 0.0
         self.step = 0
@@ -126,7 +114,7 @@ class Run:
 
         schedule = self.experiment.schedule
         started = time.perf_counter()
-        self._write_summary("running", 0.0, None)
+        self.recorder.summary("running", 0, 0.0, 0.0, None)
         batch = None
         status = "interrupted"
         bar = tqdm(
@@ -142,7 +130,7 @@ class Run:
                 actions = self._random_actions()
             else:
                 actions = self._checked(self._timed(policy.initial_actions))
-            self._record_failures(batch.start(self._assignments(actions)), "start")
+            self.recorder.failures(batch.start(self._assignments(actions)), self.step, "start")
             if schedule.prelearning:
                 self._prelearning(batch, policy, actions, bar)
                 actions = self._checked(self._timed(policy.initial_actions))
@@ -152,21 +140,21 @@ class Run:
             bar.close()
             if batch is not None:
                 batch.close()
-            self.log.close()
-            self._write_summary(status, time.perf_counter() - started, batch)
-        return self.run_dir
+            self.recorder.close()
+            self.recorder.summary(status, self.step, time.perf_counter() - started, self.policy_seconds, batch)
+        return self.recorder.run_dir
 
     def _prelearning(self, batch: SeedBatch, policy, actions: np.ndarray, bar) -> None:
         """Random actions chosen by the master; all windows go to ``policy.prelearn`` at the end."""
         count = self.experiment.schedule.prelearning
-        windows = np.empty((count, len(self.seeds)) + self.spec.window_shape)
+        windows = np.empty((count, len(self.seeds), *self.spec.window_shape))
         taken = np.empty((count, len(self.seeds), len(self.n_levels)), dtype=np.int64)
         for t in range(count):
             if t > 0:
                 actions = self._random_actions()
             windows[t], alive = self._interact(batch, actions)
             taken[t] = actions
-            self._write_rows("prelearning", actions, windows[t], alive, {})
+            self.recorder.rows(self.step - 1, "prelearning", self.scenario, actions, windows[t], alive, {})
             bar.update()
         self._timed(policy.prelearn, windows, taken)
         self._snapshot(policy)  # the observation model before any active learning
@@ -178,7 +166,8 @@ class Run:
                 return  # every seed has failed: nothing left to drive
             window, alive = self._interact(batch, actions)
             next_actions, report = self._timed(policy.act, window, actions)
-            self._write_rows("active", actions, window, alive, self._checked_report(report))
+            report = checked_report(report, len(self.seeds), self.recorder.master_columns, self.experiment.policy)
+            self.recorder.rows(self.step - 1, "active", self.scenario, actions, window, alive, report)
             actions = np.where(alive[:, None], self._checked(next_actions), actions)  # dead seeds: ignored
             if every and (t + 1) % every == 0:
                 self._snapshot(policy)
@@ -188,13 +177,13 @@ class Run:
 
     def _interact(self, batch: SeedBatch, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if self.step > 0:
-            self.context.advance()
+            self.scenario.advance()
         alive = batch.alive.copy()
         clean, failures = batch.record_windows(self._assignments(actions))
-        self._record_failures(failures, self._phase())
+        self.recorder.failures(failures, self.step, self._phase())
         alive &= batch.alive
         for b in np.flatnonzero(alive):
-            self.last_good[b] = add_sensor_noise(clean[b], self.noise_levels, self.streams[b].noise)
+            self.last_good[b] = self.scenario.observe(b, clean[b])
         self.step += 1
         return self.last_good.copy(), alive
 
@@ -207,75 +196,17 @@ class Run:
         per_seed = []
         for b in range(len(self.seeds)):
             chosen = [(a.input, a.levels[int(actions[b, f])]) for f, a in enumerate(self.bindings.actions)]
-            per_seed.append(chosen + list(self.bindings.contexts[self.context.current[b]].assignments))
+            per_seed.append(chosen + list(self.scenario.context_assignments(b)))
         return per_seed
 
     def _random_actions(self) -> np.ndarray:
         return np.stack([s.prelearning_actions.integers(0, self.n_levels) for s in self.streams]).astype(np.int64)
 
     def _checked(self, actions) -> np.ndarray:
-        actions = np.asarray(actions)
-        expected = (len(self.seeds), len(self.n_levels))
-        if actions.shape != expected or not np.issubdtype(actions.dtype, np.integer):
-            raise ValueError(
-                f"policy {self.experiment.policy!r} returned actions of shape {actions.shape} and dtype "
-                f"{actions.dtype}; expected integer level indices of shape {expected}"
-            )
-        if np.any(actions < 0) or np.any(actions >= self.n_levels):
-            raise ValueError(
-                f"policy {self.experiment.policy!r} returned level indices outside 0..n_levels-1 "
-                f"(n_levels = {self.n_levels.tolist()}): {actions.tolist()}"
-            )
-        return actions.astype(np.int64)
-
-    def _checked_report(self, report: dict) -> dict:
-        checked = {}
-        for key, value in report.items():
-            value = np.asarray(value)
-            if value.ndim == 0 or value.shape[0] != len(self.seeds):
-                raise ValueError(
-                    f"policy {self.experiment.policy!r} reported {key!r} with shape {value.shape}; "
-                    f"every report entry must lead with the batch axis ({len(self.seeds)},)"
-                )
-            checked[f"policy_{key}" if key in self.master_columns else key] = value
-        return checked
-
-    # records
-
-    def _write_rows(self, phase: str, actions: np.ndarray, windows: np.ndarray, alive: np.ndarray, report: dict):
-        step = self.step - 1
-        time_s = self.step * self.bindings.samples * self.bindings.step
-        names = [c.name for c in self.bindings.contexts]
-        for b in np.flatnonzero(alive):
-            row = {
-                "seed": self.seeds[b],
-                "step": step,
-                "phase": phase,
-                "time": time_s,
-                "context": names[self.context.current[b]],
-                "context_index": int(self.context.current[b]),
-            }
-            for f, action in enumerate(self.bindings.actions):
-                row[f"action_{action.name}"] = int(actions[b, f])
-                row[f"action_{action.name}_value"] = float(action.levels[int(actions[b, f])])
-            if self.experiment.results.windows:
-                row["window"] = windows[b].ravel()
-            for key, value in report.items():
-                row[key] = value[b]
-            self.log.append(row)
-        self.log.maybe_flush()
-
-    def _record_failures(self, failures: list[SeedFailure], phase: str) -> None:
-        for failure in failures:
-            failure.step = self.step
-            failure.phase = phase
+        return checked_actions(actions, len(self.seeds), self.n_levels, self.experiment.policy)
 
     def _snapshot(self, policy) -> None:
-        arrays = self._timed(policy.snapshot)
-        if arrays:
-            directory = self.run_dir / "snapshots"
-            directory.mkdir(exist_ok=True)
-            np.savez(directory / f"step_{self.step:06d}.npz", **{k: np.asarray(v) for k, v in arrays.items()})
+        self.recorder.snapshot(self.step, self._timed(policy.snapshot))
 
     def _timed(self, function, *args):
         start = time.perf_counter()
@@ -283,41 +214,3 @@ class Run:
             return function(*args)
         finally:
             self.policy_seconds += time.perf_counter() - start
-
-    def _write_summary(self, status: str, wall_seconds: float, batch: SeedBatch | None) -> None:
-        fmu_seconds = batch.fmu_seconds if batch else 0.0
-        in_workers = bool(batch and batch.separate_processes)
-        failures = []
-        for failure in batch.failures if batch else []:
-            error = failure.error
-            failures.append(
-                {
-                    "seed": failure.seed,
-                    "step": failure.step,
-                    "phase": failure.phase,
-                    "error": failure.describe(),
-                    "fmu": getattr(error, "fmu_path", None),
-                    "instance": getattr(error, "instance", None),
-                    "call": getattr(error, "call", None),
-                    "time": getattr(error, "time", None),
-                    "fmu_log": getattr(error, "log_messages", []),
-                }
-            )
-        summary = {
-            "status": status,
-            "policy": self.experiment.policy,
-            "seeds": self.seeds,
-            "steps": self.step,
-            "prelearning": self.experiment.schedule.prelearning,
-            "active": self.experiment.schedule.active,
-            "rows": self.log.rows_written,
-            "wall_seconds": wall_seconds,
-            "fmu_seconds": fmu_seconds,  # inside FMI calls, summed over all instances
-            "fmu_in_worker_processes": in_workers,
-            "policy_seconds": self.policy_seconds,
-            "log_seconds": self.log.seconds,
-            # what the master itself costs; with worker processes the FMU time runs in parallel
-            "master_seconds": wall_seconds - self.policy_seconds - (0.0 if in_workers else fmu_seconds),
-            "failures": failures,
-        }
-        (self.run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")

@@ -1,18 +1,20 @@
 """The run's step log: append-only Parquet, one row per seed per interaction.
 
 Rows are buffered and written as numbered part files under ``steps/`` at least every
-``flush_seconds`` of wall time and at the end. A part is written under a temporary
-name and renamed, so a run killed at any moment leaves only whole parts behind.
+``flush_seconds`` of wall time and at the end. A part is written under a hidden temporary
+name and renamed, so a run killed at any moment leaves only whole parts behind, and
+dataset readers (pyarrow, pandas) skip a hidden file.
 """
 
 from __future__ import annotations
 
-import os
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from cosim.master.atomic_file import write_atomically
 
 PART_PATTERN = "part-{:06d}.parquet"
 
@@ -45,10 +47,7 @@ class StepLog:
         start = time.perf_counter()
         columns = list(dict.fromkeys(key for row in self.rows for key in row))  # union: phases report differently
         table = pa.table({key: [row.get(key) for row in self.rows] for key in columns})
-        final = self.directory / PART_PATTERN.format(self.parts)
-        partial = final.with_suffix(".tmp")
-        pq.write_table(table, partial)
-        os.replace(partial, final)
+        write_atomically(self.directory / PART_PATTERN.format(self.parts), lambda path: pq.write_table(table, path))
         self.parts += 1
         self.rows_written += len(self.rows)
         self.rows = []

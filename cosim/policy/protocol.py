@@ -67,3 +67,34 @@ class Policy(Protocol):
     def act(self, windows: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, Report]: ...
 
     def snapshot(self) -> dict[str, np.ndarray]: ...
+
+
+def checked_actions(actions, batch_size: int, n_levels: np.ndarray, policy: str) -> np.ndarray:
+    """``actions`` as int64 ``(B, F)`` level indices, or ValueError naming ``policy`` and what is wrong."""
+    actions = np.asarray(actions)
+    expected = (batch_size, len(n_levels))
+    if actions.shape != expected or not np.issubdtype(actions.dtype, np.integer):
+        raise ValueError(
+            f"policy {policy!r} returned actions of shape {actions.shape} and dtype "
+            f"{actions.dtype}; expected integer level indices of shape {expected}"
+        )
+    if np.any(actions < 0) or np.any(actions >= n_levels):
+        raise ValueError(
+            f"policy {policy!r} returned level indices outside 0..n_levels-1 "
+            f"(n_levels = {n_levels.tolist()}): {actions.tolist()}"
+        )
+    return actions.astype(np.int64)
+
+
+def checked_report(report: Report, batch_size: int, reserved: set[str], policy: str) -> Report:
+    """The report with every entry leading with the batch axis; names in ``reserved`` get ``policy_``."""
+    checked = {}
+    for key, value in report.items():
+        value = np.asarray(value)
+        if value.ndim == 0 or value.shape[0] != batch_size:
+            raise ValueError(
+                f"policy {policy!r} reported {key!r} with shape {value.shape}; "
+                f"every report entry must lead with the batch axis ({batch_size},)"
+            )
+        checked[f"policy_{key}" if key in reserved else key] = value
+    return checked

@@ -19,7 +19,6 @@ class RandomPolicy:
         self.spec = spec
         self.n_levels = np.array([factor.n_levels for factor in spec.action_factors])
         self.rngs = [np.random.default_rng(np.random.SeedSequence(s, spawn_key=(POLICY_KEY,))) for s in seeds]
-        self.interactions = 0
 
     def _draw(self) -> np.ndarray:
         return np.stack([rng.integers(0, self.n_levels) for rng in self.rngs]).astype(np.int64)
@@ -35,7 +34,6 @@ class RandomPolicy:
             )
 
     def act(self, windows: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, Report]:
-        self.interactions += 1
         # the window's mean squared amplitude E(U) = ||U||_F^2 / (N_l N_s), a cheap per-step record
         signal_energy = np.mean(np.square(windows), axis=(1, 2))
         return self._draw(), {"signal_energy": signal_energy}

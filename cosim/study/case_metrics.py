@@ -23,6 +23,7 @@ import numpy as np
 from scipy import stats
 
 from agent import metrics
+from cosim.experiment.schema import Experiment
 
 
 @dataclass(frozen=True)
@@ -32,20 +33,9 @@ class MetricSpec:
     bounds: tuple[float, float] = (metrics.EFFICIENCY_MIN, metrics.EFFICIENCY_MAX)
 
     @classmethod
-    def from_experiment(cls, experiment: dict) -> MetricSpec:
-        section = experiment.get("metric", {}) or {}
-        kind = section.get("kind", "performance")
-        if kind not in ("performance", "efficiency"):
-            raise ValueError(f"metric.kind: expected 'performance' or 'efficiency', got {kind!r}")
-        actions = [a["name"] for a in experiment.get("action", [])]
-        effort = tuple(section.get("effort", actions if kind == "efficiency" else ()))
-        unknown = [name for name in effort if name not in actions]
-        if unknown:
-            raise ValueError(f"metric.effort: {unknown} are not action factors (expected some of {actions})")
-        bounds = tuple(float(b) for b in section.get("bounds", (metrics.EFFICIENCY_MIN, metrics.EFFICIENCY_MAX)))
-        if len(bounds) != 2 or not bounds[0] < bounds[1]:
-            raise ValueError(f"metric.bounds: expected [eta_min, eta_max] with eta_min < eta_max, got {bounds}")
-        return cls(kind, effort, bounds)
+    def from_experiment(cls, experiment: Experiment) -> MetricSpec:
+        """The ``[metric]`` section as the schema validated it."""
+        return cls(experiment.metric.kind, experiment.effort, tuple(experiment.metric.bounds))
 
     @property
     def score_name(self) -> str:

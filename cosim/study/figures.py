@@ -55,16 +55,7 @@ def perception_action(
     steps = np.arange(T)
     for ax, (name, posterior) in zip(axes[:n_actions], action_posteriors.items()):
         levels = action_levels[name]
-        ax.imshow(
-            posterior.T,
-            aspect="auto",
-            origin="lower",
-            cmap="Blues",
-            vmin=0,
-            vmax=1,
-            extent=(-0.5, T - 0.5, -0.5, len(levels) - 0.5),
-            interpolation="nearest",
-        )
+        _probabilities_over_time(ax, posterior, "Blues")
         ax.scatter(steps, actions[name], s=4, color="gold", edgecolors="none", label="chosen")
         ax.set_yticks(range(len(levels)), [f"{v:g}" for v in levels], fontsize=6)
         ax.set_ylabel(f"q({name})", fontsize=8)
@@ -73,16 +64,7 @@ def perception_action(
     ax.set_ylim(0.5, 6.5)
     ax.set_ylabel("o_E", fontsize=8)
     ax = axes[n_actions + 1]
-    ax.imshow(
-        context_beliefs.T,
-        aspect="auto",
-        origin="lower",
-        cmap="Purples",
-        vmin=0,
-        vmax=1,
-        extent=(-0.5, T - 0.5, -0.5, context_beliefs.shape[1] - 0.5),
-        interpolation="nearest",
-    )
+    _probabilities_over_time(ax, context_beliefs, "Purples")
     ax.set_ylabel("q(context slot)", fontsize=8)
     ax = axes[-1]
     ax.step(steps, context, where="mid", lw=1.0, color="tab:purple")
@@ -94,6 +76,21 @@ def perception_action(
             ax.axvline(reduction_step, color="crimson", lw=0.8, ls="--")
     fig.suptitle(title, fontsize=10)
     return _save(fig, path)
+
+
+def _probabilities_over_time(ax, probabilities: np.ndarray, cmap: str) -> None:
+    """A belief (T, states) as an image: one column per step, one row per state, 0..1."""
+    T, n_states = probabilities.shape
+    ax.imshow(
+        probabilities.T,
+        aspect="auto",
+        origin="lower",
+        cmap=cmap,
+        vmin=0,
+        vmax=1,
+        extent=(-0.5, T - 0.5, -0.5, n_states - 0.5),
+        interpolation="nearest",
+    )
 
 
 def temporal(path: Path, curves: dict[str, np.ndarray], ylabel: str, title: str = "") -> Path:

@@ -9,68 +9,18 @@ into the output directory.
 from __future__ import annotations
 
 import json
-import tomllib
 from pathlib import Path
 
 import numpy as np
 
-from cosim.policy.registry import AGENT_VARIANTS, FULL_AGENT, POLICY_NAMES
+from cosim.policy.registry import AGENT_VARIANTS, FULL_AGENT
 from cosim.study import case_metrics, figures
 from cosim.study.report_markdown import markdown
-from cosim.study.results import read_snapshots, read_step_log, read_summary
+from cosim.study.results import Results, read_snapshots, read_summary
 
-
-class Results:
-    """A sweep directory or a run directory, seen the same way: run directories per agent."""
-
-    def __init__(self, path: str | Path):
-        self.path = Path(path)
-        if (self.path / "sweep.json").exists():
-            self.sweep = json.loads((self.path / "sweep.json").read_text())
-            self.run_dirs = {}
-            for task in self.sweep["tasks"]:
-                run_dir = self.path / "runs" / task["agent"] / f"batch-{task['index']:04d}"
-                if (self.path / "steps" / f"agent={task['agent']}" / f"batch={task['index']:04d}").is_dir():
-                    self.run_dirs.setdefault(task["agent"], []).append(run_dir)
-        elif (self.path / "summary.json").exists():
-            self.sweep = None
-            self.run_dirs = {read_summary(self.path)["policy"]: [self.path]}
-        else:
-            raise FileNotFoundError(
-                f"{self.path} is neither a sweep directory (sweep.json) nor a run directory (summary.json)"
-            )
-        if not self.run_dirs:
-            raise FileNotFoundError(f"{self.path}: no finished batches yet")
-        self.agents = [a for a in POLICY_NAMES if a in self.run_dirs] + sorted(set(self.run_dirs) - set(POLICY_NAMES))
-        first = self.run_dirs[self.agents[0]][0]
-        self.experiment = tomllib.loads((first / "experiment.toml").read_text())
-
-    def step_log(self, columns: list[str] | None = None, seed: int | None = None):
-        import pyarrow.dataset as ds
-
-        if self.sweep is not None:
-            from cosim.study.sweep import read_sweep
-
-            return read_sweep(self.path, columns=columns, filters=None if seed is None else ds.field("seed") == seed)
-        log = read_step_log(self.path)
-        log["agent"] = self.agents[0]
-        if seed is not None:
-            log = log[log["seed"] == seed]
-        return log if columns is None else log[[c for c in columns if c in log.columns]]
-
-    def available_columns(self) -> list[str]:
-        if self.sweep is not None:
-            from cosim.study.sweep import sweep_columns
-
-            return sweep_columns(self.path)
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-
-        parts = sorted((self.path / "steps").glob("*.parquet"))
-        return list(pa.unify_schemas([pq.read_schema(p) for p in parts]).names) + ["agent"]
-
-    def summaries(self) -> dict[str, list[dict]]:
-        return {agent: [read_summary(d) for d in dirs] for agent, dirs in self.run_dirs.items()}
+# the step-log columns the metrics read (and every action_* and a_entropy_* column)
+METRIC_COLUMNS = ("agent", "seed", "step", "phase", "context_index", "belief_context", "obs_signal_norm")
+METRIC_COLUMNS += ("obs_context_cluster",)
 
 
 def build_report(
@@ -82,69 +32,25 @@ def build_report(
     out.mkdir(parents=True, exist_ok=True)
     experiment = results.experiment
     spec = case_metrics.MetricSpec.from_experiment(experiment)
-    context_names = list(experiment.get("context", {}).get("values", {"none": {}}))
-    action_names = [a["name"] for a in experiment["action"]]
-    action_levels = {a["name"]: list(a["levels"]) for a in experiment["action"]}
-    columns = [
-        c
-        for c in results.available_columns()
-        if c
-        in (
-            "agent",
-            "seed",
-            "step",
-            "phase",
-            "context_index",
-            "belief_context",
-            "obs_signal_norm",
-            "obs_context_cluster",
-        )
-        or (c.startswith("action_") and not c.startswith("action_posterior_"))
-        or c.startswith("a_entropy_")
-    ]
-    log = results.step_log(columns)
-    runs = {
-        agent: case_metrics.trajectories(log, agent, spec, len(context_names), action_names) for agent in results.agents
-    }
-    del log
+    context_names = list(experiment.context_names)
+    action_names = [a.name for a in experiment.action]
+    runs = _trajectories(results, spec, len(context_names), action_names)
     per_seed = {agent: case_metrics.scores(run, final_steps) for agent, run in runs.items()}
-    score_label = "signal-norm level o_E" if spec.kind == "performance" else "efficiency eta"
-    made = {}
-    made["temporal_cross_entropy"] = figures.temporal(
-        out / "temporal_cross_entropy.png",
-        {a: r.cross_entropy for a, r in runs.items()},
-        "contextual cross-entropy (nats)",
-        "contextual cross-entropy, mean +- 2 SEM",
-    )
-    made["temporal_score"] = figures.temporal(
-        out / "temporal_score.png", {a: r.score for a, r in runs.items()}, score_label, f"{score_label}, mean +- 2 SEM"
-    )
-    made["violin_cross_entropy"] = figures.violins(
-        out / "violin_cross_entropy.png", {a: s["J_H"] for a, s in per_seed.items()}, "J_H (nats)"
-    )
-    made["violin_score"] = figures.violins(
-        out / "violin_score.png", {a: s["score"] for a, s in per_seed.items()}, spec.score_name
-    )
-    for modality in sorted({m for r in runs.values() for m in r.a_entropy}):
-        curves = {a: r.a_entropy[modality] for a, r in runs.items() if modality in r.a_entropy}
-        made[f"a_entropy_{modality}"] = figures.temporal(
-            out / f"a_entropy_{modality}.png", curves, "normalised entropy of A", f"A entropy: {modality}"
-        )
-
+    made = _summary_figures(runs, per_seed, spec, out)
     panel_agent = FULL_AGENT if FULL_AGENT in runs else results.agents[0]
     seed = int(runs[panel_agent].seeds[0]) if panel_seed is None else panel_seed
+    action_levels = {a.name: list(a.levels) for a in experiment.action}
     made.update(_panel(results, panel_agent, seed, context_names, action_names, action_levels, out))
     made.update(_observation_model_figures(results, panel_agent, seed, action_names, out))
     made.update(_reservoir_figure(results, panel_agent, seed, context_names, action_names, out))
 
-    tables = _tables(per_seed, spec)
     report = {
         "results": str(results.path),
-        "experiment": experiment.get("fmu", [{}])[0].get("path"),
+        "experiment": experiment.fmu[0].path,
         "metric": spec.kind,
         "score": spec.score_name,
         "final_steps": final_steps,
-        "agents": tables,
+        "agents": _tables(per_seed, spec),
         "comparisons": _comparisons(per_seed, {a: r.seeds for a, r in runs.items()}),
         "seeds": {a: len(r.seeds) for a, r in runs.items()},
         "active_steps": {a: int(r.context.shape[1]) for a, r in runs.items()},
@@ -153,15 +59,59 @@ def build_report(
     }
     if spec.kind == "efficiency":
         report["strategies"] = {a: case_metrics.strategies(r, context_names) for a, r in runs.items()}
-    entropy_change = {}
-    for agent, run in runs.items():
-        entropy_change[agent] = {m: [float(v[:, 0].mean()), float(v[:, -1].mean())] for m, v in run.a_entropy.items()}
-    report["a_entropy_first_last"] = entropy_change
+    report["a_entropy_first_last"] = {
+        agent: {m: [float(v[:, 0].mean()), float(v[:, -1].mean())] for m, v in run.a_entropy.items()}
+        for agent, run in runs.items()
+    }
     purity = {a: case_metrics.cluster_purity(r) for a, r in runs.items()}
     report["cluster_purity"] = {a: float(np.median(p)) for a, p in purity.items() if p is not None}
     (out / "report.json").write_text(json.dumps(report, indent=2))
     (out / "report.md").write_text(markdown(report))
     return out
+
+
+def _trajectories(results: Results, spec, n_contexts: int, action_names: list[str]) -> dict:
+    """The active phase of every agent as arrays, read from the columns the metrics need only."""
+    columns = [
+        c
+        for c in results.available_columns()
+        if c in METRIC_COLUMNS
+        or (c.startswith("action_") and not c.startswith("action_posterior_"))
+        or c.startswith("a_entropy_")
+    ]
+    log = results.step_log(columns)
+    return {agent: case_metrics.trajectories(log, agent, spec, n_contexts, action_names) for agent in results.agents}
+
+
+def _summary_figures(runs: dict, per_seed: dict, spec, out: Path) -> dict:
+    """Fig. 3c-f, 3h, 4b-c, 4e-f, 5d-f: temporal curves and violins per agent, A entropy over time."""
+    score_label = "signal-norm level o_E" if spec.kind == "performance" else "efficiency eta"
+    made = {
+        "temporal_cross_entropy": figures.temporal(
+            out / "temporal_cross_entropy.png",
+            {a: r.cross_entropy for a, r in runs.items()},
+            "contextual cross-entropy (nats)",
+            "contextual cross-entropy, mean +- 2 SEM",
+        ),
+        "temporal_score": figures.temporal(
+            out / "temporal_score.png",
+            {a: r.score for a, r in runs.items()},
+            score_label,
+            f"{score_label}, mean +- 2 SEM",
+        ),
+        "violin_cross_entropy": figures.violins(
+            out / "violin_cross_entropy.png", {a: s["J_H"] for a, s in per_seed.items()}, "J_H (nats)"
+        ),
+        "violin_score": figures.violins(
+            out / "violin_score.png", {a: s["score"] for a, s in per_seed.items()}, spec.score_name
+        ),
+    }
+    for modality in sorted({m for r in runs.values() for m in r.a_entropy}):
+        curves = {a: r.a_entropy[modality] for a, r in runs.items() if modality in r.a_entropy}
+        made[f"a_entropy_{modality}"] = figures.temporal(
+            out / f"a_entropy_{modality}.png", curves, "normalised entropy of A", f"A entropy: {modality}"
+        )
+    return made
 
 
 def _panel(results: Results, agent: str, seed: int, context_names, action_names, action_levels, out: Path) -> dict:
@@ -174,7 +124,7 @@ def _panel(results: Results, agent: str, seed: int, context_names, action_names,
     log = log[(log["agent"] == agent) & (log["phase"] == "active")].sort_values("step")
     if log.empty:
         return {}
-    reduction = results.experiment.get("schedule", {}).get("model_reduction")
+    reduction = results.experiment.policy_settings()["schedule"].get("model_reduction")
     path = figures.perception_action(
         out / f"perception_action_{agent}_seed{seed}.png",
         context=log["context_index"].to_numpy(),
@@ -266,8 +216,8 @@ def _reservoir_figure(results: Results, agent: str, seed: int, context_names, ac
     recorded = window_array(log, run_dir)  # (T, N_l, N_s)
     taken = np.stack([log[f"action_{n}"].to_numpy() for n in action_names], axis=-1)
     experiment = results.experiment
-    settings = {key: experiment.get(key, {}) for key in ("encoder", "agent", "schedule", "metric")}
-    levels = tuple(len(a["levels"]) for a in experiment["action"])
+    settings = experiment.policy_settings()
+    levels = tuple(len(a.levels) for a in experiment.action)
     policy = ActiveInferencePolicy(levels, recorded.shape[2], recorded.shape[1], settings, agent, [seed])
     policy.prelearn(recorded[:, None], taken[:, None])
     features = policy.reservoir.transform(policy.standardizer.transform(recorded[None]))[0]

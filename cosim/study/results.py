@@ -1,4 +1,4 @@
-"""Read a run directory: the step log as a pandas DataFrame, the summary, the snapshots."""
+"""Read a run directory (step log, summary, experiment, snapshots) or a sweep of them (``Results``)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
+from cosim.experiment.schema import Experiment, parse_experiment
 from cosim.master.step_log import PART_PATTERN
+from cosim.policy.registry import POLICY_NAMES
+from cosim.study import sweep_layout
 
 
 def read_step_log(run_dir: str | Path):
@@ -28,7 +31,7 @@ def read_step_log(run_dir: str | Path):
 def windows(log, run_dir: str | Path) -> np.ndarray:
     """The noisy windows of the rows of ``log``, as an array ``(rows, N_l, N_s)``."""
     experiment = read_experiment(run_dir)
-    shape = (experiment["window"]["samples"], len(experiment["sensor"]))
+    shape = (experiment.window.samples, len(experiment.sensor))
     return np.stack([np.asarray(w, dtype=float).reshape(shape) for w in log["window"]])
 
 
@@ -36,9 +39,10 @@ def read_summary(run_dir: str | Path) -> dict:
     return json.loads((Path(run_dir) / "summary.json").read_text())
 
 
-def read_experiment(run_dir: str | Path) -> dict:
-    """The resolved experiment the run used (absolute paths, defaults filled in)."""
-    return tomllib.loads((Path(run_dir) / "experiment.toml").read_text())
+def read_experiment(run_dir: str | Path) -> Experiment:
+    """The resolved experiment the run used (absolute paths, defaults filled in), parsed."""
+    path = Path(run_dir) / "experiment.toml"
+    return parse_experiment(tomllib.loads(path.read_text()), str(path))
 
 
 def read_snapshots(run_dir: str | Path) -> dict[int, dict[str, np.ndarray]]:
@@ -48,3 +52,58 @@ def read_snapshots(run_dir: str | Path) -> dict[int, dict[str, np.ndarray]]:
         with np.load(path) as data:
             snapshots[int(path.stem.split("_")[1])] = {key: data[key] for key in data.files}
     return snapshots
+
+
+class Results:
+    """A sweep directory or a run directory, seen the same way: run directories per agent.
+
+    ``agents`` are in the registry's order; ``experiment`` is the first run's, parsed.
+    """
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        if sweep_layout.is_sweep(self.path):
+            self.sweep = json.loads(sweep_layout.record_path(self.path).read_text())
+            self.run_dirs = {}
+            for task in self.sweep["tasks"]:
+                agent, index = task["agent"], task["index"]
+                if sweep_layout.partition(self.path, agent, index).is_dir():  # published: the batch is whole
+                    self.run_dirs.setdefault(agent, []).append(sweep_layout.run_dir(self.path, agent, index))
+        elif (self.path / "summary.json").exists():
+            self.sweep = None
+            self.run_dirs = {read_summary(self.path)["policy"]: [self.path]}
+        else:
+            raise FileNotFoundError(
+                f"{self.path} is neither a sweep directory (sweep.json) nor a run directory (summary.json)"
+            )
+        if not self.run_dirs:
+            raise FileNotFoundError(f"{self.path}: no finished batches yet")
+        self.agents = [a for a in POLICY_NAMES if a in self.run_dirs] + sorted(set(self.run_dirs) - set(POLICY_NAMES))
+        self.experiment = read_experiment(self.run_dirs[self.agents[0]][0])
+
+    def step_log(self, columns: list[str] | None = None, seed: int | None = None):
+        import pyarrow.dataset as ds
+
+        if self.sweep is not None:
+            from cosim.study.sweep import read_sweep
+
+            return read_sweep(self.path, columns=columns, filters=None if seed is None else ds.field("seed") == seed)
+        log = read_step_log(self.path)
+        log["agent"] = self.agents[0]
+        if seed is not None:
+            log = log[log["seed"] == seed]
+        return log if columns is None else log[[c for c in columns if c in log.columns]]
+
+    def available_columns(self) -> list[str]:
+        if self.sweep is not None:
+            from cosim.study.sweep import sweep_columns
+
+            return sweep_columns(self.path)
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        parts = sorted((self.path / "steps").glob("*.parquet"))
+        return list(pa.unify_schemas([pq.read_schema(p) for p in parts]).names) + ["agent"]
+
+    def summaries(self) -> dict[str, list[dict]]:
+        return {agent: [read_summary(d) for d in dirs] for agent, dirs in self.run_dirs.items()}

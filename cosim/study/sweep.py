@@ -2,16 +2,10 @@
 
 A batch of seeds (stepping in lockstep, as in ``cogmech run``) is the unit of work. Each
 batch runs in its own run directory and, once complete, its step log is published into
-one Parquet dataset partitioned by agent and batch, which pandas, pyarrow or DuckDB read
-as a single table. Publishing is a directory rename, so the dataset only ever holds whole
-batches: a worker that dies mid-batch leaves nothing there, Dask reruns the batch on
-another worker, and a rerun of the sweep skips every batch already published.
-
-Layout of a sweep directory::
-
-    sweep.json                         the plan, and the wall time of each batch
-    runs/<agent>/batch-<k>/            run directories (experiment, summary, snapshots)
-    steps/agent=<agent>/batch=<k>/     the published step logs (part-NNNNNN.parquet)
+one Parquet dataset partitioned by agent and batch (``sweep_layout``). Publishing is a
+directory rename, so the dataset only ever holds whole batches: a worker that dies
+mid-batch leaves nothing there, Dask reruns the batch on another worker, and a rerun of
+the sweep skips every batch already published.
 """
 
 from __future__ import annotations
@@ -24,10 +18,9 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from cosim.master.atomic_file import write_atomically
 from cosim.master.seeding import check_seeds
-
-STEPS = "steps"
-RUNS = "runs"
+from cosim.study import sweep_layout
 
 
 @dataclass(frozen=True)
@@ -47,11 +40,11 @@ class BatchTask:
 
     @property
     def run_dir(self) -> Path:
-        return Path(self.sweep_dir) / RUNS / self.agent / f"batch-{self.index:04d}"
+        return sweep_layout.run_dir(self.sweep_dir, self.agent, self.index)
 
     @property
     def partition(self) -> Path:
-        return Path(self.sweep_dir) / STEPS / f"agent={self.agent}" / f"batch={self.index:04d}"
+        return sweep_layout.partition(self.sweep_dir, self.agent, self.index)
 
 
 def plan(
@@ -131,54 +124,66 @@ def run_sweep(
     ``scheduler`` is the address of a running Dask scheduler; without it an embedded
     local cluster of ``workers`` single-threaded worker processes is started.
     """
-    from distributed import Client, LocalCluster, as_completed
-    from tqdm import tqdm
-
     from cosim.experiment.schema import load_experiment
 
     load_experiment(experiment)  # a bad file fails here, before any worker starts
     sweep_dir = Path(sweep_dir)
     tasks = plan(experiment, seeds, agents, batch_size, sweep_dir, store_windows)
     sweep_dir.mkdir(parents=True, exist_ok=True)
-    record_path = sweep_dir / "sweep.json"
+    record_path = sweep_layout.record_path(sweep_dir)
     record = _load_record(record_path, tasks, batch_size)
     pending = [t for t in tasks if not is_published(t)]
     record.pop("errors", None)
     started = time.perf_counter()
     if pending:
-        cluster = None
-        if scheduler is None:
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0")
-        client = Client(scheduler or cluster)
-        try:
-            futures = [
-                client.submit(run_batch, t, key=f"cogmech-{t.agent}-{t.index:04d}-{os.getpid()}", pure=False)
-                for t in pending
-            ]
-            bar = tqdm(
-                total=len(tasks), initial=len(tasks) - len(pending), unit="batch", desc="sweep", disable=not progress
-            )
-            errors = []
-            for future in as_completed(futures):
-                try:
-                    result = future.result()
-                except Exception as error:
-                    errors.append(f"{error}")
-                else:
-                    record["batches"][result["batch"]] = _batch_entry(result)
-                    _write_record(record_path, record)
-                bar.update()
-            bar.close()
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+        errors = _run_on_dask(pending, len(tasks), record, record_path, scheduler, workers, progress)
         if errors:
             record["errors"] = errors
     record["wall_seconds"] = record.get("wall_seconds", 0.0) + (time.perf_counter() - started)
     record["skipped"] = len(tasks) - len(pending)
     _write_record(record_path, record)
     return record
+
+
+def _run_on_dask(
+    pending: list[BatchTask],
+    total: int,
+    record: dict,
+    record_path: Path,
+    scheduler: str | None,
+    workers: int,
+    progress: bool,
+) -> list[str]:
+    """Run the batches, recording each one as it ends; return the errors of the failed ones."""
+    from distributed import Client, LocalCluster, as_completed
+    from tqdm import tqdm
+
+    cluster = None
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0")
+    client = Client(scheduler or cluster)
+    errors = []
+    try:
+        futures = [
+            client.submit(run_batch, t, key=f"cogmech-{t.agent}-{t.index:04d}-{os.getpid()}", pure=False)
+            for t in pending
+        ]
+        bar = tqdm(total=total, initial=total - len(pending), unit="batch", desc="sweep", disable=not progress)
+        for future in as_completed(futures):
+            try:
+                result = future.result()
+            except Exception as error:  # one failed batch must not lose the others
+                errors.append(f"{error}")
+            else:
+                record["batches"][result["batch"]] = _batch_entry(result)
+                _write_record(record_path, record)
+            bar.update()
+        bar.close()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return errors
 
 
 def _batch_entry(result: dict) -> dict:
@@ -210,9 +215,7 @@ def _load_record(path: Path, tasks: list[BatchTask], batch_size: int) -> dict:
 
 
 def _write_record(path: Path, record: dict) -> None:
-    temporary = path.with_suffix(".json.tmp")
-    temporary.write_text(json.dumps(record, indent=2))
-    os.replace(temporary, path)
+    write_atomically(path, json.dumps(record, indent=2))
 
 
 def _dataset(sweep_dir: str | Path):
@@ -226,7 +229,7 @@ def _dataset(sweep_dir: str | Path):
     import pyarrow.dataset as ds
     import pyarrow.parquet as pq
 
-    root = Path(sweep_dir) / STEPS
+    root = sweep_layout.steps_dir(sweep_dir)
     files = sorted(str(p) for p in root.glob("agent=*/batch=*/*.parquet"))
     if not files:
         raise FileNotFoundError(f"{root}: no published batches (is {sweep_dir} a sweep directory?)")

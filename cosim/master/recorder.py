@@ -1,0 +1,110 @@
+"""What a run writes: step-log rows, observation-model snapshots, failures, the summary.
+
+In libcosim's terms an observer: the run loop hands it what happened at each interaction;
+it owns the run directory's layout (docs/experiment.md) and knows nothing of how a step is
+made. Rows go to the append-only step log as the run goes; the summary is rewritten at the
+start ("running") and at the end.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from cosim.experiment.bindings import Bindings
+from cosim.experiment.schema import Experiment
+from cosim.master.atomic_file import write_atomically
+from cosim.master.seed_batch import SeedBatch, SeedFailure
+from cosim.master.step_log import StepLog
+
+MASTER_COLUMNS = ("seed", "step", "phase", "time", "context", "context_index", "window")
+
+
+class Recorder:
+    def __init__(self, run_dir: Path, experiment: Experiment, bindings: Bindings, seeds: list[int]):
+        self.run_dir = run_dir
+        self.experiment = experiment
+        self.bindings = bindings
+        self.seeds = seeds
+        self.log = StepLog(run_dir / "steps", experiment.results.flush_seconds)
+        # the columns a policy's report must not overwrite
+        self.master_columns = set(MASTER_COLUMNS) | {
+            column for a in bindings.actions for column in (f"action_{a.name}", f"action_{a.name}_value")
+        }
+
+    def rows(self, step: int, phase: str, scenario, actions: np.ndarray, windows, alive, report: dict) -> None:
+        """One row per live seed for interaction ``step``: context, actions, window, report."""
+        time_s = (step + 1) * self.bindings.samples * self.bindings.step
+        for b in np.flatnonzero(alive):
+            row = {
+                "seed": self.seeds[b],
+                "step": step,
+                "phase": phase,
+                "time": time_s,
+                "context": scenario.context_name(b),
+                "context_index": int(scenario.current[b]),
+            }
+            for f, action in enumerate(self.bindings.actions):
+                row[f"action_{action.name}"] = int(actions[b, f])
+                row[f"action_{action.name}_value"] = float(action.levels[int(actions[b, f])])
+            if self.experiment.results.windows:
+                row["window"] = windows[b].ravel()
+            for key, value in report.items():
+                row[key] = value[b]
+            self.log.append(row)
+        self.log.maybe_flush()
+
+    @staticmethod
+    def failures(failures: list[SeedFailure], step: int, phase: str) -> None:
+        """Mark the interaction and phase in which these seeds failed."""
+        for failure in failures:
+            failure.step = step
+            failure.phase = phase
+
+    def snapshot(self, step: int, arrays: dict) -> None:
+        if arrays:
+            directory = self.run_dir / "snapshots"
+            directory.mkdir(exist_ok=True)
+            np.savez(directory / f"step_{step:06d}.npz", **{k: np.asarray(v) for k, v in arrays.items()})
+
+    def close(self) -> None:
+        self.log.close()
+
+    def summary(self, status: str, steps: int, wall_seconds: float, policy_seconds: float, batch: SeedBatch | None):
+        fmu_seconds = batch.fmu_seconds if batch else 0.0
+        in_workers = bool(batch and batch.separate_processes)
+        summary = {
+            "status": status,
+            "policy": self.experiment.policy,
+            "seeds": self.seeds,
+            "steps": steps,
+            "prelearning": self.experiment.schedule.prelearning,
+            "active": self.experiment.schedule.active,
+            "rows": self.log.rows_written,
+            "wall_seconds": wall_seconds,
+            "fmu_seconds": fmu_seconds,  # inside FMI calls, summed over all instances
+            "fmu_in_worker_processes": in_workers,
+            "policy_seconds": policy_seconds,
+            "log_seconds": self.log.seconds,
+            # what the master itself costs; with worker processes the FMU time runs in parallel
+            "master_seconds": wall_seconds - policy_seconds - (0.0 if in_workers else fmu_seconds),
+            "failures": [_failure_record(failure) for failure in (batch.failures if batch else [])],
+        }
+        write_atomically(self.run_dir / "summary.json", json.dumps(summary, indent=2) + "\n")
+
+
+def _failure_record(failure: SeedFailure) -> dict:
+    error = failure.error
+    return {
+        "seed": failure.seed,
+        "step": failure.step,
+        "phase": failure.phase,
+        "error": failure.describe(),
+        "fmu": getattr(error, "fmu_path", None),
+        "instance": getattr(error, "instance", None),
+        "call": getattr(error, "call", None),
+        "time": getattr(error, "time", None),
+        "fmu_log": getattr(error, "log_messages", []),
+    }

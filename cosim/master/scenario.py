@@ -1,0 +1,51 @@
+"""What acts on a run from outside the policy: the hidden context and the sensor noise.
+
+In libcosim's terms a manipulator. At every interaction but the first the context moves
+on; its values reach the FMUs as input assignments; the FMUs' clean sensor samples become
+what the policy sees by the master's noise. Each seed draws from its own streams
+(``seeding``), so a seed's scenario is the same in any batch. The policy never sees the
+context; the recorder logs it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cosim.experiment.bindings import Assignment, Bindings
+from cosim.experiment.schema import ContextSection
+from cosim.master.hidden_context import HiddenContext
+from cosim.master.seeding import SeedStreams
+from cosim.master.sensor_noise import add_sensor_noise
+
+
+class Scenario:
+    def __init__(self, bindings: Bindings, context: ContextSection | None, streams: list[SeedStreams]):
+        self.contexts = bindings.contexts
+        self.names = [c.name for c in bindings.contexts]
+        self.chain = HiddenContext(
+            len(self.names),
+            context.switching_probability if context else 0.0,
+            self.names.index(context.initial) if context else 0,
+            [s.context for s in streams],
+        )
+        self.noise_levels = np.array([s.noise for s in bindings.sensors])
+        self._noise_streams = [s.noise for s in streams]
+
+    @property
+    def current(self) -> np.ndarray:
+        """The context index of every seed ``(B,)``."""
+        return self.chain.current
+
+    def advance(self) -> None:
+        self.chain.advance()
+
+    def context_name(self, b: int) -> str:
+        return self.names[self.chain.current[b]]
+
+    def context_assignments(self, b: int) -> tuple[Assignment, ...]:
+        """The FMU inputs that put seed ``b``'s system in its current context."""
+        return self.contexts[self.chain.current[b]].assignments
+
+    def observe(self, b: int, clean: np.ndarray) -> np.ndarray:
+        """Seed ``b``'s clean window ``(N_l, N_s)`` as its sensors report it, with noise."""
+        return add_sensor_noise(clean, self.noise_levels, self._noise_streams[b])
