@@ -21,13 +21,17 @@ if command -v pyenv >/dev/null 2>&1; then \
 exit 1
 endef
 
-.PHONY: demo test lint fmus venv clean
+.PHONY: demo test test-fast lint fmus venv clean
 
 demo: $(STAMP) $(FMUS)
 	$(VENV)/bin/cogmech demo --fmu-dir $(FMU_DIR)
 
 test: $(STAMP) $(FMUS)
 	$(VPY) -m pytest $(PYTEST_ARGS)
+
+# the inner loop: everything but the tests marked slow (under a minute on two idle cores)
+test-fast: $(STAMP) $(FMUS)
+	$(VPY) -m pytest -m 'not slow' $(PYTEST_ARGS)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
@@ -37,12 +41,12 @@ fmus: $(FMUS)
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml constraints.txt
 	@py="$$( $(find_python) )" || { echo "error: no Python >= 3.12 found on PATH or through pyenv" >&2; exit 1; }; \
 	echo "using $$py"; \
 	[ -x $(VPY) ] || "$$py" -m venv $(VENV)
 	$(VPY) -m pip install --quiet --upgrade pip
-	$(VPY) -m pip install --quiet -e '.[test]'
+	$(VPY) -m pip install --quiet -e '.[test]' -c constraints.txt
 	touch $@
 
 $(FMU_DIR)/pinball_beam.fmu: $(STAMP) $(FMU_SRC)

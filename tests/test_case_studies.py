@@ -113,6 +113,7 @@ def test_confidence_interval_is_the_t_interval():
     assert mean == 2.5 and lo == pytest.approx(2.5 - half) and hi == pytest.approx(2.5 + half)
 
 
+@pytest.mark.slow
 def test_frame_sweep_report_scores_equal_the_papers_formulas_on_the_log(tmp_path, frame_fmu):
     experiment = _shortened(tmp_path, "portal_frame.toml", frame_fmu, prelearning=30, active=20)
     sweep_dir = tmp_path / "sweep"
@@ -138,6 +139,7 @@ def test_frame_sweep_report_scores_equal_the_papers_formulas_on_the_log(tmp_path
         assert (out / figure).stat().st_size > 1000
 
 
+@pytest.mark.slow
 def test_beam_run_with_model_reduction_reports_before_and_after(tmp_path, beam_fmu):
     from cosim.master.run import run_experiment
     from cosim.study.results import read_snapshots, read_step_log
@@ -171,6 +173,7 @@ def test_beam_run_with_model_reduction_reports_before_and_after(tmp_path, beam_f
     assert np.isnan(after[:, removed]).all() and not np.isnan(after[:, retained]).any()
 
 
+@pytest.mark.slow
 def test_demo_runs_the_beam_case_and_says_where_the_results_are(tmp_path, beam_fmu, capsys):
     from cosim.cli import main
 

@@ -93,6 +93,7 @@ def test_each_failure_stops_only_its_seed_and_says_what_where_and_when(local_run
     assert kinds == {"jammed", "broken_sensor"}
 
 
+@pytest.mark.slow
 def test_worker_processes_give_the_same_run_for_an_only_once_per_process_fmu(tmp_path, local_run, drain_tank_once_fmu):
     local_dir, _ = local_run
     run_dir = run_experiment(experiment(tmp_path, drain_tank_once_fmu), SEEDS, out=tmp_path / "run")

@@ -60,6 +60,7 @@ def test_plan_batches_every_agent_over_consecutive_seeds(tmp_path):
         plan(tmp_path / "x.toml", [1, 1], ["aif"], 3, tmp_path)
 
 
+@pytest.mark.slow
 def test_local_cluster_sweep_equals_single_runs_and_reruns_skip(tmp_path, beam_fmu):
     experiment = _experiment(tmp_path, beam_fmu, prelearning=5, active=5)
     sweep_dir = tmp_path / "sweep"
@@ -156,6 +157,7 @@ def dask_cluster(tmp_path):
             process.wait(timeout=30)
 
 
+@pytest.mark.slow
 def test_sweep_through_an_external_scheduler_survives_a_killed_worker(tmp_path, beam_fmu, dask_cluster):
     experiment = _experiment(tmp_path, beam_fmu, prelearning=200, active=2800)  # a few seconds a batch
     sweep_dir = tmp_path / "sweep"

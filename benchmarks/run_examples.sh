@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# Run every example experiment (seeds 0 and 1, the policy each file names) into OUT_DIR.
+# With same_step_logs.py it shows that a change leaves the runs value for value as they were:
+#   git stash; bash benchmarks/run_examples.sh /tmp/before; git stash pop
+#   bash benchmarks/run_examples.sh /tmp/after
+#   .venv/bin/python benchmarks/same_step_logs.py /tmp/before /tmp/after
+# Needs the FMUs (make fmus); the foreign example's FMU is built into OUT_DIR.
+set -euo pipefail
+out=$(realpath -m "${1:?usage: run_examples.sh OUT_DIR}")
+repo=$(cd "$(dirname "$0")/.." && pwd)
+py="$repo/.venv/bin/python"
+mkdir -p "$out"
+cd "$repo"
+PYTHONPATH="$repo" "$py" tests/foreign/build.py --out "$out" --only drain_tank > /dev/null
+sed "s#^path = .*#path = \"$out/drain_tank.fmu\"#" examples/foreign/drain_tank.toml > "$out/drain_tank.toml"
+for example in examples/pinball_beam.toml examples/pinball_beam_reserve_bmr.toml \
+               examples/pinball_beam_strain.toml examples/portal_frame.toml "$out/drain_tank.toml"; do
+  name=$(basename "$example" .toml)
+  rm -rf "${out:?}/$name"
+  start=$(date +%s.%N)
+  PYTHONPATH="$repo" "$py" -m cosim.cli run "$example" --seeds 0,1 --out "$out/$name" --no-progress > "$out/$name.log" 2>&1
+  echo "$name: $(echo "$(date +%s.%N) - $start" | bc) s"
+done

@@ -1,0 +1,62 @@
+"""Whether two sets of runs (OUT_DIR/<name>/ from run_examples.sh) hold the same step logs and snapshots.
+
+Value for value, whatever the part files: a column a part lacks reads as missing, as does
+a row without the value. Prints one line per run; exits 1 if any differs.
+
+    .venv/bin/python benchmarks/same_step_logs.py BEFORE_DIR AFTER_DIR
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+
+
+def step_log(run_dir: Path) -> pd.DataFrame:
+    parts = [pq.read_table(p).to_pandas() for p in sorted((run_dir / "steps").glob("*.parquet"))]
+    log = pd.concat(parts, ignore_index=True)
+    return log.sort_values(["seed", "step"], kind="stable").reset_index(drop=True)
+
+
+def missing(value) -> bool:
+    return value is None or (isinstance(value, float) and np.isnan(value))
+
+
+def same_cell(u, v) -> bool:
+    if missing(u) or missing(v):
+        return missing(u) and missing(v)
+    if isinstance(u, str):
+        return u == v
+    u, v = np.asarray(u), np.asarray(v)
+    return np.array_equal(u, v, equal_nan=u.dtype.kind == "f")
+
+
+def differences(before: Path, after: Path) -> list[str]:
+    a, b = step_log(before), step_log(after)
+    if list(a.columns) != list(b.columns) or len(a) != len(b):
+        return [f"columns or rows differ: {list(a.columns)} ({len(a)}) vs {list(b.columns)} ({len(b)})"]
+    found = [f"column {c} differs" for c in a.columns if not all(map(same_cell, a[c], b[c]))]
+    for snapshot in sorted((before / "snapshots").glob("*.npz")):
+        x, y = np.load(snapshot), np.load(after / "snapshots" / snapshot.name)
+        if sorted(x.files) != sorted(y.files) or any(not np.array_equal(x[k], y[k], equal_nan=True) for k in x.files):
+            found.append(f"snapshot {snapshot.name} differs")
+    return found
+
+
+def main(before: Path, after: Path) -> int:
+    ok = True
+    for run in sorted(p for p in before.iterdir() if p.is_dir()):
+        found = differences(run, after / run.name)
+        rows = len(step_log(run))
+        snapshots = len(list((run / "snapshots").glob("*.npz")))
+        print(f"{run.name}: " + ("; ".join(found) if found else f"identical ({rows} rows, {snapshots} snapshots)"))
+        ok &= not found
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main(Path(sys.argv[1]), Path(sys.argv[2])))
