@@ -10,17 +10,14 @@ from cosim.study.results import read_step_log, windows
 
 C = 0.1  # m^2/s per valve setting, the tank's default valve_coefficient
 
-
-def test_a_cascade_of_two_tanks_follows_the_jacobi_coupled_reference(tmp_path, drain_tank_fmu):
-    path = tmp_path / "cascade.toml"
-    path.write_text(f"""
-[[fmu]]
-path = "{drain_tank_fmu}"
+# two tanks, the upper one's outflow feeding the lower one; each sensor noise-free
+CASCADE = """[[fmu]]
+path = "{fmu}"
 instance = "upper"
 parameters = {{ initial_level = 0.4 }}
 
 [[fmu]]
-path = "{drain_tank_fmu}"
+path = "{fmu}"
 instance = "lower"
 parameters = {{ area = 0.8 }}
 
@@ -68,7 +65,12 @@ samples = 5
 [schedule]
 prelearning = 10
 active = 30
-""")
+"""
+
+
+def test_a_cascade_of_two_tanks_follows_the_jacobi_coupled_reference(tmp_path, drain_tank_fmu):
+    path = tmp_path / "cascade.toml"
+    path.write_text(CASCADE.format(fmu=drain_tank_fmu))
     run_dir = run_experiment(path, [0, 1], out=tmp_path / "run")
     log = read_step_log(run_dir)
     recorded = windows(log, run_dir)

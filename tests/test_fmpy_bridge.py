@@ -10,32 +10,35 @@ import pytest
 from fmpy import extract, read_model_description
 from foreign.tank_reference import level_after
 
-from cosim.fmi import fmpy_bridge
+from cosim.fmi import fmpy_bridge, fmu_log
 
 VR_INFLOW, VR_LEVEL, VR_OUTFLOW, VR_FAIL_TIME = 0, 1, 2, 7
 
 
 @pytest.fixture
 def tank(drain_tank_fmu, tmp_path):
-    """An initialized drain tank made with the bridge's own callbacks; yields (slave, messages)."""
+    """An initialized drain tank on the bridge's callbacks; yields (slave, the instance's log).
+
+    fmpy's logger proxy has one process-wide target, so the test uses the process's own
+    callback struct (``fmu_log``): a struct freed while the proxy points at it crashes the
+    next FMU that logs.
+    """
     description = read_model_description(str(drain_tank_fmu))
-    messages = []
-    callbacks = fmpy_bridge.callback_functions(
-        lambda env, name, status, category, message: messages.append((name.decode(), status, message.decode()))
-    )
+    log = fmu_log.new_log()
+    fmu_log.register("bridged", log)
     slave = fmpy_bridge.new_slave(
         extract(str(drain_tank_fmu), unzipdir=str(tmp_path)),
         description.guid,
         description.coSimulation.modelIdentifier,
         "bridged",
     )
-    slave.instantiate(callbacks=callbacks, loggingOn=True)
+    slave.instantiate(callbacks=fmu_log.callbacks(), loggingOn=True)
     slave.setupExperiment(startTime=0.0)
     slave.enterInitializationMode()
     slave.exitInitializationMode()
-    yield slave, messages
+    yield slave, log
     slave.freeInstance()
-    del callbacks
+    fmu_log.unregister("bridged", log)
 
 
 def test_raw_do_step_advances_the_fmu_like_its_exact_solution(tank):
@@ -61,13 +64,13 @@ def test_real_reader_reads_what_get_real_reads_into_one_reused_view(tank):
 
 
 def test_a_failed_call_raises_fmpys_call_exception_with_the_status(tank):
-    slave, messages = tank
+    slave, log = tank
     slave.setReal([VR_FAIL_TIME], [0.0])
     with pytest.raises(fmpy_bridge.call_exception()) as raised:
         fmpy_bridge.do_step(slave, 0.0, 0.05)
     assert raised.value.status == 3  # fmi2Error
-    # the FMU's message reached the logger through the proxy, with the instance's name
-    assert any(name == "bridged" and status == 3 and "valve jammed" in text for name, status, text in messages)
+    # the FMU's message reached the instance's log through the proxy, with its status
+    assert any(entry.startswith("[Error]") and "valve jammed" in entry for entry in log)
 
 
 def test_the_logger_proxy_is_where_the_bridge_expects_it():

@@ -87,6 +87,6 @@ def run(args: argparse.Namespace) -> int:
         f"{out}: {len(record['batches'])} batches done ({record['skipped']} skipped as already done), "
         f"{record['wall_seconds']:.1f} s wall in all"
     )
-    for error in record.get("errors", []):
-        print(f"  failed batch: {error}", file=sys.stderr)
+    for failed in record.get("errors", []):
+        print(f"  failed batch: {failed}", file=sys.stderr)
     return 1 if record.get("errors") else 0

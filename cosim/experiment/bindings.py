@@ -267,7 +267,7 @@ def _check_single_writer(source, connections, actions, contexts) -> None:
 
 
 def _default_step(fmus: list[FMUBinding], source: str) -> float:
-    declared = {default_step_size(f.description) for f in fmus} - {None}
+    declared = {step for f in fmus if (step := default_step_size(f.description)) is not None}
     if len(declared) == 1:
         return declared.pop()
     reason = "no FMU declares a DefaultExperiment stepSize" if not declared else f"the FMUs declare {sorted(declared)}"

@@ -17,17 +17,23 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from ctypes import byref
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions
 
 # logger(environment, instance_name: bytes, status: int, category: bytes, message: bytes)
 Logger = Callable[[object, bytes, int, bytes, bytes], None]
 
 
-def callback_functions(logger: Logger):
+def callback_functions(logger: Logger) -> fmi2CallbackFunctions:
     """An ``fmi2CallbackFunctions`` struct whose logger calls ``logger`` with expanded messages.
 
-    Keep the struct alive as long as any instance made with it.
+    fmpy's proxy keeps one process-wide target, the last struct made here: keep it alive
+    for the life of the process (``fmu_log.callbacks`` does), or the next FMU that logs
+    calls freed memory.
     """
     from fmpy import calloc, free
     from fmpy.fmi2 import (
@@ -57,7 +63,7 @@ def call_exception() -> type[Exception]:
     return FMICallException
 
 
-def new_slave(unzip_directory: str, guid: str, model_identifier: str, instance_name: str):
+def new_slave(unzip_directory: str, guid: str, model_identifier: str, instance_name: str) -> FMU2Slave:
     from fmpy.fmi2 import FMU2Slave
 
     return FMU2Slave(
@@ -65,12 +71,12 @@ def new_slave(unzip_directory: str, guid: str, model_identifier: str, instance_n
     )
 
 
-def do_step(slave, current_communication_point: float, communication_step_size: float) -> None:
+def do_step(slave: FMU2Slave, current_communication_point: float, communication_step_size: float) -> None:
     """``fmi2DoStep`` with noSetFMUStatePriorToCurrentPoint = true: the master never rolls back."""
     slave.fmi2DoStep(slave.component, current_communication_point, communication_step_size, 1)
 
 
-def real_reader(slave, value_references: list[int]) -> Callable[[], np.ndarray]:
+def real_reader(slave: FMU2Slave, value_references: list[int]) -> Callable[[], np.ndarray]:
     """``fmi2GetReal`` of the same variables again and again, with its buffers built once.
 
     The function returned reads them into a numpy view, valid until its next call.

@@ -8,8 +8,12 @@ keeps its last messages for the error reports (``FMUCallError``).
 from __future__ import annotations
 
 from collections import deque
+from typing import TYPE_CHECKING
 
 from cosim.fmi import fmpy_bridge
+
+if TYPE_CHECKING:
+    from fmpy.fmi2 import fmi2CallbackFunctions
 
 STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 LOG_LENGTH = 20  # messages kept per instance for error reports
@@ -22,7 +26,7 @@ def status_name(status: int) -> str:
     return STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else str(status)
 
 
-def callbacks():
+def callbacks() -> fmi2CallbackFunctions:
     """The process's callback struct, made on first use and kept alive for every instance."""
     global _callback_struct
     if _callback_struct is None:
@@ -45,7 +49,7 @@ def unregister(instance_name: str, log: deque[str]) -> None:
         _logs.pop(instance_name, None)
 
 
-def _dispatch(environment, instance_name, status, category, message) -> None:
+def _dispatch(environment: object, instance_name: bytes, status: int, category: bytes, message: bytes) -> None:
     name = instance_name.decode("utf-8", "replace") if instance_name else ""
     label = status_name(status)
     text = message.decode("utf-8", "replace") if message else ""

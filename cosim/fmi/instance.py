@@ -80,7 +80,7 @@ class FMUInstance:
         try:
             return function(*args)
         except fmpy_bridge.call_exception() as error:
-            raise self.error(call, fmu_log.status_name(error.status)) from None
+            raise self.error(call, fmu_log.status_name(error.status)) from None  # type: ignore[attr-defined]
         except Exception as error:  # fmpy raises a plain Exception when fmi2Instantiate returns NULL
             raise self.error(call, "failure", str(error)) from None
         finally:
@@ -160,22 +160,22 @@ class FMUInstance:
         if not getattr(self.description.coSimulation, flag):
             raise FMUCapabilityError(f"{self.path} (instance {self.instance_name!r}) does not declare {flag}")
 
-    def getFMUstate(self):
+    def getFMUstate(self) -> object:
         self._require("canGetAndSetFMUstate")
         return self._call("fmi2GetFMUstate", self._slave.getFMUstate)
 
-    def setFMUstate(self, state) -> None:
+    def setFMUstate(self, state: object) -> None:
         self._require("canGetAndSetFMUstate")
         self._call("fmi2SetFMUstate", self._slave.setFMUstate, state)
 
-    def freeFMUstate(self, state) -> None:
+    def freeFMUstate(self, state: object) -> None:
         self._require("canGetAndSetFMUstate")
         self._call("fmi2FreeFMUstate", self._slave.freeFMUstate, state)
 
-    def serializeFMUstate(self, state) -> bytes:
+    def serializeFMUstate(self, state: object) -> bytes:
         self._require("canSerializeFMUstate")
         return bytes(self._call("fmi2SerializeFMUstate", self._slave.serializeFMUstate, state))
 
-    def deSerializeFMUstate(self, serialized: bytes):
+    def deSerializeFMUstate(self, serialized: bytes) -> object:
         self._require("canSerializeFMUstate")
         return self._call("fmi2DeSerializeFMUstate", self._slave.deSerializeFMUstate, serialized)

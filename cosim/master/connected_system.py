@@ -2,8 +2,9 @@
 
 Coupling is Jacobi with a fixed communication step ``h``: over ``[t, t + h]`` every
 instance sees, on its connected inputs, the outputs the others had at ``t`` (with the
-inputs in force at ``t``, so direct feedthrough counts); then all of them step. A sample is the sensor outputs at the
-end of a communication step, so a window of ``N_l`` samples is ``N_l`` steps.
+inputs in force at ``t``, so direct feedthrough counts); then all of them step. A sample
+is the sensor outputs at the end of a communication step, so a window of ``N_l`` samples
+is ``N_l`` steps.
 """
 
 from __future__ import annotations
@@ -11,6 +12,8 @@ from __future__ import annotations
 import contextlib
 import math
 from collections import defaultdict
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -18,7 +21,7 @@ from cosim.experiment.bindings import Assignment, Bindings, VariableRef
 from cosim.fmi.instance import FMUCallError, FMUInstance
 
 
-class FMUSystem:
+class ConnectedSystem:
     def __init__(self, bindings: Bindings, label: str):
         """``label`` (e.g. ``seed3``) tells instances of different seeds apart in FMU logs."""
         self.bindings = bindings
@@ -30,7 +33,6 @@ class FMUSystem:
         self._sensor_reads = _ReadPlan([s.output for s in bindings.sensors])
         self._connection_reads = _ReadPlan([source for source, _ in bindings.connections])
         self._connection_targets = [target for _, target in bindings.connections]
-        self._sensor_names = [s.output.qualified for s in bindings.sensors]
 
     @property
     def time(self) -> float:
@@ -127,7 +129,7 @@ class _ReadPlan:
             (instance, kind, np.array([p for p, _ in members]), [vr for _, vr in members])
             for (instance, kind), members in groups.items()
         ]
-        self._readers = None
+        self._readers: list[tuple[np.ndarray, Callable[[], np.ndarray]]] | None = None
 
     def read(self, instances: dict[str, FMUInstance]) -> np.ndarray:
         if self._readers is None:  # built on first use, once the instances exist
@@ -148,11 +150,12 @@ class _ReadPlan:
 
 
 def _set(instance: FMUInstance, assignments: list[Assignment]) -> None:
-    for kind, setter in (
+    setters: tuple[tuple[str, Callable[[list[int], list[Any]], None]], ...] = (
         ("Real", instance.setReal),
         ("Integer", instance.setInteger),
         ("Boolean", instance.setBoolean),
-    ):
+    )
+    for kind, setter in setters:
         chosen = [(ref.value_reference, value) for ref, value in assignments if ref.type == kind]
         if chosen:
             setter([vr for vr, _ in chosen], [value for _, value in chosen])

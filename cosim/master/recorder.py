@@ -16,6 +16,7 @@ import numpy as np
 from cosim.experiment.bindings import Bindings
 from cosim.experiment.schema import Experiment
 from cosim.master.atomic_file import write_atomically
+from cosim.master.scenario import Scenario
 from cosim.master.seed_batch import SeedBatch, SeedFailure
 from cosim.master.step_log import StepLog
 
@@ -34,7 +35,16 @@ class Recorder:
             column for a in bindings.actions for column in (f"action_{a.name}", f"action_{a.name}_value")
         }
 
-    def rows(self, step: int, phase: str, scenario, actions: np.ndarray, windows, alive, report: dict) -> None:
+    def rows(
+        self,
+        step: int,
+        phase: str,
+        scenario: Scenario,
+        actions: np.ndarray,
+        windows: np.ndarray,
+        alive: np.ndarray,
+        report: dict[str, np.ndarray],
+    ) -> None:
         """One row per live seed for interaction ``step``: context, actions, window, report."""
         time_s = (step + 1) * self.bindings.samples * self.bindings.step
         for b in np.flatnonzero(alive):
@@ -43,7 +53,7 @@ class Recorder:
                 "step": step,
                 "phase": phase,
                 "time": time_s,
-                "context": scenario.context_name(b),
+                "context": scenario.context_name(int(b)),
                 "context_index": int(scenario.current[b]),
             }
             for f, action in enumerate(self.bindings.actions):
@@ -67,12 +77,14 @@ class Recorder:
         if arrays:
             directory = self.run_dir / "snapshots"
             directory.mkdir(exist_ok=True)
-            np.savez(directory / f"step_{step:06d}.npz", **{k: np.asarray(v) for k, v in arrays.items()})
+            np.savez(directory / f"step_{step:06d}.npz", **{k: np.asarray(v) for k, v in arrays.items()})  # type: ignore[arg-type]
 
     def close(self) -> None:
         self.log.close()
 
-    def summary(self, status: str, steps: int, wall_seconds: float, policy_seconds: float, batch: SeedBatch | None):
+    def summary(
+        self, status: str, steps: int, wall_seconds: float, policy_seconds: float, batch: SeedBatch | None
+    ) -> None:
         fmu_seconds = batch.fmu_seconds if batch else 0.0
         in_workers = bool(batch and batch.separate_processes)
         summary = {

@@ -183,7 +183,7 @@ class Run:
         self.recorder.failures(failures, self.step, self._phase())
         alive &= batch.alive
         for b in np.flatnonzero(alive):
-            self.last_good[b] = self.scenario.observe(b, clean[b])
+            self.last_good[b] = self.scenario.observe(int(b), clean[b])
         self.step += 1
         return self.last_good.copy(), alive
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from cosim.experiment.bindings import Assignment, Bindings
 from cosim.fmi.instance import FMUCallError
-from cosim.master.connected_system import FMUSystem
+from cosim.master.connected_system import ConnectedSystem
 
 
 @dataclass
@@ -32,7 +32,7 @@ class _LocalSystem:
     """An FMU system in this process, with the same request/result protocol as a worker."""
 
     def __init__(self, bindings: Bindings, label: str):
-        self.system = FMUSystem(bindings, label)
+        self.system = ConnectedSystem(bindings, label)
         self._outcome: tuple = ("ok", None)
 
     def request(self, method: str, *args) -> None:
@@ -101,7 +101,7 @@ class _WorkerSystem:
 
 
 def _serve(connection, bindings: Bindings, label: str) -> None:
-    system = FMUSystem(bindings, label)
+    system = ConnectedSystem(bindings, label)
     while True:
         try:
             method, args = connection.recv()

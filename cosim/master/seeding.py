@@ -9,6 +9,7 @@ streams, so a seed's run does not depend on the batch it is in.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,7 +18,7 @@ MASTER_KEY = 0x636F73  # "cos"
 STREAMS = ("context", "noise", "prelearning_actions")
 
 
-def check_seeds(seeds) -> list[int]:
+def check_seeds(seeds: Iterable[int]) -> list[int]:
     """The batch's seeds as a list, or ValueError: distinct integers >= 0, at least one."""
     seeds = list(seeds)
     if (

@@ -69,7 +69,7 @@ class Policy(Protocol):
     def snapshot(self) -> dict[str, np.ndarray]: ...
 
 
-def checked_actions(actions, batch_size: int, n_levels: np.ndarray, policy: str) -> np.ndarray:
+def checked_actions(actions: np.ndarray, batch_size: int, n_levels: np.ndarray, policy: str) -> np.ndarray:
     """``actions`` as int64 ``(B, F)`` level indices, or ValueError naming ``policy`` and what is wrong."""
     actions = np.asarray(actions)
     expected = (batch_size, len(n_levels))

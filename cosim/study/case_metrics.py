@@ -18,12 +18,16 @@ bounds = [0.07, 0.625]            # eta_min, eta_max
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy import stats
 
 from agent import metrics
 from cosim.experiment.schema import Experiment
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 
 @dataclass(frozen=True)
@@ -35,7 +39,7 @@ class MetricSpec:
     @classmethod
     def from_experiment(cls, experiment: Experiment) -> MetricSpec:
         """The ``[metric]`` section as the schema validated it."""
-        return cls(experiment.metric.kind, experiment.effort, tuple(experiment.metric.bounds))
+        return cls(experiment.metric.kind, experiment.effort, experiment.metric.bounds)
 
     @property
     def score_name(self) -> str:
@@ -59,7 +63,9 @@ class AgentTrajectories:
     cluster: np.ndarray | None = None  # the reservoir-cluster observation, 0-based
 
 
-def trajectories(log, agent: str, spec: MetricSpec, n_contexts: int, action_names: list[str]) -> AgentTrajectories:
+def trajectories(
+    log: pd.DataFrame, agent: str, spec: MetricSpec, n_contexts: int, action_names: list[str]
+) -> AgentTrajectories:
     """Arrays of the active phase of ``agent`` from a step log with the agent's report columns."""
     rows = log[(log["agent"] == agent) & (log["phase"] == "active")].sort_values(["seed", "step"])
     seeds = np.sort(rows["seed"].unique())
@@ -80,7 +86,7 @@ def trajectories(log, agent: str, spec: MetricSpec, n_contexts: int, action_name
     actions = {name: grid(f"action_{name}").astype(int) for name in action_names}
     values = {name: grid(f"action_{name}_value").astype(float) for name in action_names}
     if spec.kind == "efficiency":
-        effort = sum(values[name] for name in spec.effort)
+        effort = np.sum([values[name] for name in spec.effort], axis=0)
         score = metrics.efficiency(level, effort, *spec.bounds)
     else:
         score = level

@@ -19,8 +19,10 @@ from cosim.study.report_markdown import markdown
 from cosim.study.results import Results, read_snapshots, read_summary
 
 # the step-log columns the metrics read (and every action_* and a_entropy_* column)
-METRIC_COLUMNS = ("agent", "seed", "step", "phase", "context_index", "belief_context", "obs_signal_norm")
-METRIC_COLUMNS += ("obs_context_cluster",)
+METRIC_COLUMNS = (
+    *("agent", "seed", "step", "phase", "context_index"),
+    *("belief_context", "obs_signal_norm", "obs_context_cluster"),
+)
 
 
 def build_report(
@@ -233,7 +235,7 @@ def _reservoir_figure(results: Results, agent: str, seed: int, context_names, ac
 
 
 def _tables(per_seed: dict[str, dict[str, np.ndarray]], spec) -> dict:
-    table = {}
+    table: dict[str, dict] = {}
     for agent, values in per_seed.items():
         table[agent] = {}
         for name, array in values.items():
@@ -253,7 +255,7 @@ def _comparisons(per_seed: dict[str, dict[str, np.ndarray]], seeds: dict[str, np
 
     if FULL_AGENT not in per_seed:
         return {}
-    out = {}
+    out: dict[str, dict] = {}
     for other in per_seed:
         if other == FULL_AGENT:
             continue

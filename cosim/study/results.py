@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import tomllib
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -13,8 +14,11 @@ from cosim.master.step_log import PART_PATTERN
 from cosim.policy.registry import POLICY_NAMES
 from cosim.study import sweep_layout
 
+if TYPE_CHECKING:
+    import pandas as pd
 
-def read_step_log(run_dir: str | Path):
+
+def read_step_log(run_dir: str | Path) -> pd.DataFrame:
     """Every row written so far (whole part files only), sorted by seed and step."""
     import pandas as pd
     import pyarrow.parquet as pq
@@ -28,7 +32,7 @@ def read_step_log(run_dir: str | Path):
     return log.sort_values(["seed", "step"], kind="stable").reset_index(drop=True)
 
 
-def windows(log, run_dir: str | Path) -> np.ndarray:
+def windows(log: pd.DataFrame, run_dir: str | Path) -> np.ndarray:
     """The noisy windows of the rows of ``log``, as an array ``(rows, N_l, N_s)``."""
     experiment = read_experiment(run_dir)
     shape = (experiment.window.samples, len(experiment.sensor))
@@ -64,7 +68,7 @@ class Results:
         self.path = Path(path)
         if sweep_layout.is_sweep(self.path):
             self.sweep = json.loads(sweep_layout.record_path(self.path).read_text())
-            self.run_dirs = {}
+            self.run_dirs: dict[str, list[Path]] = {}
             for task in self.sweep["tasks"]:
                 agent, index = task["agent"], task["index"]
                 if sweep_layout.partition(self.path, agent, index).is_dir():  # published: the batch is whole
@@ -81,7 +85,7 @@ class Results:
         self.agents = [a for a in POLICY_NAMES if a in self.run_dirs] + sorted(set(self.run_dirs) - set(POLICY_NAMES))
         self.experiment = read_experiment(self.run_dirs[self.agents[0]][0])
 
-    def step_log(self, columns: list[str] | None = None, seed: int | None = None):
+    def step_log(self, columns: list[str] | None = None, seed: int | None = None) -> pd.DataFrame:
         import pyarrow.dataset as ds
 
         if self.sweep is not None:

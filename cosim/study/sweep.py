@@ -17,10 +17,15 @@ import socket
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from cosim.master.atomic_file import write_atomically
 from cosim.master.seeding import check_seeds
 from cosim.study import sweep_layout
+
+if TYPE_CHECKING:
+    import pandas as pd
+    import pyarrow.compute
 
 
 @dataclass(frozen=True)
@@ -194,7 +199,7 @@ def _batch_entry(result: dict) -> dict:
 
 
 def _load_record(path: Path, tasks: list[BatchTask], batch_size: int) -> dict:
-    planned = {
+    planned: dict[str, Any] = {
         "experiment": tasks[0].experiment,
         "agents": sorted({t.agent for t in tasks}),
         "seeds": sorted({s for t in tasks for s in t.seeds}),
@@ -248,6 +253,8 @@ def sweep_columns(sweep_dir: str | Path) -> list[str]:
     return list(_dataset(sweep_dir).schema.names)
 
 
-def read_sweep(sweep_dir: str | Path, columns: list[str] | None = None, filters=None):
+def read_sweep(
+    sweep_dir: str | Path, columns: list[str] | None = None, filters: pyarrow.compute.Expression | None = None
+) -> pd.DataFrame:
     """The published step logs of a sweep as one pandas DataFrame (with ``agent`` and ``batch`` columns)."""
     return _dataset(sweep_dir).to_table(columns=columns, filter=filters).to_pandas()
