@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -53,6 +52,7 @@ def build(structure: str, out_dir: str | Path) -> dict[str, Path]:
     """Build one structure's FMU, validation report and ROM file in ``out_dir``; return their paths."""
     import importlib
 
+    from fmu_build.atomic_file import atomic_path
     from fmu_build.codegen import generate_model_data
     from fmu_build.package import build_fmu
 
@@ -67,11 +67,9 @@ def build(structure: str, out_dir: str | Path) -> dict[str, Path]:
     rom_done = time.perf_counter()
     fmu = build_fmu(rom, identifier, out_dir, description)
     done = time.perf_counter()
-    # written next to their final names and renamed into place: readers never see half a file
     rom_path = out_dir / f"{identifier}.rom.npz"
-    partial_rom = out_dir / f".{identifier}.rom.{os.getpid()}.partial.npz"
-    rom.save(partial_rom)
-    os.replace(partial_rom, rom_path)
+    with atomic_path(rom_path) as partial:
+        rom.save(partial)
     report = {
         **report,
         "model_identifier": identifier,
@@ -80,9 +78,8 @@ def build(structure: str, out_dir: str | Path) -> dict[str, Path]:
         "build_seconds": {"rom": rom_done - started, "fmu": done - rom_done, "total": done - started},
     }
     validation = out_dir / f"{identifier}.validation.json"
-    partial_validation = out_dir / f".{identifier}.validation.{os.getpid()}.partial.json"
-    partial_validation.write_text(json.dumps(report, indent=2))
-    os.replace(partial_validation, validation)
+    with atomic_path(validation) as partial:
+        partial.write_text(json.dumps(report, indent=2))
     return {"fmu": fmu, "validation": validation, "rom": rom_path}
 
 

@@ -7,13 +7,13 @@ data, listed in ``<SourceFiles>`` so that any importer can rebuild the binary, e
 
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 import tempfile
 import zipfile
 from pathlib import Path
 
+from fmu_build.atomic_file import atomic_path
 from fmu_build.codegen import MODEL_DATA_FILE, ModelData, generate_model_data
 from fmu_build.model_description import model_description
 from fmu_build.rom import NewmarkModalROM, StaticModalROM
@@ -39,11 +39,7 @@ def build_fmu(
     description: str = "",
     compiler: str = "gcc",
 ) -> Path:
-    """Write ``out_dir/<model_identifier>.fmu`` for ``rom`` and return its path.
-
-    The archive is written next to its final name and renamed into place, so a reader
-    never sees a half-written FMU.
-    """
+    """Write ``out_dir/<model_identifier>.fmu`` for ``rom`` and return its path (write-then-rename)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     data = generate_model_data(rom, model_identifier)
@@ -52,9 +48,8 @@ def build_fmu(
         write_tree(data, rom, tree, description)
         compile_binary(tree / "sources", tree / "binaries" / PLATFORM / f"{model_identifier}.so", compiler)
         target = out_dir / f"{model_identifier}.fmu"
-        partial = out_dir / f".{model_identifier}.fmu.{os.getpid()}.partial"
-        _zip_tree(tree, partial)
-        os.replace(partial, target)
+        with atomic_path(target) as partial:
+            _zip_tree(tree, partial)
     return target
 
 

@@ -267,7 +267,8 @@ def _save(rom, path: str | Path) -> None:
             arrays[f.name] = np.array(json.dumps(value))
         else:
             arrays[f.name] = np.asarray(value)
-    np.savez(path, kind=np.array(type(rom).__name__), **arrays)
+    with open(path, "wb") as file:  # exactly ``path``: np.savez would append .npz to another suffix
+        np.savez(file, kind=np.array(type(rom).__name__), **arrays)
 
 
 def _load(cls, path: str | Path):

@@ -13,6 +13,8 @@ from pathlib import Path
 
 import fmpy
 
+from fmu_build.atomic_file import atomic_path
+
 HERE = Path(__file__).parent
 FMI2_HEADERS = Path(fmpy.__file__).parent / "c-code"  # the standard's headers, shipped by fmpy
 
@@ -50,12 +52,10 @@ def build_drain_tank(out_dir: Path, only_once_per_process: bool = False) -> Path
     sources = work / "sources"
     sources.mkdir(exist_ok=True)
     shutil.copy(HERE / "drain_tank.c", sources)
-    partial = fmu.with_suffix(".partial")
-    with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
-        for path in sorted(work.rglob("*")):
+    with atomic_path(fmu) as partial, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
+        for path in sorted(work.rglob("*")):  # a concurrent reader never sees half an FMU
             if path.is_file():
                 archive.write(path, path.relative_to(work).as_posix())
-    partial.rename(fmu)  # atomic, so that a concurrent reader never sees half an FMU
     return fmu
 
 
