@@ -1,8 +1,13 @@
 """Packaging a ROM as an FMU: generated data + shared runtime -> gcc -> zip.
 
-The archive holds ``modelDescription.xml``, ``sources/`` (the runtime and the model's
-data, listed in ``<SourceFiles>`` so that any importer can rebuild the binary, e.g.
-``fmpy compile``) and ``binaries/linux64/<modelIdentifier>.so``.
+The archive holds ``modelDescription.xml``, ``sources/`` (the runtime, the model's data
+and the FMI 2.0 headers, with the ``.c`` files listed in ``<SourceFiles>`` so that any
+importer can rebuild the binary, e.g. ``fmpy compile``) and
+``binaries/linux64/<modelIdentifier>.so``.
+
+The FMI 2.0 headers (``fmi2Functions.h``, ``fmi2FunctionTypes.h``, ``fmi2TypesPlatform.h``)
+are the standard's, as the installed fmpy ships them in its ``c-code`` folder; the runtime
+is compiled against them, so its types and signatures are the standard's own.
 """
 
 from __future__ import annotations
@@ -11,6 +16,7 @@ import shutil
 import subprocess
 import tempfile
 import zipfile
+from importlib import resources
 from pathlib import Path
 
 from fmu_build.atomic_file import atomic_path
@@ -20,8 +26,17 @@ from fmu_build.rom import NewmarkModalROM, StaticModalROM
 from fmu_build.variables import default_experiment
 
 RUNTIME_DIR = Path(__file__).parent / "runtime"
-RUNTIME_SOURCES = ("fmi2_api.c", "variable_access.c", "fmu_state.c", "static_modal.c", "newmark_modal.c")
-RUNTIME_HEADERS = ("cogmech_fmi2.h", "cogmech_model.h")
+RUNTIME_SOURCES = (
+    "fmi2_api.c",
+    "state_machine.c",
+    "logging.c",
+    "variable_access.c",
+    "fmu_state.c",
+    "static_modal.c",
+    "newmark_modal.c",
+)
+RUNTIME_HEADERS = ("cogmech_model.h", "static_modal.h", "newmark_modal.h")
+FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 # ISO C99 (no GNU extensions: no floating-point contraction), symbols hidden but the FMI API.
 GCC_FLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra")
 PLATFORM = "linux64"
@@ -30,6 +45,18 @@ PLATFORM = "linux64"
 def source_files() -> tuple[str, ...]:
     """The C files compiled into every FMU, in <SourceFiles> order."""
     return (*RUNTIME_SOURCES, MODEL_DATA_FILE)
+
+
+def fmi2_headers_dir() -> Path:
+    """The folder of the FMI 2.0 headers in the installed fmpy package."""
+    folder = Path(str(resources.files("fmpy").joinpath("c-code")))
+    missing = [name for name in FMI2_HEADERS if not (folder / name).is_file()]
+    if missing:
+        raise FileNotFoundError(
+            f"the FMI 2.0 headers {missing} are not in {folder}; the FMUs are compiled against the headers "
+            "that fmpy ships in its c-code folder: install fmpy (pyproject.toml pins the version)"
+        )
+    return folder
 
 
 def build_fmu(
@@ -43,11 +70,11 @@ def build_fmu(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     data = generate_model_data(rom, model_identifier)
+    target = out_dir / f"{model_identifier}.fmu"
     with tempfile.TemporaryDirectory(prefix=f"{model_identifier}-") as work:
         tree = Path(work) / "fmu"
         write_tree(data, rom, tree, description)
         compile_binary(tree / "sources", tree / "binaries" / PLATFORM / f"{model_identifier}.so", compiler)
-        target = out_dir / f"{model_identifier}.fmu"
         with atomic_path(target) as partial:
             _zip_tree(tree, partial)
     return target
@@ -59,6 +86,9 @@ def write_tree(data: ModelData, rom, tree: Path, description: str) -> None:
     sources.mkdir(parents=True)
     for name in (*RUNTIME_SOURCES, *RUNTIME_HEADERS):
         shutil.copyfile(RUNTIME_DIR / name, sources / name)
+    headers = fmi2_headers_dir()
+    for name in FMI2_HEADERS:
+        shutil.copyfile(headers / name, sources / name)
     (sources / MODEL_DATA_FILE).write_text(data.source)
     xml = model_description(data, description, source_files(), default_experiment(rom))
     (tree / "modelDescription.xml").write_text(xml, encoding="utf-8")

@@ -14,10 +14,10 @@ import pytest
 from fmpy import read_model_description
 from fmu_slave import open_fmu
 
+from fmu_build.package import fmi2_headers_dir
 from fmu_build.rom import NewmarkState, simulate_window
 
 TESTS = Path(__file__).parent
-RUNTIME = TESTS.parent / "fmu_build" / "runtime"
 
 
 def _close(actual, reference, relative=1e-10):
@@ -29,7 +29,7 @@ def _close(actual, reference, relative=1e-10):
 
 @pytest.fixture(scope="module")
 def loader(tmp_path_factory):
-    """tests/c/fmu_loader.c, compiled with gcc."""
+    """tests/c/fmu_loader.c, compiled with gcc against the standard's FMI 2.0 headers (fmpy's c-code)."""
     program = tmp_path_factory.mktemp("loader") / "fmu_loader"
     subprocess.run(
         [
@@ -39,7 +39,7 @@ def loader(tmp_path_factory):
             "-Wall",
             "-Wextra",
             "-I",
-            str(RUNTIME),
+            str(fmi2_headers_dir()),
             str(TESTS / "c" / "fmu_loader.c"),
             "-o",
             str(program),

@@ -1,13 +1,16 @@
 /* The cogmech FMU runtime: what a generated model provides and what an instance holds.
  *
- * A model is data (model_data.c, generated from a ROM): its variable table and the
- * arrays of one of two kernels, static modal (a beam under a movable patch load) or
- * Newmark modal (a frame under harmonic patch loads). The runtime (fmi2_api.c,
- * fmu_state.c) and the kernels (static_modal.c, newmark_modal.c) are written once. */
+ * A model is data (model_data.c, generated from a ROM): its variable table, a kernel
+ * (the table of functions that compute one kind of ROM) and that kernel's arrays. The
+ * runtime (fmi2_api.c, state_machine.c, variable_access.c, fmu_state.c) and the kernels
+ * (static_modal.c, newmark_modal.c) are written once. Types and signatures of the FMI
+ * calls are the standard's own headers (fmi2Functions.h). */
 #ifndef COGMECH_MODEL_H
 #define COGMECH_MODEL_H
 
-#include "cogmech_fmi2.h"
+#include <stdarg.h>
+
+#include "fmi2Functions.h"
 
 typedef enum { CM_REAL, CM_INTEGER } cm_type;
 typedef enum { CM_PARAMETER, CM_INPUT, CM_OUTPUT, CM_LOCAL } cm_causality;
@@ -27,45 +30,29 @@ typedef struct {
     double max;
 } cm_variable;
 
-typedef enum { CM_STATIC_MODAL, CM_NEWMARK_MODAL } cm_kind;
+typedef struct cm_instance cm_instance;
 
-/* Static modal ROM (fmu_build/rom.py, StaticModalROM). Row-major arrays. */
+/* What one kind of ROM computes, as the runtime calls it. `data` is the model's
+ * kernel_data (the kernel's own struct: static_modal.h, newmark_modal.h). */
 typedef struct {
-    int n_supports, n_modes, n_outputs, n_breakpoints;
-    const double *omega2;             /* (S, n) rad^2/s^2 */
-    const double *output_matrix;      /* (S, m, n) */
-    const double *load_breakpoints;   /* (K,) m */
-    const double *modal_load_density; /* (S, n, K) 1/m per N */
-    double patch_length;              /* m */
-    double gravity;                   /* m/s^2 */
-    double reference_young_modulus;   /* Pa, the modulus the ROM was built with */
-    /* real slots */
-    int slot_mass_position, slot_mass, slot_young_modulus, slot_first_output;
-    /* integer slots */
-    int slot_support;
-} cm_static_modal;
-
-/* Newmark modal ROM (fmu_build/rom.py, NewmarkModalROM). Row-major arrays. */
-typedef struct {
-    int n_modes, n_outputs, n_loads;
-    const double *stiffness_columns; /* (n, n) */
-    const double *stiffness_beam;    /* (n, n) */
-    const double *load_shapes;       /* (p, n) per N */
-    const double *output_matrix;     /* (m, n) */
-    /* real slots */
-    int slot_k_c, slot_k_b, slot_first_load, slot_load_frequency, slot_rayleigh_alpha, slot_rayleigh_beta,
-        slot_integration_step, slot_first_output;
-} cm_newmark_modal;
+    size_t (*state_length)(const void *data);     /* doubles that evolve: part of an FMU state */
+    size_t (*workspace_length)(const void *data); /* doubles derived from model and state, never serialized */
+    size_t (*pivot_length)(const void *data);     /* ints of the workspace */
+    void (*prepare)(cm_instance *instance);       /* once, after allocation: data derived from the model */
+    void (*reset)(cm_instance *instance);         /* after the start values are loaded */
+    /* brings the outputs up to date after a change of variables in initialization mode or between steps */
+    fmi2Status (*refresh)(cm_instance *instance);
+    fmi2Status (*do_step)(cm_instance *instance, double step);
+} cm_kernel;
 
 typedef struct {
     const char *model_identifier;
     const char *guid;
-    cm_kind kind;
     int n_variables;
     const cm_variable *variables;
     int n_reals, n_integers;
-    const cm_static_modal *static_modal;   /* set when kind == CM_STATIC_MODAL */
-    const cm_newmark_modal *newmark_modal; /* set when kind == CM_NEWMARK_MODAL */
+    const cm_kernel *kernel;
+    const void *kernel_data;
 } cm_model;
 
 extern const cm_model cm_model_definition; /* generated: model_data.c */
@@ -81,6 +68,43 @@ typedef enum {
     CM_ERROR = 1 << 6
 } cm_mode;
 
+/* Every FMI function that takes an instance; state_machine.c says in which states each
+ * one is allowed. */
+typedef enum {
+    CM_SET_DEBUG_LOGGING,
+    CM_FREE_INSTANCE,
+    CM_SETUP_EXPERIMENT,
+    CM_ENTER_INITIALIZATION_MODE,
+    CM_EXIT_INITIALIZATION_MODE,
+    CM_TERMINATE,
+    CM_RESET,
+    CM_GET_REAL,
+    CM_GET_INTEGER,
+    CM_GET_BOOLEAN,
+    CM_GET_STRING,
+    CM_SET_REAL,
+    CM_SET_INTEGER,
+    CM_SET_BOOLEAN,
+    CM_SET_STRING,
+    CM_GET_FMU_STATE,
+    CM_SET_FMU_STATE,
+    CM_FREE_FMU_STATE,
+    CM_SERIALIZED_FMU_STATE_SIZE,
+    CM_SERIALIZE_FMU_STATE,
+    CM_DESERIALIZE_FMU_STATE,
+    CM_GET_DIRECTIONAL_DERIVATIVE,
+    CM_SET_REAL_INPUT_DERIVATIVES,
+    CM_GET_REAL_OUTPUT_DERIVATIVES,
+    CM_DO_STEP,
+    CM_CANCEL_STEP,
+    CM_GET_STATUS,
+    CM_GET_REAL_STATUS,
+    CM_GET_INTEGER_STATUS,
+    CM_GET_BOOLEAN_STATUS,
+    CM_GET_STRING_STATUS,
+    CM_CALL_COUNT
+} cm_call;
+
 /* Everything that evolves: exactly what an FMU state snapshot copies. The values and the
  * kernel's state live right after it in the same block (see cm_instance). */
 typedef struct {
@@ -91,7 +115,7 @@ typedef struct {
     double stop_time;       /* s */
 } cm_header;
 
-typedef struct {
+struct cm_instance {
     const cm_model *model;
     char *instance_name;
     /* the master's callbacks, copied: its struct need not outlive fmi2Instantiate */
@@ -114,35 +138,28 @@ typedef struct {
     double *workspace;
     size_t workspace_length;
     int *pivots;
-} cm_instance;
+};
 
-/* Logging and the state machine (fmi2_api.c). `cm_fail` logs an error, puts the
- * instance in the error state (FMI 2.0: after fmi2Error only a reset, a stored FMU state
- * or freeing the instance continue) and returns fmi2Error. `cm_allowed` checks that a
- * function may be called in the current state, and fails otherwise. */
+/* The state machine (state_machine.c). Every FMI function that takes an instance begins
+ * with `cm_begin`: NULL when the component is NULL or the call is not allowed in the
+ * current state (logged), and the function then returns fmi2Error. `cm_fail` logs an
+ * error, puts the instance in the error state (FMI 2.0: after fmi2Error only a reset, a
+ * stored FMU state or freeing the instance continue) and returns fmi2Error. */
+cm_instance *cm_begin(fmi2Component component, cm_call call);
+const char *cm_call_name(cm_call call);
 fmi2Status cm_fail(cm_instance *instance, const char *format, ...);
+
+/* Logging (logging.c). `cm_log_error` passes a message to the logger under
+ * logStatusError when that category is on; `cm_log_call` under logCalls when logging is on. */
+void cm_log_error(cm_instance *instance, const char *format, va_list args);
 void cm_log_call(cm_instance *instance, const char *format, ...);
-int cm_allowed(cm_instance *instance, const char *function, int modes);
-/* Brings the outputs up to date after a change (the kernel's refresh). */
-fmi2Status cm_refresh(cm_instance *instance);
 /* `value` in `buffer` with %.15g, or %.17g when that is needed to read it back exactly. */
 const char *cm_number(char *buffer, size_t size, double value);
+
+/* Instance memory and the kernel (fmi2_api.c). */
 void *cm_allocate(cm_instance *instance, size_t count, size_t size);
 void cm_free(cm_instance *instance, void *pointer);
-
-/* Kernels: sizes, then the hooks the runtime calls. `refresh` brings the outputs up to
- * date after a change of variables in initialization mode or between steps. */
-size_t cm_static_modal_state_length(const cm_static_modal *model);
-size_t cm_static_modal_workspace_length(const cm_static_modal *model);
-void cm_static_modal_prepare(cm_instance *instance);
-fmi2Status cm_static_modal_refresh(cm_instance *instance);
-fmi2Status cm_static_modal_do_step(cm_instance *instance, double step);
-
-size_t cm_newmark_modal_state_length(const cm_newmark_modal *model);
-size_t cm_newmark_modal_workspace_length(const cm_newmark_modal *model);
-void cm_newmark_modal_prepare(cm_instance *instance);
-void cm_newmark_modal_reset(cm_instance *instance);
-fmi2Status cm_newmark_modal_refresh(cm_instance *instance);
-fmi2Status cm_newmark_modal_do_step(cm_instance *instance, double step);
+/* Brings the outputs up to date after a change (the kernel's refresh). */
+fmi2Status cm_refresh(cm_instance *instance);
 
 #endif

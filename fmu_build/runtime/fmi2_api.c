@@ -1,6 +1,7 @@
-/* The FMI 2.0 Co-Simulation API of every cogmech FMU: instance life cycle, the state
- * machine, logging and stepping. Variable access is in variable_access.c, FMU state
- * snapshots in fmu_state.c, model specifics in the generated model data and the kernels. */
+/* The FMI 2.0 Co-Simulation API of every cogmech FMU: instance life cycle and stepping.
+ * The state machine is in state_machine.c, logging in logging.c, variable access in
+ * variable_access.c, FMU state snapshots in fmu_state.c; what a model computes is its
+ * kernel (the generated model data names it). */
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -8,68 +9,8 @@
 
 #include "cogmech_model.h"
 
-#define CM_ANY_LIVE_MODE                                                                                \
-    (CM_INSTANTIATED | CM_INITIALIZATION_MODE | CM_STEP_COMPLETE | CM_STEP_FAILED | CM_STEP_CANCELED | \
-     CM_TERMINATED | CM_ERROR)
-#define CM_STATUS_MODES (CM_STEP_COMPLETE | CM_STEP_FAILED | CM_STEP_CANCELED | CM_TERMINATED)
-
 /* Relative tolerance when comparing the master's communication point with the FMU's time. */
 #define CM_TIME_TOLERANCE 1e-9
-
-static const char *mode_name(int mode) {
-    switch (mode) {
-    case CM_INSTANTIATED: return "instantiated";
-    case CM_INITIALIZATION_MODE: return "initialization mode";
-    case CM_STEP_COMPLETE: return "step complete";
-    case CM_STEP_FAILED: return "step failed";
-    case CM_STEP_CANCELED: return "step canceled";
-    case CM_TERMINATED: return "terminated";
-    case CM_ERROR: return "error";
-    default: return "unknown";
-    }
-}
-
-/* ---- logging ---------------------------------------------------------------------- */
-
-static void emit(cm_instance *instance, fmi2Status status, const char *category, const char *format, va_list args) {
-    char message[1024], escaped[2048];
-    size_t i, j = 0;
-    if (!instance || !instance->logger) return;
-    vsnprintf(message, sizeof message, format, args);
-    /* the logger treats the message as a printf format: double every '%' */
-    for (i = 0; message[i] && j + 2 < sizeof escaped; i++) {
-        escaped[j++] = message[i];
-        if (message[i] == '%') escaped[j++] = '%';
-    }
-    escaped[j] = '\0';
-    instance->logger(instance->environment, instance->instance_name, status, category, escaped);
-}
-
-fmi2Status cm_fail(cm_instance *instance, const char *format, ...) {
-    va_list args;
-    if (instance->log_errors) {
-        va_start(args, format);
-        emit(instance, fmi2Error, "logStatusError", format, args);
-        va_end(args);
-    }
-    instance->header->mode = CM_ERROR;
-    return fmi2Error;
-}
-
-void cm_log_call(cm_instance *instance, const char *format, ...) {
-    va_list args;
-    if (!instance->logging_on || !instance->log_calls) return;
-    va_start(args, format);
-    emit(instance, fmi2OK, "logCalls", format, args);
-    va_end(args);
-}
-
-int cm_allowed(cm_instance *instance, const char *function, int modes) {
-    if (instance->header->mode & modes) return 1;
-    cm_fail(instance, "%s: not allowed in the state '%s' of FMU '%s'", function, mode_name(instance->header->mode),
-            instance->model->model_identifier);
-    return 0;
-}
 
 void *cm_allocate(cm_instance *instance, size_t count, size_t size) {
     return instance->allocate_memory(count, size);
@@ -79,12 +20,7 @@ void cm_free(cm_instance *instance, void *pointer) {
     if (pointer) instance->free_memory(pointer);
 }
 
-/* ---- kernels ---------------------------------------------------------------------- */
-
-fmi2Status cm_refresh(cm_instance *instance) {
-    if (instance->model->kind == CM_STATIC_MODAL) return cm_static_modal_refresh(instance);
-    return cm_newmark_modal_refresh(instance);
-}
+fmi2Status cm_refresh(cm_instance *instance) { return instance->model->kernel->refresh(instance); }
 
 static void load_start_values(cm_instance *instance) {
     const cm_model *model = instance->model;
@@ -99,7 +35,7 @@ static void load_start_values(cm_instance *instance) {
     instance->header->start_time = 0.0;
     instance->header->stop_time_defined = 0;
     instance->header->stop_time = 0.0;
-    if (model->kind == CM_NEWMARK_MODAL) cm_newmark_modal_reset(instance);
+    model->kernel->reset(instance);
 }
 
 static void copy_callbacks(cm_instance *instance, const fmi2CallbackFunctions *functions) {
@@ -117,11 +53,10 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[]) {
-    cm_instance *instance = (cm_instance *)c;
+    cm_instance *instance = cm_begin(c, CM_SET_DEBUG_LOGGING);
     size_t k;
     int calls = 0, errors = 0;
     if (!instance) return fmi2Error;
-    if (!cm_allowed(instance, "fmi2SetDebugLogging", CM_ANY_LIVE_MODE)) return fmi2Error;
     if (nCategories > 0 && !categories) return cm_fail(instance, "fmi2SetDebugLogging: categories is NULL");
     for (k = 0; k < nCategories; k++) {
         if (categories[k] && strcmp(categories[k], "logCalls") == 0) calls = 1;
@@ -137,93 +72,49 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
     return fmi2OK;
 }
 
-fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
-                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
-                              fmi2Boolean visible, fmi2Boolean loggingOn) {
-    const cm_model *model = &cm_model_definition;
-    cm_instance probe, *instance;
+/* ---- instantiation ---------------------------------------------------------------- */
+
+/* Errors before there is an instance are logged through a stand-in on the stack. */
+static void instantiation_error(const cm_model *model, const fmi2CallbackFunctions *functions,
+                                const char *instance_name, const char *format, ...) {
+    cm_instance probe;
     cm_header probe_header;
-    size_t header_bytes, real_bytes, state_bytes, integer_bytes;
-    (void)fmuResourceLocation; /* the model needs no resources */
-    (void)visible;
-    if (!functions || !functions->allocateMemory || !functions->freeMemory) return NULL;
-    /* a stand-in instance, so that errors before allocation can be logged */
+    va_list args;
     memset(&probe, 0, sizeof probe);
     memset(&probe_header, 0, sizeof probe_header);
     probe.model = model;
     copy_callbacks(&probe, functions);
-    probe.instance_name = (char *)(instanceName ? instanceName : "(null)");
+    probe.instance_name = (char *)(instance_name ? instance_name : "(null)");
     probe.header = &probe_header;
     probe.log_errors = 1;
-    if (!instanceName) {
-        cm_fail(&probe, "fmi2Instantiate: instanceName is NULL");
-        return NULL;
-    }
-    if (fmuType != fmi2CoSimulation) {
-        cm_fail(&probe, "fmi2Instantiate: FMU '%s' supports only Co-Simulation (fmuType %d requested)",
-                model->model_identifier, (int)fmuType);
-        return NULL;
-    }
-    if (!fmuGUID || strcmp(fmuGUID, model->guid) != 0) {
-        cm_fail(&probe, "fmi2Instantiate: GUID '%s' does not match the GUID '%s' of FMU '%s'",
-                fmuGUID ? fmuGUID : "(null)", model->guid, model->model_identifier);
-        return NULL;
-    }
-    instance = (cm_instance *)functions->allocateMemory(1, sizeof(cm_instance));
-    if (!instance) return NULL;
-    memset(instance, 0, sizeof *instance);
-    instance->model = model;
-    copy_callbacks(instance, functions);
-    instance->logging_on = loggingOn ? 1 : 0;
-    instance->log_calls = 1;
-    instance->log_errors = 1;
-    instance->instance_name = (char *)cm_allocate(instance, strlen(instanceName) + 1, 1);
-    if (model->kind == CM_STATIC_MODAL) {
-        instance->kernel_state_length = cm_static_modal_state_length(model->static_modal);
-        instance->workspace_length = cm_static_modal_workspace_length(model->static_modal);
-    } else {
-        instance->kernel_state_length = cm_newmark_modal_state_length(model->newmark_modal);
-        instance->workspace_length = cm_newmark_modal_workspace_length(model->newmark_modal);
-    }
-    /* block layout: header | reals | kernel state | integers, doubles kept aligned */
-    header_bytes = (sizeof(cm_header) + sizeof(double) - 1) / sizeof(double) * sizeof(double);
-    real_bytes = (size_t)model->n_reals * sizeof(double);
-    state_bytes = instance->kernel_state_length * sizeof(double);
-    integer_bytes = (size_t)model->n_integers * sizeof(int);
-    instance->block_size = header_bytes + real_bytes + state_bytes + integer_bytes;
-    instance->block = (unsigned char *)cm_allocate(instance, instance->block_size, 1);
-    instance->workspace = (double *)cm_allocate(instance, instance->workspace_length + 1, sizeof(double));
-    instance->pivots = (int *)cm_allocate(instance, model->kind == CM_NEWMARK_MODAL ? model->newmark_modal->n_modes + 1 : 1,
-                                          sizeof(int));
-    if (!instance->instance_name || !instance->block || !instance->workspace || !instance->pivots) {
-        cm_fail(&probe, "fmi2Instantiate: out of memory for FMU '%s'", model->model_identifier);
-        cm_free(instance, instance->instance_name);
-        cm_free(instance, instance->block);
-        cm_free(instance, instance->workspace);
-        cm_free(instance, instance->pivots);
-        functions->freeMemory(instance);
-        return NULL;
-    }
-    strcpy(instance->instance_name, instanceName);
-    memset(instance->block, 0, instance->block_size);
-    instance->header = (cm_header *)instance->block;
-    instance->reals = (double *)(instance->block + header_bytes);
-    instance->kernel_state = (double *)(instance->block + header_bytes + real_bytes);
-    instance->integers = (int *)(instance->block + header_bytes + real_bytes + state_bytes);
-    if (model->kind == CM_STATIC_MODAL) cm_static_modal_prepare(instance);
-    else cm_newmark_modal_prepare(instance);
-    load_start_values(instance);
-    instance->header->mode = CM_INSTANTIATED;
-    cm_log_call(instance, "fmi2Instantiate: FMU '%s', GUID %s", model->model_identifier, model->guid);
-    return instance;
+    va_start(args, format);
+    cm_log_error(&probe, format, args);
+    va_end(args);
 }
 
-void fmi2FreeInstance(fmi2Component c) {
-    cm_instance *instance = (cm_instance *)c;
-    fmi2CallbackFreeMemory free_memory;
-    if (!instance) return;
-    cm_log_call(instance, "fmi2FreeInstance");
-    free_memory = instance->free_memory;
+static int instantiation_arguments_valid(const cm_model *model, fmi2String instanceName, fmi2Type fmuType,
+                                         fmi2String fmuGUID, const fmi2CallbackFunctions *functions) {
+    if (!instanceName) {
+        instantiation_error(model, functions, instanceName, "fmi2Instantiate: instanceName is NULL");
+        return 0;
+    }
+    if (fmuType != fmi2CoSimulation) {
+        instantiation_error(model, functions, instanceName,
+                            "fmi2Instantiate: FMU '%s' supports only Co-Simulation (fmuType %d requested)",
+                            model->model_identifier, (int)fmuType);
+        return 0;
+    }
+    if (!fmuGUID || strcmp(fmuGUID, model->guid) != 0) {
+        instantiation_error(model, functions, instanceName,
+                            "fmi2Instantiate: GUID '%s' does not match the GUID '%s' of FMU '%s'",
+                            fmuGUID ? fmuGUID : "(null)", model->guid, model->model_identifier);
+        return 0;
+    }
+    return 1;
+}
+
+static void free_instance_memory(cm_instance *instance) {
+    fmi2CallbackFreeMemory free_memory = instance->free_memory;
     cm_free(instance, instance->instance_name);
     cm_free(instance, instance->block);
     cm_free(instance, instance->workspace);
@@ -231,13 +122,86 @@ void fmi2FreeInstance(fmi2Component c) {
     free_memory(instance);
 }
 
+/* Block layout: header | reals | kernel state | integers, doubles kept aligned. */
+static size_t header_bytes(void) { return (sizeof(cm_header) + sizeof(double) - 1) / sizeof(double) * sizeof(double); }
+
+static void lay_out_block(cm_instance *instance) {
+    const cm_model *model = instance->model;
+    size_t real_bytes = (size_t)model->n_reals * sizeof(double);
+    size_t state_bytes = instance->kernel_state_length * sizeof(double);
+    memset(instance->block, 0, instance->block_size);
+    instance->header = (cm_header *)instance->block;
+    instance->reals = (double *)(instance->block + header_bytes());
+    instance->kernel_state = (double *)(instance->block + header_bytes() + real_bytes);
+    instance->integers = (int *)(instance->block + header_bytes() + real_bytes + state_bytes);
+}
+
+/* The instance with its memory allocated, or NULL when the memory runs out. */
+static cm_instance *allocate_instance(const cm_model *model, const char *instance_name,
+                                      const fmi2CallbackFunctions *functions) {
+    const cm_kernel *kernel = model->kernel;
+    cm_instance *instance = (cm_instance *)functions->allocateMemory(1, sizeof(cm_instance));
+    if (!instance) return NULL;
+    memset(instance, 0, sizeof *instance);
+    instance->model = model;
+    copy_callbacks(instance, functions);
+    instance->kernel_state_length = kernel->state_length(model->kernel_data);
+    instance->workspace_length = kernel->workspace_length(model->kernel_data);
+    instance->block_size = header_bytes() + (size_t)model->n_reals * sizeof(double) +
+                           instance->kernel_state_length * sizeof(double) + (size_t)model->n_integers * sizeof(int);
+    instance->instance_name = (char *)cm_allocate(instance, strlen(instance_name) + 1, 1);
+    instance->block = (unsigned char *)cm_allocate(instance, instance->block_size, 1);
+    instance->workspace = (double *)cm_allocate(instance, instance->workspace_length + 1, sizeof(double));
+    instance->pivots = (int *)cm_allocate(instance, kernel->pivot_length(model->kernel_data) + 1, sizeof(int));
+    if (!instance->instance_name || !instance->block || !instance->workspace || !instance->pivots) {
+        free_instance_memory(instance);
+        return NULL;
+    }
+    strcpy(instance->instance_name, instance_name);
+    lay_out_block(instance);
+    return instance;
+}
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                              fmi2Boolean visible, fmi2Boolean loggingOn) {
+    const cm_model *model = &cm_model_definition;
+    cm_instance *instance;
+    (void)fmuResourceLocation; /* the model needs no resources */
+    (void)visible;
+    if (!functions || !functions->allocateMemory || !functions->freeMemory) return NULL;
+    if (!instantiation_arguments_valid(model, instanceName, fmuType, fmuGUID, functions)) return NULL;
+    instance = allocate_instance(model, instanceName, functions);
+    if (!instance) {
+        instantiation_error(model, functions, instanceName, "fmi2Instantiate: out of memory for FMU '%s'",
+                            model->model_identifier);
+        return NULL;
+    }
+    instance->logging_on = loggingOn ? 1 : 0;
+    instance->log_calls = 1;
+    instance->log_errors = 1;
+    model->kernel->prepare(instance);
+    load_start_values(instance);
+    instance->header->mode = CM_INSTANTIATED;
+    cm_log_call(instance, "fmi2Instantiate: FMU '%s', GUID %s", model->model_identifier, model->guid);
+    return instance;
+}
+
+void fmi2FreeInstance(fmi2Component c) {
+    cm_instance *instance = cm_begin(c, CM_FREE_INSTANCE);
+    if (!instance) return;
+    cm_log_call(instance, "fmi2FreeInstance");
+    free_instance_memory(instance);
+}
+
+/* ---- life cycle ------------------------------------------------------------------- */
+
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance, fmi2Real startTime,
                                fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
-    cm_instance *instance = (cm_instance *)c;
+    cm_instance *instance = cm_begin(c, CM_SETUP_EXPERIMENT);
     (void)toleranceDefined; /* fixed-step kernels: no error control */
     (void)tolerance;
     if (!instance) return fmi2Error;
-    if (!cm_allowed(instance, "fmi2SetupExperiment", CM_INSTANTIATED)) return fmi2Error;
     if (!isfinite(startTime)) return cm_fail(instance, "fmi2SetupExperiment: startTime %g s is not finite", startTime);
     if (stopTimeDefined && !(stopTime >= startTime))
         return cm_fail(instance, "fmi2SetupExperiment: stopTime %g s is before startTime %g s", stopTime, startTime);
@@ -249,84 +213,79 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
     return fmi2OK;
 }
 
+/* The end of a call that moves the instance to another state: the move, logged. */
+static fmi2Status enter_state(cm_instance *instance, cm_call call, cm_mode mode) {
+    instance->header->mode = mode;
+    cm_log_call(instance, "%s", cm_call_name(call));
+    return fmi2OK;
+}
+
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
-    cm_instance *instance = (cm_instance *)c;
+    cm_instance *instance = cm_begin(c, CM_ENTER_INITIALIZATION_MODE);
     if (!instance) return fmi2Error;
-    if (!cm_allowed(instance, "fmi2EnterInitializationMode", CM_INSTANTIATED)) return fmi2Error;
-    instance->header->mode = CM_INITIALIZATION_MODE;
-    cm_log_call(instance, "fmi2EnterInitializationMode");
+    enter_state(instance, CM_ENTER_INITIALIZATION_MODE, CM_INITIALIZATION_MODE);
     return cm_refresh(instance);
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
-    cm_instance *instance = (cm_instance *)c;
+    cm_instance *instance = cm_begin(c, CM_EXIT_INITIALIZATION_MODE);
     fmi2Status status;
     if (!instance) return fmi2Error;
-    if (!cm_allowed(instance, "fmi2ExitInitializationMode", CM_INITIALIZATION_MODE)) return fmi2Error;
     status = cm_refresh(instance);
     if (status != fmi2OK) return status;
-    instance->header->mode = CM_STEP_COMPLETE;
-    cm_log_call(instance, "fmi2ExitInitializationMode");
-    return fmi2OK;
+    return enter_state(instance, CM_EXIT_INITIALIZATION_MODE, CM_STEP_COMPLETE);
 }
 
 fmi2Status fmi2Terminate(fmi2Component c) {
-    cm_instance *instance = (cm_instance *)c;
+    cm_instance *instance = cm_begin(c, CM_TERMINATE);
     if (!instance) return fmi2Error;
-    if (!cm_allowed(instance, "fmi2Terminate", CM_STEP_COMPLETE | CM_STEP_FAILED)) return fmi2Error;
-    instance->header->mode = CM_TERMINATED;
-    cm_log_call(instance, "fmi2Terminate");
-    return fmi2OK;
+    return enter_state(instance, CM_TERMINATE, CM_TERMINATED);
 }
 
 fmi2Status fmi2Reset(fmi2Component c) {
-    cm_instance *instance = (cm_instance *)c;
+    cm_instance *instance = cm_begin(c, CM_RESET);
     if (!instance) return fmi2Error;
-    if (!cm_allowed(instance, "fmi2Reset", CM_ANY_LIVE_MODE)) return fmi2Error;
     load_start_values(instance);
-    instance->header->mode = CM_INSTANTIATED;
-    cm_log_call(instance, "fmi2Reset");
-    return fmi2OK;
+    return enter_state(instance, CM_RESET, CM_INSTANTIATED);
+}
+
+/* The functions the FMU declares it does not provide: each fails with its reason. */
+static fmi2Status not_provided(fmi2Component c, cm_call call, const char *reason) {
+    cm_instance *instance = cm_begin(c, call);
+    if (!instance) return fmi2Error;
+    return cm_fail(instance, "%s: %s", cm_call_name(call), reason);
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
                                         const fmi2ValueReference vKnown_ref[], size_t nKnown,
                                         const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
-    cm_instance *instance = (cm_instance *)c;
     (void)vUnknown_ref, (void)nUnknown, (void)vKnown_ref, (void)nKnown, (void)dvKnown, (void)dvUnknown;
-    if (!instance) return fmi2Error;
-    return cm_fail(instance, "fmi2GetDirectionalDerivative: not provided (providesDirectionalDerivative=\"false\")");
+    return not_provided(c, CM_GET_DIRECTIONAL_DERIVATIVE, "not provided (providesDirectionalDerivative=\"false\")");
 }
 
 /* ---- co-simulation -------------------------------------------------------------------- */
 
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                        const fmi2Integer order[], const fmi2Real value[]) {
-    cm_instance *instance = (cm_instance *)c;
     (void)vr, (void)nvr, (void)order, (void)value;
-    if (!instance) return fmi2Error;
-    return cm_fail(instance, "fmi2SetRealInputDerivatives: inputs are held constant over a step "
-                             "(canInterpolateInputs=\"false\")");
+    return not_provided(c, CM_SET_REAL_INPUT_DERIVATIVES,
+                        "inputs are held constant over a step (canInterpolateInputs=\"false\")");
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                         const fmi2Integer order[], fmi2Real value[]) {
-    cm_instance *instance = (cm_instance *)c;
     (void)vr, (void)nvr, (void)order, (void)value;
-    if (!instance) return fmi2Error;
-    return cm_fail(instance, "fmi2GetRealOutputDerivatives: not provided (maxOutputDerivativeOrder=\"0\")");
+    return not_provided(c, CM_GET_REAL_OUTPUT_DERIVATIVES, "not provided (maxOutputDerivativeOrder=\"0\")");
 }
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
-    cm_instance *instance = (cm_instance *)c;
+    cm_instance *instance = cm_begin(c, CM_DO_STEP);
     cm_header *header;
     double tolerance;
     char a[32], b[32];
-    fmi2Status status;
     (void)noSetFMUStatePriorToCurrentPoint; /* nothing is kept for rollback but the FMU state itself */
     if (!instance) return fmi2Error;
-    if (!cm_allowed(instance, "fmi2DoStep", CM_STEP_COMPLETE)) return fmi2Error;
     header = instance->header;
     if (!(communicationStepSize > 0.0) || !isfinite(communicationStepSize))
         return cm_fail(instance, "fmi2DoStep: communicationStepSize %g s must be positive", communicationStepSize);
@@ -339,65 +298,58 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
                        cm_number(a, sizeof a, header->time + communicationStepSize),
                        cm_number(b, sizeof b, header->stop_time));
     cm_log_call(instance, "fmi2DoStep: t = %.17g s, h = %.17g s", header->time, communicationStepSize);
-    if (instance->model->kind == CM_STATIC_MODAL) status = cm_static_modal_do_step(instance, communicationStepSize);
-    else status = cm_newmark_modal_do_step(instance, communicationStepSize);
-    return status;
+    return instance->model->kernel->do_step(instance, communicationStepSize);
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c) {
-    cm_instance *instance = (cm_instance *)c;
-    if (!instance) return fmi2Error;
-    return cm_fail(instance, "fmi2CancelStep: no step is in progress (fmi2DoStep is synchronous)");
+    return not_provided(c, CM_CANCEL_STEP, "no step is in progress (fmi2DoStep is synchronous)");
 }
 
-static int status_request(cm_instance *instance, const char *function, const void *value) {
-    if (!instance) return 0;
-    if (!cm_allowed(instance, function, CM_STATUS_MODES)) return 0;
+/* ---- status ----------------------------------------------------------------------- */
+
+/* The instance when `value` can take the answer and `kind` is the one status kind that
+ * `call` reports (`provided`; -1: none); NULL after logging the error otherwise. */
+static cm_instance *status_request(fmi2Component c, cm_call call, const void *value, fmi2StatusKind kind,
+                                   int provided) {
+    cm_instance *instance = cm_begin(c, call);
+    if (!instance) return NULL;
     if (!value) {
-        cm_fail(instance, "%s: value is NULL", function);
-        return 0;
+        cm_fail(instance, "%s: value is NULL", cm_call_name(call));
+        return NULL;
     }
-    return 1;
-}
-
-static fmi2Status wrong_kind(cm_instance *instance, const char *function, fmi2StatusKind s) {
-    return cm_fail(instance, "%s: status kind %d is not available through this function", function, (int)s);
+    if ((int)kind != provided) {
+        cm_fail(instance, "%s: status kind %d is not available through this function", cm_call_name(call), (int)kind);
+        return NULL;
+    }
+    return instance;
 }
 
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
-    cm_instance *instance = (cm_instance *)c;
-    if (!status_request(instance, "fmi2GetStatus", value)) return fmi2Error;
-    if (s != fmi2DoStepStatus) return wrong_kind(instance, "fmi2GetStatus", s);
+    if (!status_request(c, CM_GET_STATUS, value, s, fmi2DoStepStatus)) return fmi2Error;
     *value = fmi2OK;
     return fmi2OK;
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
-    cm_instance *instance = (cm_instance *)c;
-    if (!status_request(instance, "fmi2GetRealStatus", value)) return fmi2Error;
-    if (s != fmi2LastSuccessfulTime) return wrong_kind(instance, "fmi2GetRealStatus", s);
+    cm_instance *instance = status_request(c, CM_GET_REAL_STATUS, value, s, fmi2LastSuccessfulTime);
+    if (!instance) return fmi2Error;
     *value = instance->header->time;
     return fmi2OK;
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
-    cm_instance *instance = (cm_instance *)c;
-    if (!status_request(instance, "fmi2GetIntegerStatus", value)) return fmi2Error;
-    return wrong_kind(instance, "fmi2GetIntegerStatus", s);
+    status_request(c, CM_GET_INTEGER_STATUS, value, s, -1); /* no integer status is provided */
+    return fmi2Error;
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
-    cm_instance *instance = (cm_instance *)c;
-    if (!status_request(instance, "fmi2GetBooleanStatus", value)) return fmi2Error;
-    if (s != fmi2Terminated) return wrong_kind(instance, "fmi2GetBooleanStatus", s);
+    if (!status_request(c, CM_GET_BOOLEAN_STATUS, value, s, fmi2Terminated)) return fmi2Error;
     *value = fmi2False; /* the FMU never asks to end the simulation */
     return fmi2OK;
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
-    cm_instance *instance = (cm_instance *)c;
-    if (!status_request(instance, "fmi2GetStringStatus", value)) return fmi2Error;
-    if (s != fmi2PendingStatus) return wrong_kind(instance, "fmi2GetStringStatus", s);
+    if (!status_request(c, CM_GET_STRING_STATUS, value, s, fmi2PendingStatus)) return fmi2Error;
     *value = "";
     return fmi2OK;
 }

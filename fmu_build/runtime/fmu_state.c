@@ -20,7 +20,7 @@
 #define CM_SERIAL_MAGIC "CGMSTAT1"
 #define CM_SERIAL_GUID_BYTES 40
 #define CM_SERIAL_HEADER_BYTES (8 + CM_SERIAL_GUID_BYTES + 8)
-#define CM_STATE_MODES                                                                                  \
+#define CM_KNOWN_STATES                                                                                 \
     (CM_INSTANTIATED | CM_INITIALIZATION_MODE | CM_STEP_COMPLETE | CM_STEP_FAILED | CM_STEP_CANCELED | \
      CM_TERMINATED | CM_ERROR)
 
@@ -42,55 +42,57 @@ static cm_snapshot *new_snapshot(cm_instance *instance) {
 }
 
 /* Whether `state` is a snapshot of an instance of this FMU; logs and fails otherwise. */
-static int valid_snapshot(cm_instance *instance, const char *function, const cm_snapshot *snapshot) {
+static int valid_snapshot(cm_instance *instance, cm_call call, const cm_snapshot *snapshot) {
     if (!snapshot) {
-        cm_fail(instance, "%s: FMUstate is NULL", function);
+        cm_fail(instance, "%s: FMUstate is NULL", cm_call_name(call));
         return 0;
     }
     if (snapshot->magic != CM_SNAPSHOT_MAGIC || snapshot->model != instance->model ||
         snapshot->size != instance->block_size) {
-        cm_fail(instance, "%s: FMUstate was not made by fmi2GetFMUstate of FMU '%s'", function,
+        cm_fail(instance, "%s: FMUstate was not made by fmi2GetFMUstate of FMU '%s'", cm_call_name(call),
                 instance->model->model_identifier);
         return 0;
     }
     return 1;
 }
 
+/* The snapshot a get or deserialize writes into: the master's own (`*FMUstate`, which must
+ * be one of this FMU's) or a new one; NULL after logging the error otherwise. */
+static cm_snapshot *snapshot_to_fill(cm_instance *instance, cm_call call, fmi2FMUstate *FMUstate) {
+    cm_snapshot *snapshot = (cm_snapshot *)*FMUstate;
+    if (snapshot) return valid_snapshot(instance, call, snapshot) ? snapshot : NULL;
+    snapshot = new_snapshot(instance);
+    if (!snapshot) cm_fail(instance, "%s: out of memory", cm_call_name(call));
+    return snapshot;
+}
+
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
-    cm_instance *instance = (cm_instance *)c;
+    cm_instance *instance = cm_begin(c, CM_GET_FMU_STATE);
     cm_snapshot *snapshot;
     if (!instance) return fmi2Error;
-    if (!cm_allowed(instance, "fmi2GetFMUstate", CM_STATE_MODES)) return fmi2Error;
     if (!FMUstate) return cm_fail(instance, "fmi2GetFMUstate: FMUstate is NULL");
-    snapshot = (cm_snapshot *)*FMUstate;
-    if (snapshot) {
-        if (!valid_snapshot(instance, "fmi2GetFMUstate", snapshot)) return fmi2Error;
-    } else {
-        snapshot = new_snapshot(instance);
-        if (!snapshot) return cm_fail(instance, "fmi2GetFMUstate: out of memory");
-    }
+    snapshot = snapshot_to_fill(instance, CM_GET_FMU_STATE, FMUstate);
+    if (!snapshot) return fmi2Error;
     memcpy(snapshot->bytes, instance->block, instance->block_size);
     *FMUstate = snapshot;
     return fmi2OK;
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
-    cm_instance *instance = (cm_instance *)c;
+    cm_instance *instance = cm_begin(c, CM_SET_FMU_STATE);
     cm_snapshot *snapshot = (cm_snapshot *)FMUstate;
     if (!instance) return fmi2Error;
-    if (!cm_allowed(instance, "fmi2SetFMUstate", CM_STATE_MODES)) return fmi2Error;
-    if (!valid_snapshot(instance, "fmi2SetFMUstate", snapshot)) return fmi2Error;
+    if (!valid_snapshot(instance, CM_SET_FMU_STATE, snapshot)) return fmi2Error;
     memcpy(instance->block, snapshot->bytes, instance->block_size);
     return fmi2OK;
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
-    cm_instance *instance = (cm_instance *)c;
+    cm_instance *instance = cm_begin(c, CM_FREE_FMU_STATE);
     if (!instance) return fmi2Error;
-    if (!cm_allowed(instance, "fmi2FreeFMUstate", CM_STATE_MODES)) return fmi2Error;
     if (!FMUstate) return cm_fail(instance, "fmi2FreeFMUstate: FMUstate is NULL");
     if (!*FMUstate) return fmi2OK;
-    if (!valid_snapshot(instance, "fmi2FreeFMUstate", (cm_snapshot *)*FMUstate)) return fmi2Error;
+    if (!valid_snapshot(instance, CM_FREE_FMU_STATE, (cm_snapshot *)*FMUstate)) return fmi2Error;
     ((cm_snapshot *)*FMUstate)->magic = 0;
     cm_free(instance, *FMUstate);
     *FMUstate = NULL;
@@ -98,23 +100,21 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
-    cm_instance *instance = (cm_instance *)c;
+    cm_instance *instance = cm_begin(c, CM_SERIALIZED_FMU_STATE_SIZE);
     if (!instance) return fmi2Error;
-    if (!cm_allowed(instance, "fmi2SerializedFMUstateSize", CM_STATE_MODES)) return fmi2Error;
-    if (!valid_snapshot(instance, "fmi2SerializedFMUstateSize", (cm_snapshot *)FMUstate)) return fmi2Error;
+    if (!valid_snapshot(instance, CM_SERIALIZED_FMU_STATE_SIZE, (cm_snapshot *)FMUstate)) return fmi2Error;
     if (!size) return cm_fail(instance, "fmi2SerializedFMUstateSize: size is NULL");
     *size = CM_SERIAL_HEADER_BYTES + instance->block_size;
     return fmi2OK;
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size) {
-    cm_instance *instance = (cm_instance *)c;
+    cm_instance *instance = cm_begin(c, CM_SERIALIZE_FMU_STATE);
     cm_snapshot *snapshot = (cm_snapshot *)FMUstate;
     char guid[CM_SERIAL_GUID_BYTES];
     uint64_t block_size;
     if (!instance) return fmi2Error;
-    if (!cm_allowed(instance, "fmi2SerializeFMUstate", CM_STATE_MODES)) return fmi2Error;
-    if (!valid_snapshot(instance, "fmi2SerializeFMUstate", snapshot)) return fmi2Error;
+    if (!valid_snapshot(instance, CM_SERIALIZE_FMU_STATE, snapshot)) return fmi2Error;
     if (!serializedState) return cm_fail(instance, "fmi2SerializeFMUstate: serializedState is NULL");
     if (size < CM_SERIAL_HEADER_BYTES + snapshot->size)
         return cm_fail(instance, "fmi2SerializeFMUstate: buffer of %lu bytes is smaller than the %lu bytes needed",
@@ -131,13 +131,12 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate) {
-    cm_instance *instance = (cm_instance *)c;
+    cm_instance *instance = cm_begin(c, CM_DESERIALIZE_FMU_STATE);
     char guid[CM_SERIAL_GUID_BYTES];
     uint64_t block_size;
     cm_snapshot *snapshot;
     cm_header header;
     if (!instance) return fmi2Error;
-    if (!cm_allowed(instance, "fmi2DeSerializeFMUstate", CM_STATE_MODES)) return fmi2Error;
     if (!serializedState || !FMUstate)
         return cm_fail(instance, "fmi2DeSerializeFMUstate: serializedState or FMUstate is NULL");
     if (size < CM_SERIAL_HEADER_BYTES || memcmp(serializedState, CM_SERIAL_MAGIC, 8) != 0)
@@ -152,15 +151,10 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
         return cm_fail(instance, "fmi2DeSerializeFMUstate: %lu bytes given, %lu expected", (unsigned long)size,
                        (unsigned long)(CM_SERIAL_HEADER_BYTES + instance->block_size));
     memcpy(&header, serializedState + CM_SERIAL_HEADER_BYTES, sizeof header);
-    if (!(header.mode & CM_STATE_MODES) || (header.mode & (header.mode - 1)))
+    if (!(header.mode & CM_KNOWN_STATES) || (header.mode & (header.mode - 1)))
         return cm_fail(instance, "fmi2DeSerializeFMUstate: the state holds an unknown FMI state %d", header.mode);
-    snapshot = (cm_snapshot *)*FMUstate;
-    if (snapshot) {
-        if (!valid_snapshot(instance, "fmi2DeSerializeFMUstate", snapshot)) return fmi2Error;
-    } else {
-        snapshot = new_snapshot(instance);
-        if (!snapshot) return cm_fail(instance, "fmi2DeSerializeFMUstate: out of memory");
-    }
+    snapshot = snapshot_to_fill(instance, CM_DESERIALIZE_FMU_STATE, FMUstate);
+    if (!snapshot) return fmi2Error;
     memcpy(snapshot->bytes, serializedState + CM_SERIAL_HEADER_BYTES, instance->block_size);
     *FMUstate = snapshot;
     return fmi2OK;

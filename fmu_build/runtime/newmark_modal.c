@@ -12,7 +12,7 @@
 #include <math.h>
 #include <string.h>
 
-#include "cogmech_model.h"
+#include "newmark_modal.h"
 
 #define CM_PI 3.14159265358979323846
 /* Relative tolerance for a communication step being a whole number of sub-steps. */
@@ -40,18 +40,25 @@ static workspace views(cm_instance *instance, int n) {
     return w;
 }
 
-size_t cm_newmark_modal_state_length(const cm_newmark_modal *model) {
-    return 3 * (size_t)model->n_modes; /* u, v, a */
+static const cm_newmark_modal *data_of(const cm_instance *instance) {
+    return (const cm_newmark_modal *)instance->model->kernel_data;
 }
 
-size_t cm_newmark_modal_workspace_length(const cm_newmark_modal *model) {
-    size_t n = (size_t)model->n_modes;
+static size_t state_length(const void *data) {
+    return 3 * (size_t)((const cm_newmark_modal *)data)->n_modes; /* u, v, a */
+}
+
+static size_t workspace_length(const void *data) {
+    size_t n = (size_t)((const cm_newmark_modal *)data)->n_modes;
     return KEY_LENGTH + 3 * n * n + 4 * n;
 }
 
-void cm_newmark_modal_reset(cm_instance *instance) { instance->workspace[KEY_VALID] = 0.0; }
+static size_t pivot_length(const void *data) { return (size_t)((const cm_newmark_modal *)data)->n_modes; }
 
-void cm_newmark_modal_prepare(cm_instance *instance) { cm_newmark_modal_reset(instance); }
+/* The factorised matrices are rebuilt on the next refresh or step. */
+static void reset(cm_instance *instance) { instance->workspace[KEY_VALID] = 0.0; }
+
+static void prepare(cm_instance *instance) { reset(instance); }
 
 /* In-place LU factorisation with partial pivoting; 0 if the matrix is singular. */
 static int lu_factor(double *a, int *pivots, int n) {
@@ -181,8 +188,8 @@ static fmi2Status equilibrate(cm_instance *instance, const cm_newmark_modal *mod
     return fmi2OK;
 }
 
-fmi2Status cm_newmark_modal_refresh(cm_instance *instance) {
-    const cm_newmark_modal *model = instance->model->newmark_modal;
+static fmi2Status refresh(cm_instance *instance) {
+    const cm_newmark_modal *model = data_of(instance);
     workspace w = views(instance, model->n_modes);
     fmi2Status status;
     /* between steps the outputs stay those at the end of the last step */
@@ -192,8 +199,8 @@ fmi2Status cm_newmark_modal_refresh(cm_instance *instance) {
     return status;
 }
 
-fmi2Status cm_newmark_modal_do_step(cm_instance *instance, double step) {
-    const cm_newmark_modal *model = instance->model->newmark_modal;
+static fmi2Status do_step(cm_instance *instance, double step) {
+    const cm_newmark_modal *model = data_of(instance);
     const int n = model->n_modes;
     workspace w = views(instance, n);
     double *u = instance->kernel_state, *v = u + n, *a = v + n;
@@ -228,3 +235,7 @@ fmi2Status cm_newmark_modal_do_step(cm_instance *instance, double step) {
     update_outputs(instance, model, a);
     return fmi2OK;
 }
+
+const cm_kernel cm_newmark_modal_kernel = {.state_length = state_length, .workspace_length = workspace_length,
+                                           .pivot_length = pivot_length, .prepare = prepare, .reset = reset,
+                                           .refresh = refresh, .do_step = do_step};

@@ -7,20 +7,31 @@
  * static response scales as 1/E: with a Young's modulus E other than the ROM's E_0 the
  * outputs are multiplied by E_0 / E. The response has no time dependence; doStep only
  * advances time. */
-#include "cogmech_model.h"
+#include "static_modal.h"
 
-size_t cm_static_modal_state_length(const cm_static_modal *model) {
-    (void)model;
+static const cm_static_modal *data_of(const cm_instance *instance) {
+    return (const cm_static_modal *)instance->model->kernel_data;
+}
+
+static size_t state_length(const void *data) {
+    (void)data;
     return 0; /* the outputs are a function of the inputs alone */
 }
 
-size_t cm_static_modal_workspace_length(const cm_static_modal *model) {
+static size_t workspace_length(const void *data) {
+    const cm_static_modal *model = (const cm_static_modal *)data;
     /* cumulative trapezoid integrals of the density, (S, n, K), then the modal load (n) */
     return (size_t)model->n_supports * model->n_modes * model->n_breakpoints + model->n_modes;
 }
 
-void cm_static_modal_prepare(cm_instance *instance) {
-    const cm_static_modal *model = instance->model->static_modal;
+static size_t pivot_length(const void *data) {
+    (void)data;
+    return 0; /* no linear system is solved at run time */
+}
+
+/* The cumulative integrals of every modal load density at its breakpoints. */
+static void prepare(cm_instance *instance) {
+    const cm_static_modal *model = data_of(instance);
     const int K = model->n_breakpoints, rows = model->n_supports * model->n_modes;
     const double *xs = model->load_breakpoints;
     int row, k;
@@ -52,8 +63,12 @@ static double antiderivative(const double *xs, const double *ys, const double *c
     return cumulative[k] + ys[k] * s + 0.5 * slope * s * s;
 }
 
-fmi2Status cm_static_modal_refresh(cm_instance *instance) {
-    const cm_static_modal *model = instance->model->static_modal;
+static void reset(cm_instance *instance) {
+    (void)instance; /* nothing depends on the previous values */
+}
+
+static fmi2Status refresh(cm_instance *instance) {
+    const cm_static_modal *model = data_of(instance);
     const int n = model->n_modes, m = model->n_outputs, K = model->n_breakpoints;
     const int support = instance->integers[model->slot_support];
     const double position = instance->reals[model->slot_mass_position];
@@ -83,7 +98,11 @@ fmi2Status cm_static_modal_refresh(cm_instance *instance) {
     return fmi2OK;
 }
 
-fmi2Status cm_static_modal_do_step(cm_instance *instance, double step) {
+static fmi2Status do_step(cm_instance *instance, double step) {
     instance->header->time += step;
-    return cm_static_modal_refresh(instance);
+    return refresh(instance);
 }
+
+const cm_kernel cm_static_modal_kernel = {.state_length = state_length, .workspace_length = workspace_length,
+                                          .pivot_length = pivot_length, .prepare = prepare, .reset = reset,
+                                          .refresh = refresh, .do_step = do_step};

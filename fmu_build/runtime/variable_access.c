@@ -4,15 +4,8 @@
  * (type, causality and variability, the state, min/max) before any value is taken, so a
  * rejected call changes nothing; then the kernel brings the outputs up to date. */
 #include <math.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
 
 #include "cogmech_model.h"
-
-#define CM_GET_VALUE_MODES \
-    (CM_INITIALIZATION_MODE | CM_STEP_COMPLETE | CM_STEP_FAILED | CM_STEP_CANCELED | CM_TERMINATED | CM_ERROR)
-#define CM_SET_VALUE_MODES (CM_INSTANTIATED | CM_INITIALIZATION_MODE | CM_STEP_COMPLETE)
 
 static const cm_variable *find_variable(cm_instance *instance, const char *function, fmi2ValueReference vr,
                                         cm_type type) {
@@ -37,12 +30,6 @@ static int settable(cm_instance *instance, const char *function, const cm_variab
     if (!reason) return 1;
     cm_fail(instance, "%s: variable '%s' cannot be set: %s", function, variable->name, reason);
     return 0;
-}
-
-const char *cm_number(char *buffer, size_t size, double value) {
-    snprintf(buffer, size, "%.15g", value);
-    if (strtod(buffer, NULL) != value) snprintf(buffer, size, "%.17g", value);
-    return buffer;
 }
 
 static int in_range(cm_instance *instance, const char *function, const cm_variable *variable, double value) {
@@ -71,10 +58,9 @@ static fmi2Status after_set(cm_instance *instance) {
 }
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
-    cm_instance *instance = (cm_instance *)c;
+    cm_instance *instance = cm_begin(c, CM_GET_REAL);
     size_t k;
     if (!instance) return fmi2Error;
-    if (!cm_allowed(instance, "fmi2GetReal", CM_GET_VALUE_MODES)) return fmi2Error;
     if (nvr > 0 && (!vr || !value)) return cm_fail(instance, "fmi2GetReal: vr or value is NULL");
     for (k = 0; k < nvr; k++) {
         const cm_variable *variable = find_variable(instance, "fmi2GetReal", vr[k], CM_REAL);
@@ -85,10 +71,9 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
-    cm_instance *instance = (cm_instance *)c;
+    cm_instance *instance = cm_begin(c, CM_GET_INTEGER);
     size_t k;
     if (!instance) return fmi2Error;
-    if (!cm_allowed(instance, "fmi2GetInteger", CM_GET_VALUE_MODES)) return fmi2Error;
     if (nvr > 0 && (!vr || !value)) return cm_fail(instance, "fmi2GetInteger: vr or value is NULL");
     for (k = 0; k < nvr; k++) {
         const cm_variable *variable = find_variable(instance, "fmi2GetInteger", vr[k], CM_INTEGER);
@@ -99,10 +84,9 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
-    cm_instance *instance = (cm_instance *)c;
+    cm_instance *instance = cm_begin(c, CM_SET_REAL);
     size_t k;
     if (!instance) return fmi2Error;
-    if (!cm_allowed(instance, "fmi2SetReal", CM_SET_VALUE_MODES)) return fmi2Error;
     if (nvr > 0 && (!vr || !value)) return cm_fail(instance, "fmi2SetReal: vr or value is NULL");
     /* check everything first, so that a rejected call changes nothing */
     for (k = 0; k < nvr; k++) {
@@ -116,10 +100,9 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
-    cm_instance *instance = (cm_instance *)c;
+    cm_instance *instance = cm_begin(c, CM_SET_INTEGER);
     size_t k;
     if (!instance) return fmi2Error;
-    if (!cm_allowed(instance, "fmi2SetInteger", CM_SET_VALUE_MODES)) return fmi2Error;
     if (nvr > 0 && (!vr || !value)) return cm_fail(instance, "fmi2SetInteger: vr or value is NULL");
     for (k = 0; k < nvr; k++) {
         const cm_variable *variable = find_variable(instance, "fmi2SetInteger", vr[k], CM_INTEGER);
@@ -132,37 +115,35 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 }
 
 /* The models have no Boolean or String variables: only empty requests succeed. */
-static fmi2Status no_variables(fmi2Component c, const char *function, int modes, size_t nvr, const char *type_name) {
-    cm_instance *instance = (cm_instance *)c;
+static fmi2Status no_variables(fmi2Component c, cm_call call, size_t nvr, const char *type_name) {
+    cm_instance *instance = cm_begin(c, call);
     if (!instance) return fmi2Error;
-    if (!cm_allowed(instance, function, modes)) return fmi2Error;
     if (nvr > 0)
-        return cm_fail(instance, "%s: FMU '%s' has no %s variables", function, instance->model->model_identifier,
-                       type_name);
+        return cm_fail(instance, "%s: FMU '%s' has no %s variables", cm_call_name(call),
+                       instance->model->model_identifier, type_name);
     return fmi2OK;
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
     (void)vr;
     (void)value;
-    return no_variables(c, "fmi2GetBoolean", CM_GET_VALUE_MODES, nvr, "Boolean");
+    return no_variables(c, CM_GET_BOOLEAN, nvr, "Boolean");
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
     (void)vr;
     (void)value;
-    return no_variables(c, "fmi2GetString", CM_GET_VALUE_MODES, nvr, "String");
+    return no_variables(c, CM_GET_STRING, nvr, "String");
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
     (void)vr;
     (void)value;
-    return no_variables(c, "fmi2SetBoolean", CM_SET_VALUE_MODES, nvr, "Boolean");
+    return no_variables(c, CM_SET_BOOLEAN, nvr, "Boolean");
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
     (void)vr;
     (void)value;
-    return no_variables(c, "fmi2SetString", CM_SET_VALUE_MODES, nvr, "String");
+    return no_variables(c, CM_SET_STRING, nvr, "String");
 }
-

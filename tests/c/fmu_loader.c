@@ -10,17 +10,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "cogmech_fmi2.h"
-
-typedef fmi2Component (*instantiate_fn)(fmi2String, fmi2Type, fmi2String, fmi2String, const fmi2CallbackFunctions *,
-                                        fmi2Boolean, fmi2Boolean);
-typedef fmi2Status (*setup_fn)(fmi2Component, fmi2Boolean, fmi2Real, fmi2Real, fmi2Boolean, fmi2Real);
-typedef fmi2Status (*component_fn)(fmi2Component);
-typedef void (*free_fn)(fmi2Component);
-typedef fmi2Status (*set_real_fn)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Real[]);
-typedef fmi2Status (*set_integer_fn)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Integer[]);
-typedef fmi2Status (*get_real_fn)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Real[]);
-typedef fmi2Status (*do_step_fn)(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean);
+#include "fmi2FunctionTypes.h" /* the standard's types of the FMI functions, for a master */
 
 static void logger(fmi2ComponentEnvironment environment, fmi2String instance, fmi2Status status, fmi2String category,
                    fmi2String message, ...) {
@@ -70,15 +60,15 @@ int main(int argc, char **argv) {
     }
     step = atof(argv[3]);
     n_steps = atol(argv[4]);
-    c = ((instantiate_fn)symbol(library, "fmi2Instantiate"))("loader", fmi2CoSimulation, argv[2], "", &callbacks,
+    c = ((fmi2InstantiateTYPE *)symbol(library, "fmi2Instantiate"))("loader", fmi2CoSimulation, argv[2], "", &callbacks,
                                                              fmi2False, fmi2False);
     if (!c) {
         fprintf(stderr, "fmu_loader: fmi2Instantiate returned NULL\n");
         return 3;
     }
-    check(((setup_fn)symbol(library, "fmi2SetupExperiment"))(c, fmi2False, 0.0, 0.0, fmi2False, 0.0),
+    check(((fmi2SetupExperimentTYPE *)symbol(library, "fmi2SetupExperiment"))(c, fmi2False, 0.0, 0.0, fmi2False, 0.0),
           "fmi2SetupExperiment");
-    check(((component_fn)symbol(library, "fmi2EnterInitializationMode"))(c), "fmi2EnterInitializationMode");
+    check(((fmi2EnterInitializationModeTYPE *)symbol(library, "fmi2EnterInitializationMode"))(c), "fmi2EnterInitializationMode");
     for (a = 5; a < argc; a++) {
         if (strcmp(argv[a], "--") == 0) {
             first_output = a + 1;
@@ -89,10 +79,10 @@ int main(int argc, char **argv) {
             fmi2ValueReference vr = (fmi2ValueReference)strtoul(argv[a + 1], NULL, 10);
             if (strcmp(argv[a], "r") == 0) {
                 fmi2Real value = strtod(argv[a + 2], NULL);
-                check(((set_real_fn)symbol(library, "fmi2SetReal"))(c, &vr, 1, &value), "fmi2SetReal");
+                check(((fmi2SetRealTYPE *)symbol(library, "fmi2SetReal"))(c, &vr, 1, &value), "fmi2SetReal");
             } else if (strcmp(argv[a], "i") == 0) {
                 fmi2Integer value = atoi(argv[a + 2]);
-                check(((set_integer_fn)symbol(library, "fmi2SetInteger"))(c, &vr, 1, &value), "fmi2SetInteger");
+                check(((fmi2SetIntegerTYPE *)symbol(library, "fmi2SetInteger"))(c, &vr, 1, &value), "fmi2SetInteger");
             } else {
                 fprintf(stderr, "fmu_loader: expected r or i, got %s\n", argv[a]);
                 return 2;
@@ -103,17 +93,17 @@ int main(int argc, char **argv) {
     if (first_output < 0 || argc - first_output < 1 || argc - first_output > 64) return 2;
     n_outputs = argc - first_output;
     for (a = 0; a < n_outputs; a++) outputs[a] = (fmi2ValueReference)strtoul(argv[first_output + a], NULL, 10);
-    check(((component_fn)symbol(library, "fmi2ExitInitializationMode"))(c), "fmi2ExitInitializationMode");
+    check(((fmi2ExitInitializationModeTYPE *)symbol(library, "fmi2ExitInitializationMode"))(c), "fmi2ExitInitializationMode");
     for (k = 0; k < n_steps; k++) {
-        check(((do_step_fn)symbol(library, "fmi2DoStep"))(c, t, step, fmi2True), "fmi2DoStep");
+        check(((fmi2DoStepTYPE *)symbol(library, "fmi2DoStep"))(c, t, step, fmi2True), "fmi2DoStep");
         t += step;
-        check(((get_real_fn)symbol(library, "fmi2GetReal"))(c, outputs, (size_t)n_outputs, values), "fmi2GetReal");
+        check(((fmi2GetRealTYPE *)symbol(library, "fmi2GetReal"))(c, outputs, (size_t)n_outputs, values), "fmi2GetReal");
         printf("%.17g", t);
         for (a = 0; a < n_outputs; a++) printf(" %.17g", values[a]);
         printf("\n");
     }
-    check(((component_fn)symbol(library, "fmi2Terminate"))(c), "fmi2Terminate");
-    ((free_fn)symbol(library, "fmi2FreeInstance"))(c);
+    check(((fmi2TerminateTYPE *)symbol(library, "fmi2Terminate"))(c), "fmi2Terminate");
+    ((fmi2FreeInstanceTYPE *)symbol(library, "fmi2FreeInstance"))(c);
     dlclose(library);
     return 0;
 }

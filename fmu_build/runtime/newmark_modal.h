@@ -1,0 +1,22 @@
+/* The Newmark modal kernel's data (fmu_build/rom.py, NewmarkModalROM): a + C(k) v + K(k) u
+ * = f(t) in an M-orthonormal basis, affine in two stiffness multipliers, under harmonic
+ * patch loads. Row-major arrays; the slots are indices in the instance's real values. */
+#ifndef COGMECH_NEWMARK_MODAL_H
+#define COGMECH_NEWMARK_MODAL_H
+
+#include "cogmech_model.h"
+
+typedef struct {
+    int n_modes, n_outputs, n_loads;
+    const double *stiffness_columns; /* (n, n) */
+    const double *stiffness_beam;    /* (n, n) */
+    const double *load_shapes;       /* (p, n) per N */
+    const double *output_matrix;     /* (m, n) */
+    /* real slots */
+    int slot_k_c, slot_k_b, slot_first_load, slot_load_frequency, slot_rayleigh_alpha, slot_rayleigh_beta,
+        slot_integration_step, slot_first_output;
+} cm_newmark_modal;
+
+extern const cm_kernel cm_newmark_modal_kernel;
+
+#endif
