@@ -13,8 +13,6 @@ linear functionals of the nodal vector, stored as sparse rows (``point_rows``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import dolfinx_solver  # noqa: F401  (loads MPI before dolfinx)
 
 import dolfinx.fem
@@ -24,28 +22,7 @@ import numpy as np
 import scipy.sparse as sp
 import ufl
 
-
-@dataclass(frozen=True)
-class Material:
-    """Isotropic linear-elastic material."""
-
-    young_modulus: float  # Pa
-    poisson_ratio: float  # 1
-    density: float  # kg/m^3
-
-    @property
-    def lame_mu(self) -> float:
-        """Shear modulus, Pa."""
-        return self.young_modulus / (2 * (1 + self.poisson_ratio))
-
-    @property
-    def lame_lambda(self) -> float:
-        """First Lame parameter, Pa."""
-        E, nu = self.young_modulus, self.poisson_ratio
-        return E * nu / ((1 + nu) * (1 - 2 * nu))
-
-
-ALUMINIUM = Material(young_modulus=70e9, poisson_ratio=0.33, density=2700.0)
+from fmu_build.material import Material
 
 
 def strain(u):

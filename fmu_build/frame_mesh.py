@@ -50,68 +50,17 @@ def build_frame_mesh(
     from dolfinx.io import gmsh as gmsh_io
     from mpi4py import MPI
 
-    a = section
-    top = height + a / 2  # top face of the beam
-    cut = top - patch_length  # lower edge of the column patches
-    if not 0 < cut < height - a / 2:
-        raise ValueError(f"patch_length {patch_length} m does not fit on a column of height {height} m")
-    mid_lo, mid_hi = span / 2 - patch_length / 2, span / 2 + patch_length / 2
-    if not a / 2 < mid_lo:
-        raise ValueError(f"patch_length {patch_length} m does not fit on a beam of span {span} m")
-
+    layout = _Layout(height, span, section, patch_length)
     started_here = not gmsh.isInitialized()
     if started_here:
         gmsh.initialize(interruptible=False)
     try:
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.model.add("portal_frame")
-        occ = gmsh.model.occ
-
-        def box(x0, x1, y0, y1):
-            return occ.addBox(x0, y0, 0.0, x1 - x0, y1 - y0, a)
-
-        column_boxes = [
-            box(-a / 2, a / 2, 0.0, cut),
-            box(-a / 2, a / 2, cut, height - a / 2),
-            box(span - a / 2, span + a / 2, 0.0, cut),
-            box(span - a / 2, span + a / 2, cut, height - a / 2),
-        ]
-        beam_boxes = [
-            box(-a / 2, mid_lo, height - a / 2, top),
-            box(mid_lo, mid_hi, height - a / 2, top),
-            box(mid_hi, span + a / 2, height - a / 2, top),
-        ]
-        occ.fragment([(3, t) for t in column_boxes], [(3, t) for t in beam_boxes])
-        occ.synchronize()
-
-        def centre(dim, tag):
-            return np.array(occ.getCenterOfMass(dim, tag))
-
-        columns, beam = [], []
-        for _, tag in gmsh.model.getEntities(3):
-            c = centre(3, tag)
-            (beam if c[1] > height - a / 2 else columns).append(tag)
-        gmsh.model.addPhysicalGroup(3, columns, COLUMNS, name="columns")
-        gmsh.model.addPhysicalGroup(3, beam, BEAM, name="beam")
-
-        groups = {BASE: [], PATCH_L: [], PATCH_D: [], PATCH_R: []}
-        eps = 1e-6 * max(height, span)
-        for _, tag in gmsh.model.getEntities(2):
-            c = centre(2, tag)
-            if abs(c[1]) < eps:
-                groups[BASE].append(tag)
-            elif abs(c[0] + a / 2) < eps and c[1] > cut:
-                groups[PATCH_L].append(tag)
-            elif abs(c[0] - span - a / 2) < eps and c[1] > cut:
-                groups[PATCH_R].append(tag)
-            elif abs(c[1] - top) < eps and mid_lo < c[0] < mid_hi:
-                groups[PATCH_D].append(tag)
-        names = {BASE: "base", PATCH_L: "patch_L", PATCH_D: "patch_D", PATCH_R: "patch_R"}
-        for tag, surfaces in groups.items():
-            if not surfaces:
-                raise RuntimeError(f"frame mesh: no surface found for {names[tag]}")
-            gmsh.model.addPhysicalGroup(2, surfaces, tag, name=names[tag])
-
+        _build_solid(gmsh.model.occ, layout)
+        gmsh.model.occ.synchronize()
+        _tag_members(gmsh.model, layout)
+        _tag_surfaces(gmsh.model, layout)
         gmsh.option.setNumber("Mesh.MeshSizeMax", mesh_size)
         gmsh.option.setNumber("Mesh.MeshSizeMin", 0.0)
         gmsh.option.setNumber("Mesh.Algorithm3D", 1)  # Delaunay, deterministic
@@ -123,3 +72,92 @@ def build_frame_mesh(
         gmsh.model.remove()
         if started_here:
             gmsh.finalize()
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """The frame's dimensions (m) and the coordinates of the cuts at the patch edges."""
+
+    height: float
+    span: float
+    a: float  # section side
+    patch_length: float
+
+    def __post_init__(self) -> None:
+        if not 0 < self.cut < self.height - self.a / 2:
+            raise ValueError(f"patch_length {self.patch_length} m does not fit on a column of height {self.height} m")
+        if not self.a / 2 < self.mid_lo:
+            raise ValueError(f"patch_length {self.patch_length} m does not fit on a beam of span {self.span} m")
+
+    @property
+    def top(self) -> float:
+        """The top face of the beam."""
+        return self.height + self.a / 2
+
+    @property
+    def cut(self) -> float:
+        """The lower edge of the column patches."""
+        return self.top - self.patch_length
+
+    @property
+    def mid_lo(self) -> float:
+        return self.span / 2 - self.patch_length / 2
+
+    @property
+    def mid_hi(self) -> float:
+        return self.span / 2 + self.patch_length / 2
+
+
+def _build_solid(occ, f: _Layout) -> None:
+    """Columns and beam as boxes cut at the patch edges, fragmented into one conforming solid."""
+    a = f.a
+
+    def box(x0, x1, y0, y1):
+        return occ.addBox(x0, y0, 0.0, x1 - x0, y1 - y0, a)
+
+    column_boxes = [
+        box(-a / 2, a / 2, 0.0, f.cut),
+        box(-a / 2, a / 2, f.cut, f.height - a / 2),
+        box(f.span - a / 2, f.span + a / 2, 0.0, f.cut),
+        box(f.span - a / 2, f.span + a / 2, f.cut, f.height - a / 2),
+    ]
+    beam_boxes = [
+        box(-a / 2, f.mid_lo, f.height - a / 2, f.top),
+        box(f.mid_lo, f.mid_hi, f.height - a / 2, f.top),
+        box(f.mid_hi, f.span + a / 2, f.height - a / 2, f.top),
+    ]
+    occ.fragment([(3, t) for t in column_boxes], [(3, t) for t in beam_boxes])
+
+
+def _centre(model, dim: int, tag: int) -> np.ndarray:
+    return np.array(model.occ.getCenterOfMass(dim, tag))
+
+
+def _tag_members(model, f: _Layout) -> None:
+    """Cell tags: the volumes above the underside of the beam are beam (the knees included)."""
+    columns, beam = [], []
+    for _, tag in model.getEntities(3):
+        (beam if _centre(model, 3, tag)[1] > f.height - f.a / 2 else columns).append(tag)
+    model.addPhysicalGroup(3, columns, COLUMNS, name="columns")
+    model.addPhysicalGroup(3, beam, BEAM, name="beam")
+
+
+def _tag_surfaces(model, f: _Layout) -> None:
+    """Facet tags: the clamped base and the three load patches."""
+    groups = {BASE: [], PATCH_L: [], PATCH_D: [], PATCH_R: []}
+    eps = 1e-6 * max(f.height, f.span)
+    for _, tag in model.getEntities(2):
+        c = _centre(model, 2, tag)
+        if abs(c[1]) < eps:
+            groups[BASE].append(tag)
+        elif abs(c[0] + f.a / 2) < eps and c[1] > f.cut:
+            groups[PATCH_L].append(tag)
+        elif abs(c[0] - f.span - f.a / 2) < eps and c[1] > f.cut:
+            groups[PATCH_R].append(tag)
+        elif abs(c[1] - f.top) < eps and f.mid_lo < c[0] < f.mid_hi:
+            groups[PATCH_D].append(tag)
+    names = {BASE: "base", PATCH_L: "patch_L", PATCH_D: "patch_D", PATCH_R: "patch_R"}
+    for tag, surfaces in groups.items():
+        if not surfaces:
+            raise RuntimeError(f"frame mesh: no surface found for {names[tag]}")
+        model.addPhysicalGroup(2, surfaces, tag, name=names[tag])

@@ -14,7 +14,8 @@ from petsc4py import PETSc
 from slepc4py import SLEPc
 
 
-def _petsc_matrix(matrix: sp.spmatrix) -> PETSc.Mat:
+def petsc_matrix(matrix: sp.spmatrix) -> PETSc.Mat:
+    """A sequential PETSc AIJ copy of a scipy sparse matrix."""
     csr = sp.csr_matrix(matrix)
     csr.sort_indices()
     return PETSc.Mat().createAIJ(
@@ -35,7 +36,7 @@ def lowest_modes(
     size = stiffness.shape[0]
     if not 1 <= count < size:
         raise ValueError(f"asked for {count} modes of a {size}-DOF model; ask for 1 to {size - 1}")
-    K, M = _petsc_matrix(stiffness), _petsc_matrix(mass)
+    K, M = petsc_matrix(stiffness), petsc_matrix(mass)
     eps = SLEPc.EPS().create(PETSc.COMM_SELF)
     eps.setOperators(K, M)
     eps.setProblemType(SLEPc.EPS.ProblemType.GHEP)
@@ -101,7 +102,7 @@ def damped_eigenvalues(
     omega = |lambda| and the damping ratio is -Re(lambda) / |lambda|.
     """
     pep = SLEPc.PEP().create(PETSc.COMM_SELF)
-    matrices = [_petsc_matrix(m) for m in (stiffness, damping, mass)]
+    matrices = [petsc_matrix(m) for m in (stiffness, damping, mass)]
     pep.setOperators(matrices)
     pep.setProblemType(SLEPc.PEP.ProblemType.GENERAL)
     pep.setDimensions(nev=count)

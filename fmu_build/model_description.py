@@ -54,11 +54,28 @@ def model_description(
             "numberOfEventIndicators": "0",
         },
     )
+    _co_simulation(root, data.model_identifier, source_files)
+    _unit_definitions(root, data.variables)
+    categories = ET.SubElement(root, "LogCategories")
+    for name, text in LOG_CATEGORIES.items():
+        ET.SubElement(categories, "Category", {"name": name, "description": text})
+    ET.SubElement(root, "DefaultExperiment", {k: _number(v) for k, v in default_experiment.items()})
+    outputs = _model_variables(root, data.variables)
+    structure = ET.SubElement(root, "ModelStructure")
+    for section in ("Outputs", "InitialUnknowns"):
+        element = ET.SubElement(structure, section)
+        for index in outputs:
+            ET.SubElement(element, "Unknown", {"index": str(index)})
+    ET.indent(root, space="  ")
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
+def _co_simulation(root: ET.Element, model_identifier: str, source_files: tuple[str, ...]) -> None:
     cs = ET.SubElement(
         root,
         "CoSimulation",
         {
-            "modelIdentifier": data.model_identifier,
+            "modelIdentifier": model_identifier,
             "needsExecutionTool": "false",
             "canHandleVariableCommunicationStepSize": "true",
             "canInterpolateInputs": "false",
@@ -75,21 +92,20 @@ def model_description(
     for name in source_files:
         ET.SubElement(files, "File", {"name": name})
 
+
+def _unit_definitions(root: ET.Element, variables) -> None:
     units = ET.SubElement(root, "UnitDefinitions")
-    for name in sorted({v.unit for v in data.variables if v.unit is not None}):
+    for name in sorted({v.unit for v in variables if v.unit is not None}):
         unit = ET.SubElement(units, "Unit", {"name": name})
         if name in _BASE_UNITS:
             ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in _BASE_UNITS[name].items()})
 
-    categories = ET.SubElement(root, "LogCategories")
-    for name, text in LOG_CATEGORIES.items():
-        ET.SubElement(categories, "Category", {"name": name, "description": text})
 
-    ET.SubElement(root, "DefaultExperiment", {k: _number(v) for k, v in default_experiment.items()})
-
-    variables = ET.SubElement(root, "ModelVariables")
+def _model_variables(root: ET.Element, variables) -> list[int]:
+    """<ModelVariables>; returns the ModelStructure indices (from 1) of the outputs."""
+    element = ET.SubElement(root, "ModelVariables")
     outputs = []
-    for vr, v in enumerate(data.variables):
+    for vr, v in enumerate(variables):
         attributes = {
             "name": v.name,
             "valueReference": str(vr),
@@ -99,24 +115,14 @@ def model_description(
         }
         if v.causality == "output":
             attributes["initial"] = "calculated"
-            outputs.append(vr + 1)  # ModelStructure indices count from 1
-        scalar = ET.SubElement(variables, "ScalarVariable", attributes)
+            outputs.append(vr + 1)
+        scalar = ET.SubElement(element, "ScalarVariable", attributes)
         typed = {}
         if v.unit is not None and v.type == "Real":
             typed["unit"] = v.unit
-        if v.start is not None:
-            typed["start"] = repr(int(v.start)) if v.type == "Integer" else repr(float(v.start))
-        for bound in ("min", "max"):
-            value = getattr(v, bound)
+        for key in ("start", "min", "max"):
+            value = getattr(v, key)
             if value is not None:
-                typed[bound] = repr(int(value)) if v.type == "Integer" else repr(float(value))
+                typed[key] = repr(int(value)) if v.type == "Integer" else repr(float(value))
         ET.SubElement(scalar, v.type, typed)
-
-    structure = ET.SubElement(root, "ModelStructure")
-    for section in ("Outputs", "InitialUnknowns"):
-        element = ET.SubElement(structure, section)
-        for index in outputs:
-            ET.SubElement(element, "Unknown", {"index": str(index)})
-
-    ET.indent(root, space="  ")
-    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+    return outputs

@@ -74,16 +74,9 @@ class _SparseOperators:
 
         from petsc4py import PETSc
 
-        n = mass.shape[0]
+        from fmu_build.modal import petsc_matrix as petsc
 
-        def petsc(matrix):
-            csr = sp.csr_matrix(matrix)
-            csr.sort_indices()
-            return PETSc.Mat().createAIJ(
-                size=csr.shape,
-                csr=(csr.indptr.astype(PETSc.IntType), csr.indices.astype(PETSc.IntType), csr.data),
-                comm=PETSc.COMM_SELF,
-            )
+        n = mass.shape[0]
 
         def cholesky(matrix):
             pc = PETSc.PC().create(PETSc.COMM_SELF)

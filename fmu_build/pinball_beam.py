@@ -39,7 +39,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from fmu_build.fem import ALUMINIUM, Material, assemble_csr, dofs_on, mass_form, point_rows, stiffness_form
+from fmu_build.fem import assemble_csr, dofs_on, mass_form, point_rows, stiffness_form
+from fmu_build.material import ALUMINIUM, Material
 from fmu_build.modal import lowest_modes
 from fmu_build.rom import GRAVITY, Channel, StaticModalROM
 from fmu_build.validation import beam_positions, beam_report, reference_norms, relative_errors
@@ -246,10 +247,53 @@ def _truncation_errors(
     return errors.reshape(errors.shape[0], -1).max(axis=1)
 
 
-def build_rom(options: BeamOptions | None = None) -> tuple[StaticModalROM, dict]:
-    """FOM -> modes per support -> StaticModalROM with the fewest modes that meet the tolerance; and its report."""
+def _support_basis(fom: BeamFOM, support: str, count: int) -> _SupportBasis:
+    omega2, modes = fom.modes(support, count)
+    return _SupportBasis(omega2, fom.sensor_rows @ modes, (fom.load_density_rows @ modes).T)
+
+
+def _modes_needed(
+    fom: BeamFOM, support: str, positions: np.ndarray, fom_outputs: np.ndarray
+) -> tuple[int, _SupportBasis]:
+    """The fewest modes from which every larger truncation meets the tolerance, and a basis with at least that many.
+
+    SLEPc is asked for ``initial_modes`` first and the request doubled until the count is
+    found within it.
+    """
     from fmu_build.rom import integrate_piecewise_linear
 
+    options = fom.options
+    half = options.patch_length / 2
+    force = options.mass * GRAVITY
+    reference = reference_norms(fom_outputs, options.signal_floor)
+    max_count = len(fom.free_dofs(support)) - 1
+    count = min(options.initial_modes, max_count)
+    while True:
+        basis = _support_basis(fom, support, count)
+        modal_loads = np.stack(
+            [
+                force
+                / options.patch_length
+                * integrate_piecewise_linear(fom.load_breakpoints, basis.load_density, x - half, x + half)
+                for x in positions
+            ]
+        )
+        errors = _truncation_errors(basis, modal_loads, fom_outputs, reference)
+        if np.any(errors <= options.tolerance):
+            failing = np.nonzero(errors > options.tolerance)[0]
+            needed = int(failing.max() + 2) if failing.size else 1
+            if needed <= count:
+                return needed, basis
+        if count == max_count:
+            raise RuntimeError(
+                f"pinball beam, support {support}: the ROM error {errors[-1]:.3g} with all {count} modes "
+                f"exceeds the tolerance {options.tolerance}; refine BeamOptions.cells or relax tolerance"
+            )
+        count = min(2 * count, max_count)
+
+
+def build_rom(options: BeamOptions | None = None) -> tuple[StaticModalROM, dict]:
+    """FOM -> modes per support -> StaticModalROM with the fewest modes that meet the tolerance; and its report."""
     options = options or BeamOptions()
     started = time.perf_counter()
     fom = BeamFOM(options)
@@ -257,46 +301,10 @@ def build_rom(options: BeamOptions | None = None) -> tuple[StaticModalROM, dict]
     grid, random = beam_positions(options)
     positions = np.concatenate([grid, random])
     fom_outputs = {s: fom.sensor_response(s, positions) for s in SUPPORTS}
-    half = options.patch_length / 2
-    force = options.mass * GRAVITY
-
-    bases: dict[str, _SupportBasis] = {}
-    needed: dict[str, int] = {}
-    for support in SUPPORTS:
-        max_count = len(fom.free_dofs(support)) - 1
-        count = min(options.initial_modes, max_count)
-        while True:
-            omega2, modes = fom.modes(support, count)
-            basis = _SupportBasis(omega2, fom.sensor_rows @ modes, (fom.load_density_rows @ modes).T)
-            modal_loads = np.stack(
-                [
-                    force
-                    / options.patch_length
-                    * integrate_piecewise_linear(fom.load_breakpoints, basis.load_density, x - half, x + half)
-                    for x in positions
-                ]
-            )
-            reference = reference_norms(fom_outputs[support], options.signal_floor)
-            errors = _truncation_errors(basis, modal_loads, fom_outputs[support], reference)
-            passing = np.nonzero(errors <= options.tolerance)[0]
-            if passing.size:
-                # the fewest modes from which every larger truncation also passes
-                failing = np.nonzero(errors > options.tolerance)[0]
-                needed[support] = int(failing.max() + 2) if failing.size else 1
-                if needed[support] <= count:
-                    bases[support] = basis
-                    break
-            if count == max_count:
-                raise RuntimeError(
-                    f"pinball beam, support {support}: the ROM error {errors[-1]:.3g} with all {count} modes "
-                    f"exceeds the tolerance {options.tolerance}; refine BeamOptions.cells or relax tolerance"
-                )
-            count = min(2 * count, max_count)
-    n = max(needed.values())
-    for support in SUPPORTS:
-        if bases[support].omega2.size < n:  # one mode count for all supports: extend the short bases
-            omega2, modes = fom.modes(support, n)
-            bases[support] = _SupportBasis(omega2, fom.sensor_rows @ modes, (fom.load_density_rows @ modes).T)
+    selected = {s: _modes_needed(fom, s, positions, fom_outputs[s]) for s in SUPPORTS}
+    needed = {s: count for s, (count, _) in selected.items()}
+    n = max(needed.values())  # one mode count for all supports: extend the short bases
+    bases = {s: basis if basis.omega2.size >= n else _support_basis(fom, s, n) for s, (_, basis) in selected.items()}
     modes_found = time.perf_counter()
 
     rom = StaticModalROM(

@@ -35,8 +35,9 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from fmu_build.fem import ALUMINIUM, Material, assemble_csr, assemble_vector, mass_form, point_rows, stiffness_form
+from fmu_build.fem import assemble_csr, assemble_vector, mass_form, point_rows, stiffness_form
 from fmu_build.frame_mesh import BASE, BEAM, COLUMNS, PATCH_D, PATCH_L, PATCH_R, build_frame_mesh
+from fmu_build.material import ALUMINIUM, Material
 from fmu_build.modal import lowest_modes, m_orthonormal_basis
 from fmu_build.rom import GRAVITY, Channel, NewmarkModalROM
 

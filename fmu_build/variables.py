@@ -11,12 +11,15 @@ importer, not settable): changing them would need a new ROM.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
+from fmu_build.material import ALUMINIUM
 from fmu_build.rom import GRAVITY, NewmarkModalROM, StaticModalROM
 
-# Values of DESIGN.md, used when a ROM's metadata does not name its own.
-ALUMINIUM = {"young_modulus": 70e9, "poisson_ratio": 0.33, "density": 2700.0}
+# Used when a ROM's metadata does not name its own material or geometry (the synthetic
+# ROMs of the tests): the paper's structures (Torzoni et al., Results; docs/fmu_build.md),
+# the defaults of pinball_beam.BeamOptions and portal_frame.FrameOptions.
+DEFAULT_MATERIAL = asdict(ALUMINIUM)
 BEAM_GEOMETRY = {"length": 1.0, "width": 0.04, "thickness": 0.01}
 FRAME_GEOMETRY = {"column_height": 1.0, "span": 1.0, "section_width": 0.04, "section_depth": 0.04, "patch_length": 0.25}
 
@@ -69,7 +72,7 @@ def reference_young_modulus(rom: StaticModalROM | NewmarkModalROM) -> float:
 
 def _material(rom) -> dict[str, float]:
     metadata = rom.metadata or {}
-    return {key: float(metadata.get(key, value)) for key, value in ALUMINIUM.items()}
+    return {key: float(metadata.get(key, value)) for key, value in DEFAULT_MATERIAL.items()}
 
 
 def _geometry(rom, defaults: dict[str, float]) -> dict[str, float]:
@@ -88,14 +91,23 @@ def _constant(name: str, value: float, unit: str, description: str) -> ModelVari
     return ModelVariable(name, "Real", "local", "constant", description, unit=unit, start=value)
 
 
+def _parameter(name: str, variability: str, description: str, unit: str, start: float, **bounds) -> ModelVariable:
+    """A Real parameter that fills the kernel slot of the same name."""
+    return ModelVariable(
+        name, "Real", "parameter", variability, description, unit=unit, start=start, role=name, **bounds
+    )
+
+
 def _beam_variables(rom: StaticModalROM) -> tuple[ModelVariable, ...]:
+    return (*_beam_inputs(rom), *_beam_parameters(rom), *_outputs(rom), *_beam_constants(rom))
+
+
+def _beam_inputs(rom: StaticModalROM) -> tuple[ModelVariable, ...]:
     lo, hi = rom.position_range
-    material, geometry = _material(rom), _geometry(rom, BEAM_GEOMETRY)
     supports = ", ".join(
         f"{k} {name}" + (f" ({SUPPORT_MEANINGS[name]})" if name in SUPPORT_MEANINGS else "")
         for k, name in enumerate(rom.supports)
     )
-    E0 = material["young_modulus"]
     return (
         ModelVariable(
             "mass_position",
@@ -120,31 +132,36 @@ def _beam_variables(rom: StaticModalROM) -> tuple[ModelVariable, ...]:
             max=len(rom.supports) - 1,
             role="support",
         ),
-        ModelVariable(
+    )
+
+
+def _beam_parameters(rom: StaticModalROM) -> tuple[ModelVariable, ...]:
+    E0 = _material(rom)["young_modulus"]
+    return (
+        _parameter(
             "mass",
-            "Real",
-            "parameter",
             "tunable",
             f"load mass; the patch carries the force mass * gravity spread uniformly over "
             f"{rom.patch_length} m of the span",
-            unit="kg",
-            start=rom.mass,
+            "kg",
+            rom.mass,
             min=0.0,
-            role="mass",
         ),
-        ModelVariable(
+        _parameter(
             "young_modulus",
-            "Real",
-            "parameter",
             "tunable",
             "Young's modulus; the static response scales exactly as 1/young_modulus",
-            unit="Pa",
-            start=E0,
+            "Pa",
+            E0,
             min=E0 * 1e-3,
             max=E0 * 1e3,
-            role="young_modulus",
         ),
-        *_outputs(rom),
+    )
+
+
+def _beam_constants(rom: StaticModalROM) -> tuple[ModelVariable, ...]:
+    material, geometry = _material(rom), _geometry(rom, BEAM_GEOMETRY)
+    return (
         _constant("gravity", GRAVITY, "m/s2", "gravitational acceleration converting the load mass to a force"),
         _constant("patch_length", rom.patch_length, "m", "extent of the load patch along the span"),
         _constant("poisson_ratio", material["poisson_ratio"], "1", "Poisson's ratio the ROM was built with"),
@@ -158,10 +175,27 @@ def _beam_variables(rom: StaticModalROM) -> tuple[ModelVariable, ...]:
 
 
 def _frame_variables(rom: NewmarkModalROM) -> tuple[ModelVariable, ...]:
+    return (*_frame_inputs(rom), *_frame_parameters(rom), *_outputs(rom), *_frame_constants(rom))
+
+
+def _frame_inputs(rom: NewmarkModalROM) -> tuple[ModelVariable, ...]:
     lo, hi = rom.stiffness_range
-    material, geometry = _material(rom), _geometry(rom, FRAME_GEOMETRY)
-    damping_ratio = float((rom.metadata or {}).get("damping_ratio", 0.05))
-    loads = [
+    multipliers = tuple(
+        ModelVariable(
+            name,
+            "Real",
+            "input",
+            "continuous",
+            f"{member} stiffness multiplier, in [{lo}, {hi}]",
+            unit="1",
+            start=1.0,
+            min=lo,
+            max=hi,
+            role=name,
+        )
+        for name, member in (("k_c", "column"), ("k_b", "beam"))
+    )
+    loads = tuple(
         ModelVariable(
             name,
             "Real",
@@ -174,79 +208,50 @@ def _frame_variables(rom: NewmarkModalROM) -> tuple[ModelVariable, ...]:
             role="load",
         )
         for name in rom.loads
-    ]
+    )
+    return multipliers + loads
+
+
+def _damping_ratio(rom: NewmarkModalROM) -> float:
+    return float((rom.metadata or {}).get("damping_ratio", 0.05))
+
+
+def _frame_parameters(rom: NewmarkModalROM) -> tuple[ModelVariable, ...]:
     return (
-        ModelVariable(
-            "k_c",
-            "Real",
-            "input",
-            "continuous",
-            f"column stiffness multiplier, in [{lo}, {hi}]",
-            unit="1",
-            start=1.0,
-            min=lo,
-            max=hi,
-            role="k_c",
-        ),
-        ModelVariable(
-            "k_b",
-            "Real",
-            "input",
-            "continuous",
-            f"beam stiffness multiplier, in [{lo}, {hi}]",
-            unit="1",
-            start=1.0,
-            min=lo,
-            max=hi,
-            role="k_b",
-        ),
-        *loads,
-        ModelVariable(
-            "load_frequency",
-            "Real",
-            "parameter",
-            "fixed",
-            "frequency of the harmonic loads",
-            unit="Hz",
-            start=rom.load_frequency,
-            min=0.0,
-            role="load_frequency",
-        ),
-        ModelVariable(
+        _parameter("load_frequency", "fixed", "frequency of the harmonic loads", "Hz", rom.load_frequency, min=0.0),
+        _parameter(
             "rayleigh_alpha",
-            "Real",
-            "parameter",
             "fixed",
-            f"mass-proportional Rayleigh damping coefficient (calibrated for {damping_ratio} of critical "
+            f"mass-proportional Rayleigh damping coefficient (calibrated for {_damping_ratio(rom)} of critical "
             "damping in the first two modes of the nominal frame)",
-            unit="1/s",
-            start=rom.rayleigh_alpha,
+            "1/s",
+            rom.rayleigh_alpha,
             min=0.0,
-            role="rayleigh_alpha",
         ),
-        ModelVariable(
+        _parameter(
             "rayleigh_beta",
-            "Real",
-            "parameter",
             "fixed",
             "stiffness-proportional Rayleigh damping coefficient",
-            unit="s",
-            start=rom.rayleigh_beta,
+            "s",
+            rom.rayleigh_beta,
             min=0.0,
-            role="rayleigh_beta",
         ),
-        ModelVariable(
+        _parameter(
             "integration_step",
-            "Real",
-            "parameter",
             "fixed",
             "fixed Newmark sub-step; a communication step must be a whole multiple of it",
-            unit="s",
-            start=rom.integration_step,
-            role="integration_step",
+            "s",
+            rom.integration_step,
         ),
-        *_outputs(rom),
-        _constant("damping_ratio", damping_ratio, "1", "damping ratio the Rayleigh coefficients were calibrated to"),
+    )
+
+
+def _frame_constants(rom: NewmarkModalROM) -> tuple[ModelVariable, ...]:
+    material, geometry = _material(rom), _geometry(rom, FRAME_GEOMETRY)
+    return (
+        _constant(
+            "damping_ratio", _damping_ratio(rom), "1", "damping ratio the Rayleigh coefficients were calibrated to"
+        ),
         _constant("young_modulus", material["young_modulus"], "Pa", "Young's modulus at k_c = k_b = 1"),
         _constant("poisson_ratio", material["poisson_ratio"], "1", "Poisson's ratio the ROM was built with"),
         _constant("density", material["density"], "kg/m3", "density the ROM was built with"),
