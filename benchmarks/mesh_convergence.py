@@ -54,10 +54,10 @@ def beam_row(cells, degree):
 
     started = time.perf_counter()
     fom = BeamFOM(BeamOptions(cells=cells, degree=degree))
-    u = fom.displacements("left_clamped", [0.95])
+    u = fom.displacements("left_clamped", [0.95], gravity=0.0)  # the patch load alone
     tip = float((point_rows(fom.V, [[L, W / 2, H / 2]], [2]) @ u)[0, 0])
     strain = float((fom.sensor_rows @ u)[4, 0])
-    midspan = float(fom.sensor_response("doubly_clamped", [0.5])[0, 1])
+    midspan = float(fom.sensor_response("doubly_clamped", [0.5], gravity=0.0)[0, 1])
     omega2, _ = fom.modes("left_clamped", 1)
     f1 = np.sqrt(omega2[0]) / (2 * np.pi)
     f1_eb = 1.875104**2 / (2 * np.pi) * np.sqrt(E * INERTIA / (RHO * W * H * L**4))

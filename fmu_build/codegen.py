@@ -129,17 +129,18 @@ def _static_modal(rom: StaticModalROM, variables, slots) -> str:
         f" .n_breakpoints = {rom.load_breakpoints.shape[0]},",
         "    .omega2 = omega2, .output_matrix = output_matrix,",
         "    .load_breakpoints = load_breakpoints, .modal_load_density = modal_load_density,",
+        "    .self_weight_response = self_weight_response,",
         f"    .patch_length = {_c_double(rom.patch_length)},",
-        f"    .gravity = {_c_double(GRAVITY)},",
+        f"    .load_gravity = {_c_double(GRAVITY)},",
         f"    .reference_young_modulus = {_c_double(reference_young_modulus(rom))},",
         *[
             f"    .slot_{role} = {_slot(variables, slots, role)},"
-            for role in ("mass_position", "mass", "young_modulus")
+            for role in ("mass_position", "mass", "young_modulus", "gravity")
         ],
         f"    .slot_first_output = {_slot(variables, slots, 'output')},",
         f"    .slot_support = {_slot(variables, slots, 'support')},",
     ]
-    arrays = ("omega2", "output_matrix", "load_breakpoints", "modal_load_density")
+    arrays = ("omega2", "output_matrix", "load_breakpoints", "modal_load_density", "self_weight_response")
     return _kernel_data("cm_static_modal", rom, arrays, fields)
 
 

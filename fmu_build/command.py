@@ -18,15 +18,17 @@ from pathlib import Path
 DEFAULT_OUT = Path("build") / "fmus"
 
 STRUCTURES = {
-    # structure: (module with build_rom, model identifier, model description)
+    # structure: (module with build_rom, its options class, model identifier, model description)
     "beam": (
         "fmu_build.pinball_beam",
+        "BeamOptions",
         "pinball_beam",
-        "Pinball beam: static modal ROM of an aluminium beam (1 x 0.04 x 0.01 m) under a movable "
-        "patch mass, three support conditions (cogmech, Torzoni et al.)",
+        "Pinball beam: static modal ROM of an aluminium beam (1 x 0.04 x 0.01 m) under its own weight and "
+        "a movable patch mass, three support conditions (cogmech, Torzoni et al.)",
     ),
     "frame": (
         "fmu_build.portal_frame",
+        "FrameOptions",
         "portal_frame",
         "Portal frame: Newmark modal ROM of an aluminium frame (1 x 1 m, 0.04 x 0.04 m members) with "
         "column and beam stiffness multipliers under three harmonic patch loads (cogmech, Torzoni et al.)",
@@ -58,11 +60,12 @@ def build(structure: str, out_dir: str | Path) -> dict[str, Path]:
 
     if structure not in STRUCTURES:
         raise ValueError(f"unknown structure {structure!r}; expected one of {sorted(STRUCTURES)}")
-    module_name, identifier, description = STRUCTURES[structure]
+    module_name, options_name, identifier, description = STRUCTURES[structure]
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
-    rom, report = importlib.import_module(module_name).build_rom()
+    module = importlib.import_module(module_name)
+    rom, report = module.build_rom(getattr(module, options_name)())
     rom = replace(rom, metadata={**rom.metadata, **documented_constants(structure, report)})
     rom_done = time.perf_counter()
     fmu = build_fmu(rom, identifier, out_dir, description)
@@ -103,18 +106,25 @@ def documented_constants(structure: str, report: dict) -> dict[str, float]:
 
 
 def summary(structure: str, report: dict, fmu: Path) -> str:
-    errors = report.get("max_relative_error")
-    if isinstance(errors, dict):
-        error_text = ", ".join(f"{k} {v:.2e}" for k, v in errors.items())
-    else:
-        error_text = f"{errors:.2e}" if isinstance(errors, (int, float)) else "n/a"
     seconds = report["build_seconds"]
-    return "\n".join(
-        [
-            f"{structure}: {fmu}",
-            f"  modes: {report['n_modes']}",
-            f"  max relative ROM-vs-FOM error: {error_text} (tolerance {report.get('tolerance', 'n/a')})",
-            f"  validation: {'passed' if report.get('passed') else 'FAILED'}",
-            f"  build time: {seconds['total']:.1f} s (ROM {seconds['rom']:.1f} s, FMU {seconds['fmu']:.1f} s)",
-        ]
-    )
+    lines = [
+        f"{structure}: {fmu}",
+        f"  FOM: {report.get('dofs', 'n/a')} DOFs, {report.get('element', 'n/a')}",
+        f"  modes: {report['n_modes']}",
+        f"  max relative ROM-vs-FOM error: {_errors_text(report.get('max_relative_error'))} "
+        f"(tolerance {report.get('tolerance', 'n/a')})",
+    ]
+    for gravity, errors in report.get("max_relative_error_per_gravity", {}).items():
+        case = "patch load alone" if float(gravity) == 0 else "with the self-weight"
+        lines.append(f"    gravity {gravity} m/s2 ({case}): {_errors_text(errors)}")
+    lines += [
+        f"  validation: {'passed' if report.get('passed') else 'FAILED'}",
+        f"  build time: {seconds['total']:.1f} s (ROM {seconds['rom']:.1f} s, FMU {seconds['fmu']:.1f} s)",
+    ]
+    return "\n".join(lines)
+
+
+def _errors_text(errors) -> str:
+    if isinstance(errors, dict):
+        return ", ".join(f"{k} {v:.2e}" for k, v in errors.items())
+    return f"{errors:.2e}" if isinstance(errors, (int, float)) else "n/a"

@@ -2,8 +2,9 @@
 
 Both structures are linear-elastic solids with a vector Lagrange displacement field ``u`` (m):
 
-    stiffness  a(u, v) = integral sigma(u) : eps(v) dx,   sigma = 2 mu eps + lambda tr(eps) I
-    mass       m(u, v) = integral rho u . v dx
+    stiffness    a(u, v) = integral sigma(u) : eps(v) dx,   sigma = 2 mu eps + lambda tr(eps) I
+    mass         m(u, v) = integral rho u . v dx
+    self-weight  w(v)    = integral rho e_g . v dx   (per m/s^2 of gravity along the unit vector e_g)
 
 Matrices are assembled without boundary conditions and returned as scipy CSR; the
 structures remove clamped degrees of freedom themselves, so that the same matrices serve
@@ -42,6 +43,12 @@ def stiffness_form(V, material: Material, dx=ufl.dx):
 def mass_form(V, material: Material, dx=ufl.dx):
     u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
     return material.density * ufl.inner(u, v) * dx
+
+
+def self_weight_form(V, material: Material, down: tuple[float, float, float], dx=ufl.dx):
+    """The body force of the material's own weight per m/s^2 of gravity: integral rho down . v dx (N per m/s^2)."""
+    v = ufl.TestFunction(V)
+    return material.density * ufl.inner(ufl.as_vector(down), v) * dx
 
 
 def assemble_csr(bilinear_form) -> sp.csr_matrix:

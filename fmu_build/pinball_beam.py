@@ -4,12 +4,17 @@ Geometry and axes: the beam occupies [0, L] x [0, W] x [0, H] with L = 1 m (span
 W = 0.04 m (width, y) and H = 0.01 m (thickness, z, upward). Aluminium, linear elastic,
 small strain, static:
 
-    K u = f,   K from  integral sigma(u) : eps(v) dx   (fem.stiffness_form)
+    K u = f(x_m) + g w,   K from  integral sigma(u) : eps(v) dx   (fem.stiffness_form)
 
 Supports ("left_clamped", "doubly_clamped", "right_clamped"): every displacement component
-is fixed on the end face x = 0, on both end faces, or on x = L. The load is the weight
-m g of a mass spread uniformly over the patch [x_m - l/2, x_m + l/2] x [0, W] of the top
-face (l = 0.1 m), pointing down (-z), so its consistent nodal vector is
+is fixed on the end face x = 0, on both end faces, or on x = L. Two loads, both down (-z):
+
+- the beam's own weight, the body force rho g over the whole beam, w = integral rho (-e_z) . v dx
+  per m/s^2 of gravity g (fem.self_weight_form; the paper gives the beam a density, and a
+  static problem feels it through gravity only);
+- the weight m g_n of a mass (g_n = rom.GRAVITY, the paper's "load equivalent to a mass of
+  1 kg") spread uniformly over the patch [x_m - l/2, x_m + l/2] x [0, W] of the top face
+  (l = 0.1 m), whose consistent nodal vector is
 
     f(x_m) = (m g / l) integral_{x_m - l/2}^{x_m + l/2} r(xi) dxi,
     r_j(xi) = -(1/W) integral_0^W N_j,z(xi, y, H) dy,
@@ -26,8 +31,10 @@ With the default mesh the gauge spans the node column at x_s, so it reads the me
 two adjacent cells' eps_xx on that line.
 
 ROM: the modes of K phi = omega^2 M phi on the free DOFs (SLEPc), mass-normalised, give
-``StaticModalROM`` with output rows Y = S Phi and modal load density d = R Phi; the number
-of modes is the smallest that meets the validation tolerance at every support.
+``StaticModalROM`` with output rows Y = S Phi and modal load density d = R Phi for the
+patch; the self-weight's sensor response y_w = S K^-1 w of every support is stored as it
+is, so the ROM adds no truncation error to it. The number of modes is the smallest that
+meets the validation tolerance at every support, with and without the self-weight.
 """
 
 from __future__ import annotations
@@ -39,7 +46,15 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from fmu_build.fem import assemble_csr, dofs_on, mass_form, point_rows, stiffness_form
+from fmu_build.fem import (
+    assemble_csr,
+    assemble_vector,
+    dofs_on,
+    mass_form,
+    point_rows,
+    self_weight_form,
+    stiffness_form,
+)
 from fmu_build.material import ALUMINIUM, Material
 from fmu_build.modal import lowest_modes
 from fmu_build.rom import GRAVITY, Channel, StaticModalROM
@@ -68,6 +83,7 @@ class BeamOptions:
     degree: int = 1  # Lagrange degree of the displacement field
     load_subdivision: int | None = None  # load-density samples per cell along x; None: 1 (degree 1), 4 (degree 2)
     mass: float = 1.0  # kg, load mass
+    gravity: float = GRAVITY  # m/s^2, gravity on the beam's own mass (the FMU's default); 0: weightless
     patch_length: float = 0.1  # m, extent of the load along x (the patch covers the whole width)
     position_range: tuple[float, float] = (0.05, 0.95)  # m, admissible patch centres
     grid_positions: tuple[float, ...] = tuple(np.round(np.arange(0.05, 0.951, 0.1), 10))  # m, the agent's actions
@@ -124,6 +140,7 @@ class BeamFOM:
             "doubly_clamped": np.union1d(left, right),
             "right_clamped": right,
         }
+        self.self_weight_load = assemble_vector(self_weight_form(self.V, options.material, (0.0, 0.0, -1.0)))
         self.sensor_rows = self._sensor_rows()
         self.load_breakpoints = np.linspace(0.0, L, options.cells[0] * options.samples_per_cell + 1)
         self.load_density_rows = self._load_density_rows()
@@ -174,19 +191,36 @@ class BeamFOM:
         ]
         return force / o.patch_length * np.stack(columns, axis=1)
 
-    def displacements(self, support: str, positions, mass: float | None = None) -> np.ndarray:
-        """Static nodal displacements (n_dofs, P), m, one column per patch centre."""
+    def solve(self, support: str, loads: np.ndarray) -> np.ndarray:
+        """Static nodal displacements (m) under nodal ``loads`` (n_dofs, ...) (N), clamped at ``support``."""
         free = self.free_dofs(support)
         if support not in self._factors:
             self._factors[support] = spla.splu(self.stiffness[free][:, free].tocsc())
-        loads = self.load_vectors(positions, mass)
         u = np.zeros_like(loads)
         u[free] = self._factors[support].solve(loads[free])
         return u
 
-    def sensor_response(self, support: str, positions, mass: float | None = None) -> np.ndarray:
-        """Sensor outputs (P, 6) in the order of OUTPUT_NAMES."""
-        return (self.sensor_rows @ self.displacements(support, positions, mass)).T
+    def displacements(
+        self, support: str, positions, mass: float | None = None, gravity: float | None = None
+    ) -> np.ndarray:
+        """Static nodal displacements (n_dofs, P), m, one column per patch centre, with the self-weight.
+
+        ``mass`` (kg) and ``gravity`` (m/s^2; 0: the patch load alone) default to the options'.
+        One solve per column with both loads in the right-hand side.
+        """
+        gravity = self.options.gravity if gravity is None else gravity
+        loads = self.load_vectors(positions, mass) + gravity * self.self_weight_load[:, None]
+        return self.solve(support, loads)
+
+    def sensor_response(
+        self, support: str, positions, mass: float | None = None, gravity: float | None = None
+    ) -> np.ndarray:
+        """Sensor outputs (P, 6) in the order of OUTPUT_NAMES, patch and self-weight (``displacements``)."""
+        return (self.sensor_rows @ self.displacements(support, positions, mass, gravity)).T
+
+    def self_weight_response(self, support: str) -> np.ndarray:
+        """Sensor outputs (6,) under the self-weight alone, per m/s^2 of gravity."""
+        return self.sensor_rows @ self.solve(support, self.self_weight_load)
 
     def modes(self, support: str, count: int) -> tuple[np.ndarray, np.ndarray]:
         """Lowest ``count`` squared circular frequencies (rad^2/s^2) and mass-normalised modes (n_dofs, count)."""
@@ -204,6 +238,7 @@ class BeamFOM:
             "cell_type": "hexahedron",
             "element": f"Lagrange degree {o.degree} (vector)",
             "load_breakpoints": len(self.load_breakpoints),
+            "beam_mass_kg": float(-self.self_weight_load.sum()),  # the resultant of w, per m/s^2
         }
 
 
@@ -238,11 +273,15 @@ class _SupportBasis:
 
 
 def _truncation_errors(
-    basis: _SupportBasis, modal_loads: np.ndarray, fom_outputs: np.ndarray, reference: np.ndarray
+    basis: _SupportBasis, modal_loads: np.ndarray, self_weight: np.ndarray, fom_outputs: np.ndarray, reference
 ) -> np.ndarray:
-    """Max relative error for every truncation n = 1..N (N,), from prefix sums of modal contributions."""
+    """Max relative error for every truncation n = 1..N (N,), from prefix sums of modal contributions.
+
+    The ROM's outputs at truncation n are the first n modal contributions of the patch plus
+    the stored ``self_weight`` outputs (6,), which do not depend on n.
+    """
     contributions = basis.output_rows[None, :, :] * (modal_loads / basis.omega2[None, :])[:, None, :]  # (P, 6, N)
-    prefix = np.cumsum(contributions, axis=-1)
+    prefix = np.cumsum(contributions, axis=-1) + self_weight[None, :, None]
     errors = relative_errors(np.moveaxis(prefix, -1, 0), fom_outputs[None], reference[None])  # (N, P, 2)
     return errors.reshape(errors.shape[0], -1).max(axis=1)
 
@@ -253,10 +292,12 @@ def _support_basis(fom: BeamFOM, support: str, count: int) -> _SupportBasis:
 
 
 def _modes_needed(
-    fom: BeamFOM, support: str, positions: np.ndarray, fom_outputs: np.ndarray
+    fom: BeamFOM, support: str, positions: np.ndarray, fom_outputs: dict[float, np.ndarray], self_weight: np.ndarray
 ) -> tuple[int, _SupportBasis]:
     """The fewest modes from which every larger truncation meets the tolerance, and a basis with at least that many.
 
+    ``fom_outputs`` maps each validation gravity (m/s^2) to the FOM outputs (P, 6) at
+    ``positions``; ``self_weight`` is the FOM's self-weight response (6,) per m/s^2.
     SLEPc is asked for ``initial_modes`` first and the request doubled until the count is
     found within it.
     """
@@ -265,7 +306,7 @@ def _modes_needed(
     options = fom.options
     half = options.patch_length / 2
     force = options.mass * GRAVITY
-    reference = reference_norms(fom_outputs, options.signal_floor)
+    references = {g: reference_norms(outputs, options.signal_floor) for g, outputs in fom_outputs.items()}
     max_count = len(fom.free_dofs(support)) - 1
     count = min(options.initial_modes, max_count)
     while True:
@@ -278,7 +319,13 @@ def _modes_needed(
                 for x in positions
             ]
         )
-        errors = _truncation_errors(basis, modal_loads, fom_outputs, reference)
+        errors = np.max(
+            [
+                _truncation_errors(basis, modal_loads, g * self_weight, fom_outputs[g], references[g])
+                for g in fom_outputs
+            ],
+            axis=0,
+        )
         if np.any(errors <= options.tolerance):
             failing = np.nonzero(errors > options.tolerance)[0]
             needed = int(failing.max() + 2) if failing.size else 1
@@ -293,15 +340,21 @@ def _modes_needed(
 
 
 def build_rom(options: BeamOptions | None = None) -> tuple[StaticModalROM, dict]:
-    """FOM -> modes per support -> StaticModalROM with the fewest modes that meet the tolerance; and its report."""
+    """FOM -> modes per support -> StaticModalROM with the fewest modes that meet the tolerance; and its report.
+
+    The validation holds with the self-weight at ``options.gravity`` and without it (the
+    FMU's ``gravity = 0``).
+    """
     options = options or BeamOptions()
     started = time.perf_counter()
     fom = BeamFOM(options)
     assembled = time.perf_counter()
     grid, random = beam_positions(options)
     positions = np.concatenate([grid, random])
-    fom_outputs = {s: fom.sensor_response(s, positions) for s in SUPPORTS}
-    selected = {s: _modes_needed(fom, s, positions, fom_outputs[s]) for s in SUPPORTS}
+    gravities = validation_gravities(options)
+    fom_outputs = {s: {g: fom.sensor_response(s, positions, gravity=g) for g in gravities} for s in SUPPORTS}
+    self_weight = {s: fom.self_weight_response(s) for s in SUPPORTS}
+    selected = {s: _modes_needed(fom, s, positions, fom_outputs[s], self_weight[s]) for s in SUPPORTS}
     needed = {s: count for s, (count, _) in selected.items()}
     n = max(needed.values())  # one mode count for all supports: extend the short bases
     bases = {s: basis if basis.omega2.size >= n else _support_basis(fom, s, n) for s, (_, basis) in selected.items()}
@@ -314,12 +367,14 @@ def build_rom(options: BeamOptions | None = None) -> tuple[StaticModalROM, dict]
         load_breakpoints=fom.load_breakpoints.copy(),
         modal_load_density=np.stack([bases[s].load_density[:n] for s in SUPPORTS]),
         outputs=channels(options),
+        self_weight_response=np.stack([self_weight[s] for s in SUPPORTS]),
         patch_length=options.patch_length,
         mass=options.mass,
+        gravity=options.gravity,
         position_range=tuple(options.position_range),
         metadata={"structure": "pinball_beam", **fom.describe(), "modes": n},
     )
-    report = beam_report(rom, fom, fom_outputs, grid, random, options)
+    report = beam_report(rom, fom_outputs, grid, random, options, fom.describe())
     report["modes_needed_per_support"] = needed
     report["timings_s"] = {
         "assembly": assembled - started,
@@ -330,3 +385,8 @@ def build_rom(options: BeamOptions | None = None) -> tuple[StaticModalROM, dict]
         worst = max(report["cases"], key=lambda c: c["relative_error"])
         raise RuntimeError(f"pinball beam ROM fails its validation: worst case {worst}")
     return rom, report
+
+
+def validation_gravities(options: BeamOptions) -> tuple[float, ...]:
+    """The gravities (m/s^2) the ROM is validated at: without the self-weight, and with it."""
+    return (0.0, options.gravity) if options.gravity != 0 else (0.0,)

@@ -8,13 +8,16 @@ that the validation compares with the full-order models.
 
 Two kinds of model:
 
-* ``StaticModalROM`` (the Pinball beam): static response of a linear structure to a
-  uniformly distributed patch load of total force ``F`` and length ``L`` centred at
-  ``x`` along the span, one modal basis per support condition. With mass-normalised
-  modes ``K_r = diag(omega2)``, so the modal coordinates are ``q_i = P_i(x) / omega2_i``
-  with the modal load ``P_i(x) = (F / L) * integral_{x-L/2}^{x+L/2} d_i(xi) dxi`` and
-  ``d_i`` the modal load density, piecewise linear between ``load_breakpoints``.
-  The sensors read ``y = Y q``.
+* ``StaticModalROM`` (the Pinball beam): static response of a linear structure to its
+  own weight and to a uniformly distributed patch load of total force ``F`` and length
+  ``L`` centred at ``x`` along the span, one modal basis per support condition. With
+  mass-normalised modes ``K_r = diag(omega2)``, so the modal coordinates are
+  ``q_i = P_i(x) / omega2_i`` with the modal load
+  ``P_i(x) = (F / L) * integral_{x-L/2}^{x+L/2} d_i(xi) dxi`` and ``d_i`` the modal load
+  density, piecewise linear between ``load_breakpoints``. The sensors read
+  ``y = Y q + g y_w``: the self-weight's sensor response ``y_w`` (per m/s^2 of gravity
+  ``g``, one row per support) is the full-order model's, stored as data, so it adds no
+  mode-truncation error; the patch's is modal.
 * ``NewmarkModalROM`` (the portal frame): ``a + C(k) v + K(k) u = f(t)`` in an
   M-orthonormal basis (``M_r = I``), ``K(k) = k_c K_c + k_b K_b``,
   ``C(k) = alpha I + beta K(k)`` (Rayleigh, coefficients calibrated on the nominal
@@ -32,7 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
-GRAVITY = 9.81  # m/s^2, converts the paper's load masses to forces
+# m/s^2: converts the paper's load masses to forces ("a load equivalent to a mass of 1 kg"),
+# and the default gravity of the beam's self-weight
+GRAVITY = 9.81
 
 
 @dataclass(frozen=True)
@@ -65,14 +70,24 @@ class StaticModalROM:
     load_breakpoints: np.ndarray  # (K,) axial coordinates of the density samples, m
     modal_load_density: np.ndarray  # (S, n, K) d_i: modal load per metre per newton
     outputs: tuple[Channel, ...]
+    # (S, m) sensor response to the structure's own weight per m/s^2 of gravity, at the
+    # Young's modulus the ROM was built with; None: a weightless structure (zeros)
+    self_weight_response: np.ndarray | None = None
     patch_length: float = 0.1  # m, extent of the load patch along the span
     mass: float = 1.0  # kg, default load mass; the patch force is mass * GRAVITY
+    gravity: float = GRAVITY  # m/s^2, default gravity acting on the structure's own mass
     position_range: tuple[float, float] = (0.05, 0.95)  # m, admissible patch centres
     metadata: dict = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
         S, n = self.omega2.shape
         K = self.load_breakpoints.shape[0]
+        if self.self_weight_response is None:
+            object.__setattr__(self, "self_weight_response", np.zeros((S, len(self.outputs))))
+        if self.self_weight_response.shape != (S, len(self.outputs)):
+            raise ValueError(
+                f"self_weight_response has shape {self.self_weight_response.shape}, expected {(S, len(self.outputs))}"
+            )
         if self.output_matrix.shape != (S, len(self.outputs), n):
             raise ValueError(
                 f"output_matrix has shape {self.output_matrix.shape}, expected {(S, len(self.outputs), n)}"
@@ -101,13 +116,22 @@ class StaticModalROM:
         )
         return force / self.patch_length * integral
 
-    def response(self, support: int, position: float, mass: float | None = None) -> np.ndarray:
-        """Sensor outputs (m,) for the patch centred at ``position`` (m) under ``support``."""
+    def response(
+        self, support: int, position: float, mass: float | None = None, gravity: float | None = None
+    ) -> np.ndarray:
+        """Sensor outputs (m,) under ``support``: the patch centred at ``position`` (m) plus the self-weight.
+
+        ``mass`` (kg) and ``gravity`` (m/s^2, 0: no self-weight) default to the ROM's.
+        """
         lo, hi = self.position_range
         if not lo <= position <= hi:
             raise ValueError(f"mass position {position} m is outside [{lo}, {hi}] m")
         q = self.modal_load(support, position, mass) / self.omega2[support]
-        return self.output_matrix[support] @ q
+        patch = self.output_matrix[support] @ q
+        gravity = self.gravity if gravity is None else gravity
+        if gravity == 0:  # exactly the patch response, as the FMU computes it
+            return patch
+        return patch + gravity * self.self_weight_response[support]
 
     def save(self, path: str | Path) -> None:
         _save(self, path)
@@ -279,6 +303,8 @@ def _load(cls, path: str | Path):
             raise ValueError(f"{path} holds a {data['kind']}, not a {cls.__name__}")
         values = {}
         for f in fields(cls):
+            if f.name not in data.files:  # a file from before the field existed: its default
+                continue
             raw = data[f.name]
             if f.name == "outputs":
                 values[f.name] = _channels_from_array(raw)

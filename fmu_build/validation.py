@@ -1,10 +1,12 @@
 """ROM-vs-FOM validation reports of the two structures.
 
 Beam: every support x the 10 grid positions and ``random_positions`` off-grid ones x
-{displacement, strain}. Measure per case and quantity: ||y_rom - y_fom|| over the three
-sensors, divided by max(||y_fom||, signal_floor * the largest ||y_fom|| of that quantity
-and support) -- the floor keeps cases whose physical value is zero (sensors on the free
-side of a cantilever's load read no strain) from turning round-off into a relative error.
+{displacement, strain} x {without the self-weight, with it at the default gravity}. The
+FOM solves each case with both loads in one right-hand side. Measure per case and
+quantity: ||y_rom - y_fom|| over the three sensors, divided by max(||y_fom||,
+signal_floor * the largest ||y_fom|| of that quantity, support and gravity) -- the floor
+keeps cases whose physical value is zero (sensors on the free side of a cantilever's
+load read no strain without the self-weight) from turning round-off into a relative error.
 
 Frame cases: the 25 (k_c, k_b) pairs of the agent's levels and ``random_points`` continuous
 pairs drawn in the admissible square, times the three loads acting alone at their paper
@@ -54,47 +56,70 @@ def relative_errors(rom_outputs: np.ndarray, fom_outputs: np.ndarray, reference:
     return np.stack([np.linalg.norm(error[..., b], axis=-1) for b in QUANTITIES.values()], axis=-1) / reference
 
 
-def beam_report(rom, fom, fom_outputs, grid, random, options) -> dict:
-    """ROM (rom.py reference evaluation) against FOM for every support x position x quantity."""
+def beam_report(rom, fom_outputs, grid, random, options, fom_description: dict) -> dict:
+    """ROM (rom.py reference evaluation) against FOM for every gravity x support x position x quantity.
+
+    ``fom_outputs[support][gravity]`` are the FOM's outputs (P, 6) at the grid and random
+    positions with the self-weight at that gravity (m/s^2; 0: the patch load alone).
+    """
     positions = np.concatenate([grid, random])
     cases = []
     for s, support in enumerate(rom.supports):
-        rom_outputs = np.stack([rom.response(s, x) for x in positions])
-        reference = reference_norms(fom_outputs[support], options.signal_floor)
-        errors = relative_errors(rom_outputs, fom_outputs[support], reference)
-        for p, x in enumerate(positions):
-            for q, (quantity, block) in enumerate(QUANTITIES.items()):
-                fom_norm = float(np.linalg.norm(fom_outputs[support][p, block]))
-                cases.append(
-                    {
-                        "support": support,
-                        "position_m": float(x),
-                        "on_grid": bool(p < len(grid)),
-                        "quantity": quantity,
-                        "relative_error": float(errors[p, q]),
-                        "max_abs_error": float(np.abs(rom_outputs[p, block] - fom_outputs[support][p, block]).max()),
-                        "fom_norm": fom_norm,
-                        "floored": bool(reference[p, q] > fom_norm),
-                        "passed": bool(errors[p, q] <= options.tolerance),
-                    }
-                )
-    worst = {q: max(c["relative_error"] for c in cases if c["quantity"] == q) for q in ("displacement", "strain")}
+        for gravity, fom in fom_outputs[support].items():
+            rom_outputs = np.stack([rom.response(s, x, gravity=gravity) for x in positions])
+            cases += _beam_cases(support, gravity, positions, len(grid), rom_outputs, fom, options)
+    gravities = sorted({c["gravity_m_s2"] for c in cases})
+
+    def worst(selected):
+        return {q: max(c["relative_error"] for c in selected if c["quantity"] == q) for q in QUANTITIES}
+
     return {
         "structure": "pinball_beam",
-        **fom.describe(),
+        **fom_description,
         "modes": rom.n_modes,
         "supports": list(rom.supports),
         "options": jsonable(asdict(options)),
         "error_measure": (
             "per case: ||y_rom - y_fom||_2 over the three sensors of one quantity, divided by "
-            "max(||y_fom||_2, signal_floor * the largest ||y_fom||_2 of that quantity and support)"
+            "max(||y_fom||_2, signal_floor * the largest ||y_fom||_2 of that quantity, support and gravity)"
         ),
         "signal_floor": options.signal_floor,
         "tolerance": options.tolerance,
-        "max_relative_error": worst,
+        "max_relative_error": worst(cases),
+        "max_relative_error_per_gravity": {
+            f"{g:g}": worst([c for c in cases if c["gravity_m_s2"] == g]) for g in gravities
+        },
+        "self_weight_response_per_m_s2": {
+            support: dict(zip((c.name for c in rom.outputs), rom.self_weight_response[s].tolist()))
+            for s, support in enumerate(rom.supports)
+        },
         "passed": all(c["passed"] for c in cases),
         "cases": cases,
     }
+
+
+def _beam_cases(support, gravity, positions, n_grid, rom_outputs, fom_outputs, options) -> list[dict]:
+    reference = reference_norms(fom_outputs, options.signal_floor)
+    errors = relative_errors(rom_outputs, fom_outputs, reference)
+    cases = []
+    for p, x in enumerate(positions):
+        for q, (quantity, block) in enumerate(QUANTITIES.items()):
+            fom_norm = float(np.linalg.norm(fom_outputs[p, block]))
+            cases.append(
+                {
+                    "support": support,
+                    "gravity_m_s2": float(gravity),
+                    "position_m": float(x),
+                    "on_grid": bool(p < n_grid),
+                    "quantity": quantity,
+                    "relative_error": float(errors[p, q]),
+                    "max_abs_error": float(np.abs(rom_outputs[p, block] - fom_outputs[p, block]).max()),
+                    "fom_norm": fom_norm,
+                    "floored": bool(reference[p, q] > fom_norm),
+                    "passed": bool(errors[p, q] <= options.tolerance),
+                }
+            )
+    return cases
 
 
 # --- frame --------------------------------------------------------------------------

@@ -141,7 +141,7 @@ def _beam_parameters(rom: StaticModalROM) -> tuple[ModelVariable, ...]:
         _parameter(
             "mass",
             "tunable",
-            f"load mass; the patch carries the force mass * gravity spread uniformly over "
+            f"load mass; the patch carries the force mass * load_gravity spread uniformly over "
             f"{rom.patch_length} m of the span",
             "kg",
             rom.mass,
@@ -156,17 +156,33 @@ def _beam_parameters(rom: StaticModalROM) -> tuple[ModelVariable, ...]:
             min=E0 * 1e-3,
             max=E0 * 1e3,
         ),
+        # fixed: gravity belongs to the experiment, not to its course; a master sets it
+        # before initialization ends, and the self-weight stays the same for the whole run
+        _parameter(
+            "gravity",
+            "fixed",
+            "gravitational acceleration on the beam's own mass (self-weight rho * gravity, downward); "
+            "0 switches the self-weight off. The patch load is given by mass and load_gravity",
+            "m/s2",
+            rom.gravity,
+            min=0.0,
+        ),
     )
 
 
 def _beam_constants(rom: StaticModalROM) -> tuple[ModelVariable, ...]:
     material, geometry = _material(rom), _geometry(rom, BEAM_GEOMETRY)
     return (
-        _constant("gravity", GRAVITY, "m/s2", "gravitational acceleration converting the load mass to a force"),
+        _constant(
+            "load_gravity",
+            GRAVITY,
+            "m/s2",
+            "converts the load mass to the patch force (mass * load_gravity), whatever the value of gravity",
+        ),
         _constant("patch_length", rom.patch_length, "m", "extent of the load patch along the span"),
         _constant("poisson_ratio", material["poisson_ratio"], "1", "Poisson's ratio the ROM was built with"),
         _constant(
-            "density", material["density"], "kg/m3", "density the ROM was built with (no effect on a static response)"
+            "density", material["density"], "kg/m3", "density the ROM was built with (the self-weight is rho * gravity)"
         ),
         _constant("length", geometry["length"], "m", "beam span"),
         _constant("width", geometry["width"], "m", "beam width"),

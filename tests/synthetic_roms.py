@@ -19,10 +19,11 @@ SENSORS = (0.25, 0.5, 0.75)
 
 
 def simply_supported_beam(n_modes: int = 24, n_breakpoints: int = 401) -> StaticModalROM:
-    """Mass-normalised sine modes phi_i = sqrt(2 / (rho A L)) sin(i pi x / L).
+    """Mass-normalised sine modes phi_i = sqrt(2 / (rho A L)) sin(i pi x / L), and the exact self-weight.
 
     The three 'supports' share the basis with the stiffness scaled by 1, 2, 3, so that
-    they are distinguishable; support 0 is the true simply supported beam.
+    they are distinguishable; support 0 is the true simply supported beam. The self-weight
+    response (per m/s^2) is Euler-Bernoulli's under q = rho A, scaled likewise.
     """
     i = np.arange(1, n_modes + 1)
     wavenumber = i * np.pi / SPAN
@@ -38,6 +39,7 @@ def simply_supported_beam(n_modes: int = 24, n_breakpoints: int = 401) -> Static
     outputs = tuple(Channel(f"displacement_{k + 1}", "m", f"deflection at x = {x} m") for k, x in enumerate(SENSORS))
     outputs += tuple(Channel(f"strain_{k + 1}", "1", f"axial strain at x = {x} m") for k, x in enumerate(SENSORS))
     scales = np.array([1.0, 2.0, 3.0])
+    self_weight = np.concatenate(self_weight_deflection_and_strain(np.array(SENSORS), RHO * AREA))
     return StaticModalROM(
         supports=("left_clamped", "doubly_clamped", "right_clamped"),
         omega2=scales[:, None] * omega2[None, :],
@@ -45,6 +47,7 @@ def simply_supported_beam(n_modes: int = 24, n_breakpoints: int = 401) -> Static
         load_breakpoints=xs,
         modal_load_density=np.repeat(shape(xs).T[None], 3, axis=0),
         outputs=outputs,
+        self_weight_response=self_weight[None, :] / scales[:, None],
         metadata={"young_modulus": E, "density": RHO, "length": SPAN, "width": WIDTH, "thickness": THICKNESS},
     )
 
@@ -53,6 +56,16 @@ def midspan_deflection(force: float, patch_length: float) -> float:
     """Euler-Bernoulli midspan deflection (m) of a simply supported beam, centred patch load."""
     L, c = SPAN, patch_length
     return force / (384 * E * INERTIA) * (8 * L**3 - 4 * L * c**2 + c**3)
+
+
+def self_weight_deflection_and_strain(x: np.ndarray, q: float) -> tuple[np.ndarray, np.ndarray]:
+    """Euler-Bernoulli deflection (m, up) and lower-surface axial strain of the simply supported
+    beam under its weight q (N/m, down): w = -q x (L^3 - 2 L x^2 + x^3) / (24 E I), and
+    eps = (H/2) w'' with E I w'' = q x (L - x) / 2, the sagging moment."""
+    L = SPAN
+    deflection = -q * x * (L**3 - 2 * L * x**2 + x**3) / (24 * E * INERTIA)
+    strain = (THICKNESS / 2) * q * x * (L - x) / (2 * E * INERTIA)
+    return deflection, strain
 
 
 def random_frame(n_modes: int = 8, seed: int = 0, damping_ratio: float = 0.05) -> NewmarkModalROM:

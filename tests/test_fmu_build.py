@@ -27,6 +27,9 @@ def test_build_command_writes_fmu_report_and_rom(tmp_path):
     seconds = report["build_seconds"]
     assert 0 < seconds["fmu"] < seconds["total"]
     assert f"modes: {rom.n_modes}" in result.stdout and "validation: passed" in result.stdout
+    assert "FOM: 1260 DOFs, Lagrange degree 1" in result.stdout
+    assert "gravity 9.81 m/s2 (with the self-weight)" in result.stdout
+    assert set(report["max_relative_error_per_gravity"]) == {"0", "9.81"}
 
 
 def test_build_help_does_not_import_dolfinx():

@@ -35,6 +35,20 @@ def test_mass_position_outside_its_range_is_an_error(synthetic_beam, tmp_path, p
     assert fmu.get(["mass_position"]) == [0.5]  # the value was not taken
 
 
+def test_negative_gravity_is_an_error_and_gravity_is_fixed_after_initialization(synthetic_beam, tmp_path):
+    _rom, path = synthetic_beam
+    fmu = open_fmu(path, tmp_path, start=False)
+    _raises_error(fmu.slave.setReal, [fmu.vr["gravity"]], [-9.81])
+    assert any("gravity = -9.81 is below its minimum 0" in m for m in _errors(fmu))
+    fmu.slave.reset()
+    fmu.slave.setupExperiment(startTime=0.0)
+    fmu.slave.enterInitializationMode()
+    fmu.set(gravity=1.62)  # allowed until initialization ends
+    fmu.slave.exitInitializationMode()
+    _raises_error(fmu.slave.setReal, [fmu.vr["gravity"]], [9.81])
+    assert "it is a fixed parameter and the FMU is initialized" in _errors(fmu)[-1]
+
+
 def test_support_outside_0_to_2_is_an_error(synthetic_beam, tmp_path):
     fmu = open_fmu(synthetic_beam[1], tmp_path)
     _raises_error(fmu.slave.setInteger, [fmu.vr["support"]], [3])

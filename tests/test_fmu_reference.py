@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from fmu_slave import open_fmu
-from synthetic_roms import midspan_deflection
+from synthetic_roms import AREA, RHO, midspan_deflection, self_weight_deflection_and_strain
 
 from fmu_build.rom import GRAVITY, NewmarkState, newmark_step
 
@@ -77,14 +77,47 @@ def test_beam_response_is_linear_in_the_mass_and_inverse_in_young_modulus(beam):
     names = [c.name for c in rom.outputs]
     E0 = fmu.slave.getReal([fmu.vr["young_modulus"]])[0]
     fmu.set(support=0, mass_position=0.45, mass=2.5, young_modulus=2 * E0)
-    assert_matches([fmu.get(names)], [rom.response(0, 0.45) * 2.5 / 2])
+    patch, self_weight = rom.response(0, 0.45, mass=1.0, gravity=0.0), rom.response(0, 0.45, mass=0.0)
+    assert_matches([fmu.get(names)], [(2.5 * patch + self_weight) / 2])
+
+
+@pytest.mark.parametrize("gravity", [0.0, GRAVITY, 3.71])
+def test_beam_response_is_the_patch_plus_gravity_times_the_self_weight(request, tmp_path, gravity):
+    rom, path = request.getfixturevalue("beam_rom"), request.getfixturevalue("beam_fmu")
+    names = [c.name for c in rom.outputs]
+    fmu = open_fmu(path, tmp_path, gravity=gravity)
+    for support, x in [(0, 0.95), (1, 0.35), (2, 0.05)]:
+        fmu.set(support=support, mass_position=x)
+        patch = rom.response(support, x, gravity=0.0)
+        assert_matches([fmu.get(names)], [patch + gravity * rom.self_weight_response[support]])
+
+
+def test_project_beam_at_zero_gravity_computes_exactly_what_a_weightless_beam_does(beam_fmu, beam_rom, tmp_path):
+    """gravity = 0 gives bit for bit the patch-only outputs: an FMU of the same ROM without self-weight data."""
+    from dataclasses import replace
+
+    from fmu_build.package import build_fmu
+
+    weightless = replace(beam_rom, self_weight_response=np.zeros_like(beam_rom.self_weight_response))
+    patch_only = open_fmu(build_fmu(weightless, "pinball_beam", tmp_path / "weightless"), tmp_path / "a")
+    switched_off = open_fmu(beam_fmu, tmp_path / "b", gravity=0.0)
+    names = [c.name for c in beam_rom.outputs]
+    for support in range(3):
+        for x in np.linspace(0.05, 0.95, 13):
+            for fmu in (patch_only, switched_off):
+                fmu.set(support=support, mass_position=x)
+            a, b = np.array(patch_only.get(names)), np.array(switched_off.get(names))
+            assert np.array_equal(a.view(np.uint64), b.view(np.uint64)), (support, x)
 
 
 def test_synthetic_beam_midspan_deflection_matches_euler_bernoulli(synthetic_beam, tmp_path):
     rom, path = synthetic_beam
-    fmu = open_fmu(path, tmp_path, support=0, mass_position=0.5)
-    deflection = fmu.get(["displacement_2"])[0]  # sensor at x = 0.5 m
-    assert deflection == pytest.approx(midspan_deflection(rom.mass * GRAVITY, rom.patch_length), rel=1e-4)
+    patch = midspan_deflection(rom.mass * GRAVITY, rom.patch_length)
+    self_weight, _ = self_weight_deflection_and_strain(np.array([0.5]), RHO * AREA * GRAVITY)
+    fmu = open_fmu(path, tmp_path / "weightless", support=0, mass_position=0.5, gravity=0.0)
+    assert fmu.get(["displacement_2"])[0] == pytest.approx(patch, rel=1e-4)  # sensor at x = 0.5 m
+    fmu = open_fmu(path, tmp_path / "weighing", support=0, mass_position=0.5)  # default gravity 9.81 m/s^2
+    assert fmu.get(["displacement_2"])[0] == pytest.approx(patch + self_weight[0], rel=1e-4)
 
 
 def _reference_run(rom, schedule):

@@ -67,6 +67,11 @@ def test_beam_variables_match_the_rom(beam_fmu, beam_rom):
     for k, name in enumerate(beam_rom.supports):
         assert f"{k} {name}" in support.description
     assert variables["mass"].unit == "kg" and float(variables["mass"].start) == beam_rom.mass
+    gravity = variables["gravity"]
+    assert (gravity.causality, gravity.variability, gravity.unit) == ("parameter", "fixed", "m/s2")
+    assert (float(gravity.start), float(gravity.min)) == (9.81, 0.0) and gravity.max is None
+    assert "self-weight" in gravity.description
+    assert variables["load_gravity"].variability == "constant"  # the patch's mass-to-force factor
     outputs = [v for v in md.modelVariables if v.causality == "output"]
     assert [(v.name, v.unit, v.description) for v in outputs] == [
         (c.name, c.unit, c.description) for c in beam_rom.outputs

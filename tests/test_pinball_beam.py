@@ -3,10 +3,13 @@
 Euler-Bernoulli references (E = 70 GPa, I = W H^3 / 12, cantilever clamped at x = 0):
 first bending frequency f1 = 1.8751^2 / (2 pi) sqrt(E I / (rho A L^4)) = 8.225 Hz; static
 deflection and bottom-fibre strain under a uniform patch load from integrating the point
-load influence functions. The paper's default mesh (20 x 4 x 3 trilinear hexahedra, 1260
-DOFs) is strongly shear-locked: its cantilever tip deflection is about 0.095 of the beam
-value and its first frequency about 3.2 times the beam value (docs/fmu_build.md has the
-convergence table). The tests check the bounds and the convergence, not the locked values.
+load influence functions; under the self-weight q = rho g A, w(x) = -q x^2 (6 L^2 - 4 L x
++ x^2) / (24 E I) (tip: -q L^4 / (8 E I)) and the bottom strain -q (L - x)^2 H / (4 E I).
+The paper's default mesh (20 x 4 x 3 trilinear hexahedra, 1260 DOFs) is strongly
+shear-locked: its cantilever tip deflection is about 0.095 of the beam value and its first
+frequency about 3.2 times the beam value (docs/fmu_build.md has the convergence table).
+The patch-load tests check the bounds and the convergence; the self-weight tests check
+degree 2 against beam theory and the default mesh's locking ratio.
 """
 
 from __future__ import annotations
@@ -21,6 +24,8 @@ from fmu_build.rom import GRAVITY
 E, RHO, L, W, H = 70e9, 2700.0, 1.0, 0.04, 0.01
 INERTIA = W * H**3 / 12  # m^4, bending about the width axis
 FORCE = 1.0 * GRAVITY  # N, the 1 kg mass
+SELF_WEIGHT = RHO * GRAVITY * W * H  # N/m, q of the beam's own weight
+SENSORS = (0.25, 0.5, 0.75)  # m
 
 
 def eb_first_frequency() -> float:
@@ -52,7 +57,7 @@ def quadratic_beam() -> BeamFOM:
 
 
 def tip_deflection(fom: BeamFOM) -> float:
-    u = fom.displacements("left_clamped", [0.95])
+    u = fom.displacements("left_clamped", [0.95], gravity=0.0)
     return float((point_rows(fom.V, [[L, W / 2, H / 2]], [2]) @ u)[0, 0])
 
 
@@ -126,13 +131,13 @@ def test_linear_refinement_reduces_the_locking():
 
 def test_strain_sensors_read_the_bending_moment(quadratic_beam):
     # statically determinate cantilever: bottom strain = -M c / (E I) away from load and clamp
-    strain = quadratic_beam.sensor_response("left_clamped", [0.95])[0, 3:]
+    strain = quadratic_beam.sensor_response("left_clamped", [0.95], gravity=0.0)[0, 3:]
     expected = [eb_cantilever_bottom_strain(x, (0.9, 1.0)) for x in (0.25, 0.5, 0.75)]
     assert np.allclose(strain, expected, rtol=5e-3)
 
 
 def test_displacement_sensors_read_upward_deflection(quadratic_beam):
-    displacement = quadratic_beam.sensor_response("left_clamped", [0.95])[0, :3]
+    displacement = quadratic_beam.sensor_response("left_clamped", [0.95], gravity=0.0)[0, :3]
     expected = [eb_cantilever_deflection(x, (0.9, 1.0)) for x in (0.25, 0.5, 0.75)]
     assert np.all(displacement < 0)
     assert np.allclose(displacement, expected, rtol=0.03)
@@ -140,7 +145,8 @@ def test_displacement_sensors_read_upward_deflection(quadratic_beam):
 
 def test_supports_mirror_each_other(paper_beam):
     # the mesh is symmetric about x = L/2: mirroring the load position swaps the
-    # sensors at 0.25 and 0.75 and exchanges left and right clamping
+    # sensors at 0.25 and 0.75 and exchanges left and right clamping (the self-weight,
+    # included here, is symmetric itself)
     positions = np.array([0.05, 0.25, 0.3141])
     mirror = [2, 1, 0, 5, 4, 3]
     left = paper_beam.sensor_response("left_clamped", positions)
@@ -166,6 +172,78 @@ def test_clamping_removes_the_end_face_dofs(paper_beam):
         "right_clamped": 3 * nodes_per_face,
     }
     # a cantilever's free part carries no moment: sensors beyond the load read no strain
-    strain = paper_beam.sensor_response("left_clamped", [0.05])[0, 3:]
-    loaded = paper_beam.sensor_response("left_clamped", [0.95])[0, 3:]
+    strain = paper_beam.sensor_response("left_clamped", [0.05], gravity=0.0)[0, 3:]
+    loaded = paper_beam.sensor_response("left_clamped", [0.95], gravity=0.0)[0, 3:]
     assert np.abs(strain).max() < 1e-4 * np.abs(loaded).max()
+
+
+# --- self-weight ------------------------------------------------------------------------
+
+
+def test_self_weight_is_the_beams_weight_at_its_centroid(paper_beam):
+    # the consistent body force reproduces the resultant rho g V and its first moment exactly
+    w = paper_beam.self_weight_load.reshape(-1, 3)
+    x = paper_beam.V.tabulate_dof_coordinates()[:, 0]
+    assert np.allclose(w[:, :2], 0.0)
+    assert w[:, 2].sum() == pytest.approx(-RHO * L * W * H, rel=1e-12)  # N per m/s^2
+    assert (x * w[:, 2]).sum() / w[:, 2].sum() == pytest.approx(L / 2, rel=1e-12)
+
+
+def eb_self_weight_cantilever(x) -> tuple[np.ndarray, np.ndarray]:
+    """Deflection (m, up) and bottom-fibre strain at x of a cantilever clamped at 0 under q = rho g A."""
+    x = np.asarray(x, dtype=float)
+    deflection = -SELF_WEIGHT * x**2 * (6 * L**2 - 4 * L * x + x**2) / (24 * E * INERTIA)
+    strain = -SELF_WEIGHT * (L - x) ** 2 / 2 * (H / 2) / (E * INERTIA)
+    return deflection, strain
+
+
+def self_weight_tip_deflection(fom: BeamFOM) -> float:
+    u = fom.solve("left_clamped", GRAVITY * fom.self_weight_load)
+    return float((point_rows(fom.V, [[L, W / 2, H / 2]], [2]) @ u)[0])
+
+
+def test_degree_two_self_weight_deflection_and_strain_match_beam_theory(quadratic_beam):
+    # w_tip = q L^4 / (8 E I); the 3D clamp restraint leaves ~1-3 % near the clamp
+    assert self_weight_tip_deflection(quadratic_beam) / (-SELF_WEIGHT * L**4 / (8 * E * INERTIA)) == pytest.approx(
+        1.0, abs=0.02
+    )
+    response = GRAVITY * quadratic_beam.self_weight_response("left_clamped")
+    deflection, strain = eb_self_weight_cantilever(SENSORS)
+    assert np.allclose(response[:3], deflection, rtol=0.03)
+    assert np.allclose(response[3:], strain, rtol=0.01)  # the moment is statically determinate
+
+
+def test_default_mesh_self_weight_shows_its_known_locking_ratio(paper_beam):
+    # docs/fmu_build.md: the 20 x 4 x 3 trilinear mesh deflects 0.0955 of beam theory under
+    # the patch load; the locking does not depend on the load, so the self-weight shows it too
+    ratio = self_weight_tip_deflection(paper_beam) / (-SELF_WEIGHT * L**4 / (8 * E * INERTIA))
+    assert ratio == pytest.approx(0.0955, abs=0.001)
+
+
+def test_patch_and_self_weight_superpose_to_one_solve_with_both_loads(paper_beam):
+    # one solve with both loads (an independently assembled traction + body force) against
+    # the separate responses: the model is linear, and the two loads are the ones assembled
+    import dolfinx.mesh
+    import ufl
+
+    from fmu_build.fem import assemble_vector
+
+    mesh = paper_beam.mesh
+    facets = dolfinx.mesh.locate_entities_boundary(
+        mesh, 2, lambda x: np.isclose(x[2], H) & (x[0] >= 0.4 - 1e-9) & (x[0] <= 0.5 + 1e-9)
+    )
+    ds = ufl.Measure("ds", domain=mesh, subdomain_data=dolfinx.mesh.meshtags(mesh, 2, facets, np.ones_like(facets)))
+    v = ufl.TestFunction(paper_beam.V)
+    both = (
+        ufl.inner(ufl.as_vector((0.0, 0.0, -FORCE / (0.1 * W))), v) * ds(1)
+        + ufl.inner(ufl.as_vector((0.0, 0.0, -RHO * GRAVITY)), v) * ufl.dx
+    )
+    load = assemble_vector(both)
+    for support in SUPPORTS:
+        one_solve = paper_beam.sensor_rows @ paper_beam.solve(support, load)
+        patch = paper_beam.sensor_response(support, [0.45], gravity=0.0)[0]
+        self_weight = GRAVITY * paper_beam.self_weight_response(support)
+        scale = np.repeat([np.abs(one_solve[:3]).max(), np.abs(one_solve[3:]).max()], 3)
+        assert np.abs(self_weight[:3]).max() > 0.05 * scale[0]  # not a vacuous sum: both loads count
+        assert np.allclose(patch + self_weight, one_solve, rtol=0, atol=1e-9 * scale)
+        assert np.allclose(paper_beam.sensor_response(support, [0.45])[0], one_solve, rtol=0, atol=1e-9 * scale)

@@ -29,12 +29,12 @@ def beam():
     return pinball_beam.BeamFOM(options), rom, report
 
 
-def beam_errors(rom: StaticModalROM, fom, positions, signal_floor=0.01) -> np.ndarray:
-    """max over supports of the report's error measure, per position and quantity."""
+def beam_errors(rom: StaticModalROM, fom, positions, signal_floor=0.01, gravity=GRAVITY) -> np.ndarray:
+    """max over supports of the report's error measure, per position and quantity, at ``gravity`` (m/s^2)."""
     worst = np.zeros((len(positions), 2))
     for s, support in enumerate(pinball_beam.SUPPORTS):
-        fom_out = fom.sensor_response(support, positions)
-        rom_out = np.stack([rom.response(s, x) for x in positions])
+        fom_out = fom.sensor_response(support, positions, gravity=gravity)
+        rom_out = np.stack([rom.response(s, x, gravity=gravity) for x in positions])
         for q, block in enumerate((slice(0, 3), slice(3, 6))):
             norms = np.linalg.norm(fom_out[:, block], axis=1)
             reference = np.maximum(norms, signal_floor * norms.max())
@@ -60,16 +60,29 @@ def test_beam_modes_are_mass_normalised_eigenvectors(beam):
 def test_beam_rom_meets_the_tolerance_in_its_report(beam):
     _, rom, report = beam
     assert report["passed"]
-    assert len(report["cases"]) == 3 * 30 * 2  # supports x (10 grid + 20 random) x quantities
+    # supports x (10 grid + 20 random) x quantities x gravities (0 and 9.81 m/s^2)
+    assert len(report["cases"]) == 3 * 30 * 2 * 2
+    assert {c["gravity_m_s2"] for c in report["cases"]} == {0.0, GRAVITY}
     assert max(c["relative_error"] for c in report["cases"]) <= 0.005
-    assert sum(not c["on_grid"] for c in report["cases"]) == 3 * 20 * 2
+    assert sum(not c["on_grid"] for c in report["cases"]) == 3 * 20 * 2 * 2
     assert report["modes"] == rom.n_modes and rom.supports == pinball_beam.SUPPORTS
 
 
-def test_beam_rom_holds_at_positions_it_was_not_selected_on(beam):
+@pytest.mark.parametrize("gravity", [0.0, GRAVITY, 1.62])
+def test_beam_rom_holds_at_positions_it_was_not_selected_on(beam, gravity):
+    # with the self-weight the FOM solves both loads at once; the ROM adds its stored
+    # self-weight response to the modal patch response
     fom, rom, _ = beam
     positions = np.random.default_rng(7).uniform(0.05, 0.95, 25)
-    assert beam_errors(rom, fom, positions).max() <= 0.005
+    assert beam_errors(rom, fom, positions, gravity=gravity).max() <= 0.005
+
+
+def test_beam_rom_self_weight_response_is_the_foms_exactly(beam):
+    # stored, not reduced: no mode truncation error on the self-weight
+    fom, rom, _ = beam
+    for s, support in enumerate(pinball_beam.SUPPORTS):
+        fom_self_weight = fom.sensor_response(support, [0.5]) - fom.sensor_response(support, [0.5], gravity=0.0)
+        np.testing.assert_allclose(GRAVITY * rom.self_weight_response[s], fom_self_weight[0], rtol=1e-9)
 
 
 def test_beam_mode_count_is_the_smallest_that_passes(beam):
@@ -82,9 +95,12 @@ def test_beam_mode_count_is_the_smallest_that_passes(beam):
         load_breakpoints=rom.load_breakpoints,
         modal_load_density=rom.modal_load_density[:, : n - 1],
         outputs=rom.outputs,
+        self_weight_response=rom.self_weight_response,
     )
     grid, random = beam_positions(fom.options)
-    assert beam_errors(shorter, fom, np.concatenate([grid, random])).max() > 0.005
+    positions = np.concatenate([grid, random])
+    # the selection holds at both gravities of the validation: one of them fails with a mode fewer
+    assert max(beam_errors(shorter, fom, positions, gravity=g).max() for g in (0.0, GRAVITY)) > 0.005
 
 
 def test_beam_rom_static_response_is_the_modal_sum(beam):
@@ -95,7 +111,7 @@ def test_beam_rom_static_response_is_the_modal_sum(beam):
     s = pinball_beam.SUPPORTS.index("right_clamped")
     omega2, modes = fom.modes("right_clamped", rom.n_modes)
     for x in (0.123, 0.5, 0.876):
-        f = fom.load_vectors([x])[:, 0]
+        f = fom.load_vectors([x])[:, 0]  # the patch load alone
         expected = (fom.sensor_rows @ modes) * ((modes.T @ f) / omega2)[None, :]
         actual = rom.output_matrix[s] * (rom.modal_load(s, x) / rom.omega2[s])[None, :]
         scale = np.abs(expected).max(axis=1, keepdims=True)

@@ -1,12 +1,16 @@
-/* Static modal kernel: a linear structure under a uniformly distributed patch load.
+/* Static modal kernel: a linear structure under its own weight and a uniformly
+ * distributed patch load.
  *
  * Reproduces StaticModalROM.response (fmu_build/rom.py): the modal load is the exact
  * integral of the piecewise-linear modal load density over the patch,
- *     P_i = (F / L) * (A_i(x + L/2) - A_i(x - L/2)),  F = mass * gravity,
- * with A_i the antiderivative, q_i = P_i / omega2_i, and the sensors read y = Y q. A
- * static response scales as 1/E: with a Young's modulus E other than the ROM's E_0 the
- * outputs are multiplied by E_0 / E. The response has no time dependence; doStep only
- * advances time. */
+ *     P_i = (F / L) * (A_i(x + L/2) - A_i(x - L/2)),  F = mass * load_gravity,
+ * with A_i the antiderivative, q_i = P_i / omega2_i, and the sensors read
+ *     y = Y q + gravity * y_w,
+ * y_w the self-weight's sensor response of the support, stored per m/s^2 (exact: no
+ * modes). With gravity = 0 the self-weight term is skipped, so the outputs are exactly the
+ * patch's. A static response scales as 1/E: with a Young's modulus E other than the ROM's
+ * E_0 the outputs are multiplied by E_0 / E. The response has no time dependence; doStep
+ * only advances time. */
 #include "static_modal.h"
 
 static const cm_static_modal *data_of(const cm_instance *instance) {
@@ -72,8 +76,9 @@ static fmi2Status refresh(cm_instance *instance) {
     const int n = model->n_modes, m = model->n_outputs, K = model->n_breakpoints;
     const int support = instance->integers[model->slot_support];
     const double position = instance->reals[model->slot_mass_position];
-    const double force = instance->reals[model->slot_mass] * model->gravity;
+    const double force = instance->reals[model->slot_mass] * model->load_gravity;
     const double young_modulus = instance->reals[model->slot_young_modulus];
+    const double gravity = instance->reals[model->slot_gravity];
     const double half = model->patch_length / 2;
     double *modal_load = instance->workspace + (size_t)model->n_supports * n * K;
     int i, j;
@@ -81,6 +86,7 @@ static fmi2Status refresh(cm_instance *instance) {
     if (support < 0 || support >= model->n_supports)
         return cm_fail(instance, "support %d is not one of 0..%d", support, model->n_supports - 1);
     if (!(young_modulus > 0.0)) return cm_fail(instance, "young_modulus %g Pa must be positive", young_modulus);
+    if (!(gravity >= 0.0)) return cm_fail(instance, "gravity %g m/s^2 must not be negative", gravity);
     for (i = 0; i < n; i++) {
         size_t row = (size_t)support * n + i;
         const double *ys = model->modal_load_density + row * K;
@@ -93,6 +99,7 @@ static fmi2Status refresh(cm_instance *instance) {
         const double *y_row = model->output_matrix + ((size_t)support * m + j) * n;
         double y = 0.0;
         for (i = 0; i < n; i++) y += y_row[i] * modal_load[i];
+        if (gravity != 0.0) y += gravity * model->self_weight_response[(size_t)support * m + j];
         instance->reals[model->slot_first_output + j] = y * (model->reference_young_modulus / young_modulus);
     }
     return fmi2OK;
