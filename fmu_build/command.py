@@ -1,4 +1,4 @@
-"""`cogmech build beam|frame [--out DIR]`: DOLFINx model -> modal ROM -> FMI 2.0 CS FMU.
+"""`cogmech build beam|frame [--out DIR] [--degree 1|2]`: DOLFINx model -> modal ROM -> FMI 2.0 CS FMU.
 
 Writes, in DIR (default build/fmus):
     <name>.fmu              the FMU
@@ -41,17 +41,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", type=Path, default=DEFAULT_OUT, metavar="DIR", help=f"output directory (default: {DEFAULT_OUT})"
     )
+    parser.add_argument(
+        "--degree",
+        type=int,
+        choices=(1, 2),
+        default=1,
+        help="Lagrange degree of the full-order model's displacement field (default: 1, the paper's linear "
+        "elements; 2 removes their shear locking, at about 6 times the DOFs)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
-    paths = build(args.structure, args.out)
+    paths = build(args.structure, args.out, args.degree)
     report = json.loads(paths["validation"].read_text())
     print(summary(args.structure, report, paths["fmu"]))
     return 0 if report.get("passed", False) else 1
 
 
-def build(structure: str, out_dir: str | Path) -> dict[str, Path]:
-    """Build one structure's FMU, validation report and ROM file in ``out_dir``; return their paths."""
+def build(structure: str, out_dir: str | Path, degree: int = 1) -> dict[str, Path]:
+    """Build one structure's FMU, validation report and ROM file in ``out_dir``; return their paths.
+
+    ``degree`` is the Lagrange degree of the full-order model (1 or 2).
+    """
     import importlib
 
     from fmu_build.atomic_file import atomic_path
@@ -65,7 +76,7 @@ def build(structure: str, out_dir: str | Path) -> dict[str, Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     module = importlib.import_module(module_name)
-    rom, report = module.build_rom(getattr(module, options_name)())
+    rom, report = module.build_rom(getattr(module, options_name)(degree=degree))
     rom = replace(rom, metadata={**rom.metadata, **documented_constants(structure, report)})
     rom_done = time.perf_counter()
     fmu = build_fmu(rom, identifier, out_dir, description)

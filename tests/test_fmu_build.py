@@ -32,7 +32,7 @@ def test_build_command_writes_fmu_report_and_rom(tmp_path):
     assert set(report["max_relative_error_per_gravity"]) == {"0", "9.81"}
 
 
-def test_build_help_does_not_import_dolfinx():
+def test_build_help_does_not_import_dolfinx_and_offers_the_element_degree():
     code = (
         "import sys; from cosim.cli import main\n"
         "try:\n    main(['build', '--help'])\nexcept SystemExit:\n    pass\n"
@@ -40,3 +40,4 @@ def test_build_help_does_not_import_dolfinx():
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
+    assert "--degree {1,2}" in result.stdout
