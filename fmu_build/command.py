@@ -1,4 +1,4 @@
-"""`cogmech build beam|frame [--out DIR]`: DOLFINx model -> modal ROM -> FMI 2.0 CS FMU.
+"""`cogmech build beam|frame [--out DIR] [--degree 1|2]`: DOLFINx model -> modal ROM -> FMI 2.0 CS FMU.
 
 Writes, in DIR (default build/fmus):
     <name>.fmu              the FMU
@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -19,15 +18,17 @@ from pathlib import Path
 DEFAULT_OUT = Path("build") / "fmus"
 
 STRUCTURES = {
-    # structure: (module with build_rom, model identifier, model description)
+    # structure: (module with build_rom, its options class, model identifier, model description)
     "beam": (
         "fmu_build.pinball_beam",
+        "BeamOptions",
         "pinball_beam",
-        "Pinball beam: static modal ROM of an aluminium beam (1 x 0.04 x 0.01 m) under a movable "
-        "patch mass, three support conditions (cogmech, Torzoni et al.)",
+        "Pinball beam: static modal ROM of an aluminium beam (1 x 0.04 x 0.01 m) under its own weight and "
+        "a movable patch mass, three support conditions (cogmech, Torzoni et al.)",
     ),
     "frame": (
         "fmu_build.portal_frame",
+        "FrameOptions",
         "portal_frame",
         "Portal frame: Newmark modal ROM of an aluminium frame (1 x 1 m, 0.04 x 0.04 m members) with "
         "column and beam stiffness multipliers under three harmonic patch loads (cogmech, Torzoni et al.)",
@@ -40,38 +41,49 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", type=Path, default=DEFAULT_OUT, metavar="DIR", help=f"output directory (default: {DEFAULT_OUT})"
     )
+    parser.add_argument(
+        "--degree",
+        type=int,
+        choices=(1, 2),
+        default=1,
+        help="Lagrange degree of the full-order model's displacement field (default: 1, the paper's linear "
+        "elements; 2 removes their shear locking, at about 6 times the DOFs)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
-    paths = build(args.structure, args.out)
+    paths = build(args.structure, args.out, args.degree)
     report = json.loads(paths["validation"].read_text())
     print(summary(args.structure, report, paths["fmu"]))
     return 0 if report.get("passed", False) else 1
 
 
-def build(structure: str, out_dir: str | Path) -> dict[str, Path]:
-    """Build one structure's FMU, validation report and ROM file in ``out_dir``; return their paths."""
+def build(structure: str, out_dir: str | Path, degree: int = 1) -> dict[str, Path]:
+    """Build one structure's FMU, validation report and ROM file in ``out_dir``; return their paths.
+
+    ``degree`` is the Lagrange degree of the full-order model (1 or 2).
+    """
     import importlib
 
+    from fmu_build.atomic_file import atomic_path
     from fmu_build.codegen import generate_model_data
     from fmu_build.package import build_fmu
 
     if structure not in STRUCTURES:
         raise ValueError(f"unknown structure {structure!r}; expected one of {sorted(STRUCTURES)}")
-    module_name, identifier, description = STRUCTURES[structure]
+    module_name, options_name, identifier, description = STRUCTURES[structure]
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
-    rom, report = importlib.import_module(module_name).build_rom()
+    module = importlib.import_module(module_name)
+    rom, report = module.build_rom(getattr(module, options_name)(degree=degree))
     rom = replace(rom, metadata={**rom.metadata, **documented_constants(structure, report)})
     rom_done = time.perf_counter()
     fmu = build_fmu(rom, identifier, out_dir, description)
     done = time.perf_counter()
-    # written next to their final names and renamed into place: readers never see half a file
     rom_path = out_dir / f"{identifier}.rom.npz"
-    partial_rom = out_dir / f".{identifier}.rom.{os.getpid()}.partial.npz"
-    rom.save(partial_rom)
-    os.replace(partial_rom, rom_path)
+    with atomic_path(rom_path) as partial:
+        rom.save(partial)
     report = {
         **report,
         "model_identifier": identifier,
@@ -80,9 +92,8 @@ def build(structure: str, out_dir: str | Path) -> dict[str, Path]:
         "build_seconds": {"rom": rom_done - started, "fmu": done - rom_done, "total": done - started},
     }
     validation = out_dir / f"{identifier}.validation.json"
-    partial_validation = out_dir / f".{identifier}.validation.{os.getpid()}.partial.json"
-    partial_validation.write_text(json.dumps(report, indent=2))
-    os.replace(partial_validation, validation)
+    with atomic_path(validation) as partial:
+        partial.write_text(json.dumps(report, indent=2))
     return {"fmu": fmu, "validation": validation, "rom": rom_path}
 
 
@@ -106,18 +117,25 @@ def documented_constants(structure: str, report: dict) -> dict[str, float]:
 
 
 def summary(structure: str, report: dict, fmu: Path) -> str:
-    errors = report.get("max_relative_error")
-    if isinstance(errors, dict):
-        error_text = ", ".join(f"{k} {v:.2e}" for k, v in errors.items())
-    else:
-        error_text = f"{errors:.2e}" if isinstance(errors, (int, float)) else "n/a"
     seconds = report["build_seconds"]
-    return "\n".join(
-        [
-            f"{structure}: {fmu}",
-            f"  modes: {report['n_modes']}",
-            f"  max relative ROM-vs-FOM error: {error_text} (tolerance {report.get('tolerance', 'n/a')})",
-            f"  validation: {'passed' if report.get('passed') else 'FAILED'}",
-            f"  build time: {seconds['total']:.1f} s (ROM {seconds['rom']:.1f} s, FMU {seconds['fmu']:.1f} s)",
-        ]
-    )
+    lines = [
+        f"{structure}: {fmu}",
+        f"  FOM: {report.get('dofs', 'n/a')} DOFs, {report.get('element', 'n/a')}",
+        f"  modes: {report['n_modes']}",
+        f"  max relative ROM-vs-FOM error: {_errors_text(report.get('max_relative_error'))} "
+        f"(tolerance {report.get('tolerance', 'n/a')})",
+    ]
+    for gravity, errors in report.get("max_relative_error_per_gravity", {}).items():
+        case = "patch load alone" if float(gravity) == 0 else "with the self-weight"
+        lines.append(f"    gravity {gravity} m/s2 ({case}): {_errors_text(errors)}")
+    lines += [
+        f"  validation: {'passed' if report.get('passed') else 'FAILED'}",
+        f"  build time: {seconds['total']:.1f} s (ROM {seconds['rom']:.1f} s, FMU {seconds['fmu']:.1f} s)",
+    ]
+    return "\n".join(lines)
+
+
+def _errors_text(errors) -> str:
+    if isinstance(errors, dict):
+        return ", ".join(f"{k} {v:.2e}" for k, v in errors.items())
+    return f"{errors:.2e}" if isinstance(errors, (int, float)) else "n/a"

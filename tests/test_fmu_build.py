@@ -27,9 +27,12 @@ def test_build_command_writes_fmu_report_and_rom(tmp_path):
     seconds = report["build_seconds"]
     assert 0 < seconds["fmu"] < seconds["total"]
     assert f"modes: {rom.n_modes}" in result.stdout and "validation: passed" in result.stdout
+    assert "FOM: 1260 DOFs, Lagrange degree 1" in result.stdout
+    assert "gravity 9.81 m/s2 (with the self-weight)" in result.stdout
+    assert set(report["max_relative_error_per_gravity"]) == {"0", "9.81"}
 
 
-def test_build_help_does_not_import_dolfinx():
+def test_build_help_does_not_import_dolfinx_and_offers_the_element_degree():
     code = (
         "import sys; from cosim.cli import main\n"
         "try:\n    main(['build', '--help'])\nexcept SystemExit:\n    pass\n"
@@ -37,3 +40,4 @@ def test_build_help_does_not_import_dolfinx():
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
+    assert "--degree {1,2}" in result.stdout

@@ -1,26 +1,41 @@
-/* Static modal kernel: a linear structure under a uniformly distributed patch load.
+/* Static modal kernel: a linear structure under its own weight and a uniformly
+ * distributed patch load.
  *
  * Reproduces StaticModalROM.response (fmu_build/rom.py): the modal load is the exact
  * integral of the piecewise-linear modal load density over the patch,
- *     P_i = (F / L) * (A_i(x + L/2) - A_i(x - L/2)),  F = mass * gravity,
- * with A_i the antiderivative, q_i = P_i / omega2_i, and the sensors read y = Y q. A
- * static response scales as 1/E: with a Young's modulus E other than the ROM's E_0 the
- * outputs are multiplied by E_0 / E. The response has no time dependence; doStep only
- * advances time. */
-#include "cogmech_model.h"
+ *     P_i = (F / L) * (A_i(x + L/2) - A_i(x - L/2)),  F = mass * load_gravity,
+ * with A_i the antiderivative, q_i = P_i / omega2_i, and the sensors read
+ *     y = Y q + gravity * y_w,
+ * y_w the self-weight's sensor response of the support, stored per m/s^2 (exact: no
+ * modes). With gravity = 0 the self-weight term is skipped, so the outputs are exactly the
+ * patch's. A static response scales as 1/E: with a Young's modulus E other than the ROM's
+ * E_0 the outputs are multiplied by E_0 / E. The response has no time dependence; doStep
+ * only advances time. */
+#include "static_modal.h"
 
-size_t cm_static_modal_state_length(const cm_static_modal *model) {
-    (void)model;
+static const cm_static_modal *data_of(const cm_instance *instance) {
+    return (const cm_static_modal *)instance->model->kernel_data;
+}
+
+static size_t state_length(const void *data) {
+    (void)data;
     return 0; /* the outputs are a function of the inputs alone */
 }
 
-size_t cm_static_modal_workspace_length(const cm_static_modal *model) {
+static size_t workspace_length(const void *data) {
+    const cm_static_modal *model = (const cm_static_modal *)data;
     /* cumulative trapezoid integrals of the density, (S, n, K), then the modal load (n) */
     return (size_t)model->n_supports * model->n_modes * model->n_breakpoints + model->n_modes;
 }
 
-void cm_static_modal_prepare(cm_instance *instance) {
-    const cm_static_modal *model = instance->model->static_modal;
+static size_t pivot_length(const void *data) {
+    (void)data;
+    return 0; /* no linear system is solved at run time */
+}
+
+/* The cumulative integrals of every modal load density at its breakpoints. */
+static void prepare(cm_instance *instance) {
+    const cm_static_modal *model = data_of(instance);
     const int K = model->n_breakpoints, rows = model->n_supports * model->n_modes;
     const double *xs = model->load_breakpoints;
     int row, k;
@@ -52,13 +67,18 @@ static double antiderivative(const double *xs, const double *ys, const double *c
     return cumulative[k] + ys[k] * s + 0.5 * slope * s * s;
 }
 
-fmi2Status cm_static_modal_refresh(cm_instance *instance) {
-    const cm_static_modal *model = instance->model->static_modal;
+static void reset(cm_instance *instance) {
+    (void)instance; /* nothing depends on the previous values */
+}
+
+static fmi2Status refresh(cm_instance *instance) {
+    const cm_static_modal *model = data_of(instance);
     const int n = model->n_modes, m = model->n_outputs, K = model->n_breakpoints;
     const int support = instance->integers[model->slot_support];
     const double position = instance->reals[model->slot_mass_position];
-    const double force = instance->reals[model->slot_mass] * model->gravity;
+    const double force = instance->reals[model->slot_mass] * model->load_gravity;
     const double young_modulus = instance->reals[model->slot_young_modulus];
+    const double gravity = instance->reals[model->slot_gravity];
     const double half = model->patch_length / 2;
     double *modal_load = instance->workspace + (size_t)model->n_supports * n * K;
     int i, j;
@@ -66,6 +86,7 @@ fmi2Status cm_static_modal_refresh(cm_instance *instance) {
     if (support < 0 || support >= model->n_supports)
         return cm_fail(instance, "support %d is not one of 0..%d", support, model->n_supports - 1);
     if (!(young_modulus > 0.0)) return cm_fail(instance, "young_modulus %g Pa must be positive", young_modulus);
+    if (!(gravity >= 0.0)) return cm_fail(instance, "gravity %g m/s^2 must not be negative", gravity);
     for (i = 0; i < n; i++) {
         size_t row = (size_t)support * n + i;
         const double *ys = model->modal_load_density + row * K;
@@ -78,12 +99,17 @@ fmi2Status cm_static_modal_refresh(cm_instance *instance) {
         const double *y_row = model->output_matrix + ((size_t)support * m + j) * n;
         double y = 0.0;
         for (i = 0; i < n; i++) y += y_row[i] * modal_load[i];
+        if (gravity != 0.0) y += gravity * model->self_weight_response[(size_t)support * m + j];
         instance->reals[model->slot_first_output + j] = y * (model->reference_young_modulus / young_modulus);
     }
     return fmi2OK;
 }
 
-fmi2Status cm_static_modal_do_step(cm_instance *instance, double step) {
+static fmi2Status do_step(cm_instance *instance, double step) {
     instance->header->time += step;
-    return cm_static_modal_refresh(instance);
+    return refresh(instance);
 }
+
+const cm_kernel cm_static_modal_kernel = {.state_length = state_length, .workspace_length = workspace_length,
+                                          .pivot_length = pivot_length, .prepare = prepare, .reset = reset,
+                                          .refresh = refresh, .do_step = do_step};
