@@ -199,4 +199,5 @@ def test_a_policy_returning_impossible_actions_is_stopped_with_a_clear_error(tmp
     path = tank(tmp_path, drain_tank_fmu, "")
     with pytest.raises(ValueError, match="expected integer level indices of shape|outside 0..n_levels-1"):
         run_experiment(path, [0], out=tmp_path / "run", policy_factory=lambda n, spec, s: Broken(spec, s))
-    assert read_summary(tmp_path / "run")["status"] == "interrupted"
+    summary = read_summary(tmp_path / "run")
+    assert summary["status"] == "error" and summary["error"].startswith("ValueError: policy")

@@ -3,12 +3,19 @@
 Each subcommand module has ``add_arguments(parser)`` and ``run(args) -> int``. The
 ``build`` subcommand lives in ``fmu_build`` (the exporter); importing it here, at the
 application's edge, keeps ``cosim``'s library code free of ``fmu_build``.
+
+A command reports what a user got wrong in one line (exit status 2). Anything else that
+escapes it is a bug: one line names it and where its traceback was written (exit 70).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import sys
+import tempfile
+import traceback
+from pathlib import Path
 
 SUBCOMMANDS = {
     "build": ("fmu_build.command", "build a structure's FMU (DOLFINx -> modal ROM -> FMI 2.0 CS)"),
@@ -38,4 +45,29 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.command not in modules:
         parser.error(f"'{args.command}' is not available in this version ({getattr(args, 'unavailable', '?')} missing)")
-    return int(modules[args.command].run(args) or 0)
+    try:
+        return int(modules[args.command].run(args) or 0)
+    except KeyboardInterrupt:
+        print(f"cogmech {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as error:
+        where = _write_traceback(getattr(args, "out", None))
+        print(
+            f"cogmech {args.command}: internal error ({type(error).__name__}: {error}); "
+            f"the traceback is in {where}; please report it",
+            file=sys.stderr,
+        )
+        return 70  # EX_SOFTWARE
+
+
+def _write_traceback(out: str | None) -> Path:
+    """The current exception's traceback, in the command's output directory if it has one."""
+    text = traceback.format_exc()
+    if out and Path(out).is_dir():
+        path = Path(out) / "traceback.txt"
+        path.write_text(text)
+        return path
+    handle, name = tempfile.mkstemp(prefix="cogmech-", suffix="-traceback.txt")
+    with open(handle, "w") as file:
+        file.write(text)
+    return Path(name)

@@ -56,6 +56,8 @@ def run(args: argparse.Namespace) -> int:
     from cosim.experiment.schema import ExperimentError
     from cosim.fmi.model_description import FMUDescriptionError
     from cosim.master.run import run_experiment
+    from cosim.master.run_lock import RunDirectoryBusy
+    from cosim.master.stop_signals import RunInterrupted
     from cosim.study.results import read_summary
 
     separate = {"auto": None, "always": True, "never": False}[args.processes]
@@ -68,9 +70,18 @@ def run(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
             separate_processes=separate,
         )
-    except (ExperimentError, FMUDescriptionError, FileExistsError) as error:
+    except (ExperimentError, FMUDescriptionError, FileExistsError, RunDirectoryBusy) as error:
         print(f"cogmech run: {error}", file=sys.stderr)
         return 2
+    except RunInterrupted as interrupted:
+        stopped = interrupted.run_dir
+        assert stopped is not None  # the run sets it before the exception leaves it
+        summary = read_summary(stopped)
+        print(
+            f"cogmech run: {interrupted}; {summary['steps']} whole interactions are in {stopped / 'steps'}",
+            file=sys.stderr,
+        )
+        return interrupted.exit_status
     summary = read_summary(run_dir)
     print(
         f"{run_dir}: {summary['steps']} interactions x {len(summary['seeds'])} seeds, "

@@ -21,6 +21,16 @@ def _policies(text: str) -> list[str]:
     return names
 
 
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: give a whole number >= 1")
+    return value
+
+
 def _seeds(text: str) -> list[int]:
     """``N`` -> seeds 0..N-1; otherwise the forms of ``cogmech run --seeds``."""
     if text.isdigit():
@@ -45,11 +55,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=list(AGENT_VARIANTS),
         help=f"comma-separated policies, some of {', '.join(POLICY_NAMES)} (default: the agent's variants)",
     )
-    parser.add_argument("--batch-size", type=int, default=25, help="seeds stepping in lockstep per task (default 25)")
+    parser.add_argument(
+        "--batch-size", type=_positive, default=25, help="seeds stepping in lockstep per task (default 25)"
+    )
     parser.add_argument(
         "--scheduler", default=None, help="address of a running Dask scheduler (default: an embedded local cluster)"
     )
-    parser.add_argument("--workers", type=int, default=2, help="worker processes of the local cluster (default 2)")
+    parser.add_argument(
+        "--workers", type=_positive, default=2, help="worker processes of the local cluster (default 2)"
+    )
+    parser.add_argument(
+        "--connect-timeout",
+        type=float,
+        default=10.0,
+        help="s to wait for the --scheduler to answer before giving up (default 10)",
+    )
     parser.add_argument("--out", default=None, help="sweep directory (default: results/<experiment> beside it)")
     parser.add_argument(
         "--windows",
@@ -63,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from cosim.experiment.schema import ExperimentError
-    from cosim.study.sweep import run_sweep
+    from cosim.study.sweep import SchedulerUnreachable, run_sweep
 
     agents = args.agents
     experiment = Path(args.experiment)
@@ -79,8 +99,9 @@ def run(args: argparse.Namespace) -> int:
             args.workers,
             progress=not args.no_progress,
             store_windows=args.windows,
+            connect_timeout=args.connect_timeout,
         )
-    except (ExperimentError, ValueError, FileNotFoundError) as error:
+    except (ExperimentError, ValueError, FileNotFoundError, SchedulerUnreachable) as error:
         print(f"cogmech sweep: {error}", file=sys.stderr)
         return 2
     print(

@@ -9,6 +9,8 @@ start ("running") and at the end.
 from __future__ import annotations
 
 import json
+import os
+import socket
 from pathlib import Path
 
 import numpy as np
@@ -83,8 +85,15 @@ class Recorder:
         self.log.close()
 
     def summary(
-        self, status: str, steps: int, wall_seconds: float, policy_seconds: float, batch: SeedBatch | None
+        self,
+        status: str,
+        steps: int,
+        wall_seconds: float,
+        policy_seconds: float,
+        batch: SeedBatch | None,
+        ending: dict | None = None,
     ) -> None:
+        """``steps``: the interactions whose rows are all in the log; ``ending``: why it stopped, if not done."""
         fmu_seconds = batch.fmu_seconds if batch else 0.0
         in_workers = bool(batch and batch.separate_processes)
         summary = {
@@ -103,6 +112,9 @@ class Recorder:
             # what the master itself costs; with worker processes the FMU time runs in parallel
             "master_seconds": wall_seconds - policy_seconds - (0.0 if in_workers else fmu_seconds),
             "failures": [_failure_record(failure) for failure in (batch.failures if batch else [])],
+            "pid": os.getpid(),  # with "host", tells a report whether a "running" run is still alive
+            "host": socket.gethostname(),
+            **(ending or {}),
         }
         write_atomically(self.run_dir / "summary.json", json.dumps(summary, indent=2) + "\n")
 

@@ -28,9 +28,11 @@ from cosim.experiment.bindings import Assignment, Bindings, bind
 from cosim.experiment.schema import Experiment, load_experiment, resolved_document
 from cosim.master.atomic_file import write_atomically
 from cosim.master.recorder import Recorder
+from cosim.master.run_lock import RunLock
 from cosim.master.scenario import Scenario
 from cosim.master.seed_batch import SeedBatch
 from cosim.master.seeding import SeedStreams, check_seeds
+from cosim.master.stop_signals import RunInterrupted, StopSignals
 from cosim.policy.protocol import ActionFactor, Policy, PolicySpec, checked_actions, checked_report
 from cosim.policy.registry import make_policy
 
@@ -69,11 +71,12 @@ def run_experiment(
         stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
         out = experiment_path.parent / "runs" / f"{experiment_path.stem}-{stamp}"
     run_dir = Path(out)
-    if (run_dir / "steps").exists() and any((run_dir / "steps").iterdir()):
-        raise FileExistsError(f"{run_dir} already holds a step log; choose another --out")
     run_dir.mkdir(parents=True, exist_ok=True)
-    write_atomically(run_dir / "experiment.toml", resolved_document(experiment))
-    return Run(experiment, bindings, seeds, run_dir, progress, separate_processes, policy_factory).execute()
+    with RunLock(run_dir):  # a second run into the same directory is refused here, at once
+        if (run_dir / "steps").exists() and any((run_dir / "steps").iterdir()):
+            raise FileExistsError(f"{run_dir} already holds a step log; choose another --out")
+        write_atomically(run_dir / "experiment.toml", resolved_document(experiment))
+        return Run(experiment, bindings, seeds, run_dir, progress, separate_processes, policy_factory).execute()
 
 
 class Run:
@@ -105,7 +108,9 @@ class Run:
         self.recorder = Recorder(run_dir, experiment, bindings, seeds)
         self.last_good = np.zeros((len(seeds), bindings.samples, len(bindings.sensors)))
         self.policy_seconds = 0.0
-        self.step = 0
+        self.step = 0  # interactions begun
+        self.completed = 0  # interactions whose rows are all in the log
+        self.stop = StopSignals()
 
     # the loop
 
@@ -116,7 +121,7 @@ class Run:
         started = time.perf_counter()
         self.recorder.summary("running", 0, 0.0, 0.0, None)
         batch = None
-        status = "interrupted"
+        status, ending = "error", {}
         bar = tqdm(
             total=schedule.prelearning + schedule.active,
             disable=not self.progress,
@@ -124,50 +129,68 @@ class Run:
             desc=f"{self.experiment.policy} x {len(self.seeds)} seeds",
         )
         try:
-            policy = self._timed(self.policy_factory, self.experiment.policy, self.spec, self.seeds)
-            batch = SeedBatch(self.bindings, self.seeds, self.separate_processes)
-            if schedule.prelearning:
-                actions = self._random_actions()
-            else:
-                actions = self._checked(self._timed(policy.initial_actions))
-            self.recorder.failures(batch.start(self._assignments(actions)), self.step, "start")
-            if schedule.prelearning:
-                self._prelearning(batch, policy, actions, bar)
-                actions = self._checked(self._timed(policy.initial_actions))
-            self._active(batch, policy, actions, bar)
-            status = "complete" if batch.alive.any() else "failed"
+            with self.stop:
+                policy = self._timed(self.policy_factory, self.experiment.policy, self.spec, self.seeds)
+                batch = SeedBatch(self.bindings, self.seeds, self.separate_processes)
+                if schedule.prelearning:
+                    actions = self._random_actions()
+                else:
+                    actions = self._checked(self._timed(policy.initial_actions))
+                self.recorder.failures(batch.start(self._assignments(actions)), self.step, "start")
+                first = self._prelearning(batch, policy, actions, bar) if schedule.prelearning else actions
+                if first is not None:  # None: every seed failed in pre-learning
+                    self._active(batch, policy, first, bar)
+                status = "complete" if batch.alive.any() else "failed"
+        except RunInterrupted as interrupted:
+            status, ending = "interrupted", {"signal": interrupted.signal_name}
+            interrupted.run_dir = self.recorder.run_dir
+            raise
+        except Exception as error:
+            ending = {"error": f"{type(error).__name__}: {error}"}
+            raise
         finally:
             bar.close()
             if batch is not None:
                 batch.close()
             self.recorder.close()
-            self.recorder.summary(status, self.step, time.perf_counter() - started, self.policy_seconds, batch)
+            wall = time.perf_counter() - started
+            self.recorder.summary(status, self.completed, wall, self.policy_seconds, batch, ending)
         return self.recorder.run_dir
 
-    def _prelearning(self, batch: SeedBatch, policy, actions: np.ndarray, bar) -> None:
-        """Random actions chosen by the master; all windows go to ``policy.prelearn`` at the end."""
+    def _prelearning(self, batch: SeedBatch, policy, actions: np.ndarray, bar) -> np.ndarray | None:
+        """Random actions chosen by the master; all windows go to ``policy.prelearn`` at the end.
+
+        Returns the policy's first actions, or None if every seed has failed (nothing to learn from).
+        """
         count = self.experiment.schedule.prelearning
         windows = np.empty((count, len(self.seeds), *self.spec.window_shape))
         taken = np.empty((count, len(self.seeds), len(self.n_levels)), dtype=np.int64)
         for t in range(count):
+            self.stop.check()
             if t > 0:
                 actions = self._random_actions()
             windows[t], alive = self._interact(batch, actions)
+            if not batch.alive.any():
+                return None
             taken[t] = actions
             self.recorder.rows(self.step - 1, "prelearning", self.scenario, actions, windows[t], alive, {})
+            self.completed = self.step
             bar.update()
         self._timed(policy.prelearn, windows, taken)
         self._snapshot(policy)  # the observation model before any active learning
+        return self._checked(self._timed(policy.initial_actions))
 
     def _active(self, batch: SeedBatch, policy, actions: np.ndarray, bar) -> None:
         every = self.experiment.results.snapshot_every
         for t in range(self.experiment.schedule.active):
+            self.stop.check()
+            window, alive = self._interact(batch, actions)
             if not batch.alive.any():
                 return  # every seed has failed: nothing left to drive
-            window, alive = self._interact(batch, actions)
             next_actions, report = self._timed(policy.act, window, actions)
             report = checked_report(report, len(self.seeds), self.recorder.master_columns, self.experiment.policy)
             self.recorder.rows(self.step - 1, "active", self.scenario, actions, window, alive, report)
+            self.completed = self.step
             actions = np.where(alive[:, None], self._checked(next_actions), actions)  # dead seeds: ignored
             if every and (t + 1) % every == 0:
                 self._snapshot(policy)

@@ -26,6 +26,7 @@ from cosim.study import sweep_layout
 if TYPE_CHECKING:
     import pandas as pd
     import pyarrow.compute
+    from distributed import LocalCluster
 
 
 @dataclass(frozen=True)
@@ -123,11 +124,13 @@ def run_sweep(
     workers: int = 2,
     progress: bool = True,
     store_windows: bool = False,
+    connect_timeout: float = 10.0,
 ) -> dict:
     """Run every unpublished batch on Dask; return the sweep record (also in sweep.json).
 
-    ``scheduler`` is the address of a running Dask scheduler; without it an embedded
-    local cluster of ``workers`` single-threaded worker processes is started.
+    ``scheduler`` is the address of a running Dask scheduler, reached within
+    ``connect_timeout`` s or ``SchedulerUnreachable``; without it an embedded local cluster
+    of ``workers`` single-threaded worker processes is started on 127.0.0.1.
     """
     from cosim.experiment.schema import load_experiment
 
@@ -141,13 +144,32 @@ def run_sweep(
     record.pop("errors", None)
     started = time.perf_counter()
     if pending:
-        errors = _run_on_dask(pending, len(tasks), record, record_path, scheduler, workers, progress)
+        errors = _run_on_dask(pending, len(tasks), record, record_path, scheduler, workers, progress, connect_timeout)
         if errors:
             record["errors"] = errors
     record["wall_seconds"] = record.get("wall_seconds", 0.0) + (time.perf_counter() - started)
     record["skipped"] = len(tasks) - len(pending)
     _write_record(record_path, record)
     return record
+
+
+class SchedulerUnreachable(RuntimeError):
+    """The Dask scheduler named by ``--scheduler`` did not answer within the connect timeout."""
+
+
+def local_cluster(workers: int) -> LocalCluster:
+    """``workers`` single-threaded worker processes, scheduler and dashboard on this machine only."""
+    from distributed import LocalCluster
+
+    if workers < 1:
+        raise ValueError(f"a local cluster needs at least one worker, got {workers}")
+    return LocalCluster(
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",  # nothing of the cluster listens beyond this machine
+        dashboard_address="127.0.0.1:0",
+    )
 
 
 def _run_on_dask(
@@ -158,15 +180,19 @@ def _run_on_dask(
     scheduler: str | None,
     workers: int,
     progress: bool,
+    connect_timeout: float = 10.0,
 ) -> list[str]:
     """Run the batches, recording each one as it ends; return the errors of the failed ones."""
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client, as_completed
     from tqdm import tqdm
 
-    cluster = None
-    if scheduler is None:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0")
-    client = Client(scheduler or cluster)
+    cluster = local_cluster(workers) if scheduler is None else None
+    try:
+        client = Client(scheduler or cluster, timeout=connect_timeout)
+    except OSError as error:  # distributed raises OSError when it cannot connect in time
+        raise SchedulerUnreachable(
+            f"cannot reach the Dask scheduler at {scheduler} within {connect_timeout:g} s ({error})"
+        ) from None
     errors = []
     try:
         futures = [
