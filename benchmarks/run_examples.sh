@@ -8,7 +8,7 @@
 set -euo pipefail
 out=$(realpath -m "${1:?usage: run_examples.sh OUT_DIR}")
 repo=$(cd "$(dirname "$0")/.." && pwd)
-py="$repo/.venv/bin/python"
+py="${PYTHON:-$repo/.venv/bin/python}"  # PYTHON: the interpreter to use, e.g. for a git worktree
 mkdir -p "$out"
 cd "$repo"
 PYTHONPATH="$repo" "$py" tests/foreign/build.py --out "$out" --only drain_tank > /dev/null
