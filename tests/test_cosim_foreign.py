@@ -104,7 +104,7 @@ def test_inspect_lists_every_variable_with_its_attributes_and_the_capabilities(d
             for line in lines
             if line.startswith("  ") and len(line.split()) > 3 and line.split()[1] in ("input", "output", "parameter")
         )
-        == 13
+        == 14
     )
 
 

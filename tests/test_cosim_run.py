@@ -115,9 +115,9 @@ def test_the_run_directory_holds_the_resolved_experiment_and_a_summary(tmp_path,
     assert summary["status"] == "complete" and summary["seeds"] == [0, 1, 2]
     assert summary["steps"] == 50 and summary["rows"] == 150 and summary["failures"] == []
     assert 0 < summary["fmu_seconds"] < summary["wall_seconds"]
-    assert summary["master_seconds"] == pytest.approx(
-        summary["wall_seconds"] - summary["fmu_seconds"] - summary["policy_seconds"]
-    )
+    # a foreign FMU runs in worker processes, whose FMU time runs beside the master's
+    assert summary["fmu_in_worker_processes"]
+    assert summary["master_seconds"] == pytest.approx(summary["wall_seconds"] - summary["policy_seconds"])
     log = read_step_log(run_dir)
     active = log[log["phase"] == "active"]
     # the random policy's report: E(U) = ||U||_F^2 / (N_l N_s), recomputed from the stored windows

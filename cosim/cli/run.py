@@ -46,9 +46,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument(
         "--processes",
-        choices=("auto", "always", "never"),
+        choices=("auto", "always"),
         default="auto",
-        help="one worker process per seed: only when an FMU requires it (auto), always, never",
+        help="one worker process per seed: for FMUs that cogmech did not make or that require one (auto), "
+        "or for every FMU (always)",
     )
 
 
@@ -60,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
     from cosim.master.stop_signals import RunInterrupted
     from cosim.study.results import read_summary
 
-    separate = {"auto": None, "always": True, "never": False}[args.processes]
+    separate = {"auto": None, "always": True}[args.processes]
     try:
         run_dir = run_experiment(
             args.experiment,

@@ -61,6 +61,12 @@ class FMUBinding:
     instance: str
     description: ModelDescription
     parameters: tuple[Assignment, ...]
+    timeout: float = 60.0  # s one FMI call may take, in a worker process
+
+    @property
+    def made_by_cogmech(self) -> bool:
+        """An FMU of cogmech's own exporter: its code is known, it may run in the master's process."""
+        return (self.description.generationTool or "").split()[0:1] == ["cogmech"]
 
 
 @dataclass(frozen=True)
@@ -142,7 +148,13 @@ def _bind_fmus(experiment: Experiment, lookup: _Lookup) -> list[FMUBinding]:
             ref = lookup.ref(f"{entry.instance}.{name}", where, SETTABLE)
             parameters.append((ref, lookup.value(ref, value, where)))
         fmus.append(
-            FMUBinding(Path(entry.path), entry.instance, lookup.descriptions[entry.instance], tuple(parameters))
+            FMUBinding(
+                Path(entry.path),
+                entry.instance,
+                lookup.descriptions[entry.instance],
+                tuple(parameters),
+                entry.timeout,
+            )
         )
     return fmus
 

@@ -33,6 +33,8 @@ class FMUEntry(_Section):
     path: str  # relative to the experiment file
     instance: str = Field(default="", pattern=r"^[A-Za-z_][A-Za-z0-9_\-]*$|^$")
     parameters: dict[str, Scalar] = Field(default_factory=dict)  # set before initialization
+    # s one FMI call may take before the master gives the FMU up (FMUs in worker processes)
+    timeout: float = Field(default=60.0, gt=0.0)
 
 
 class Connection(_Section):

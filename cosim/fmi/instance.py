@@ -12,7 +12,7 @@ from __future__ import annotations
 import time as clock
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -42,6 +42,7 @@ class FMUCallError(RuntimeError):
         self.time = time
         self.status = status
         self.log_messages = list(log_messages)
+        self.detail = detail
         log = "; ".join(self.log_messages) if self.log_messages else "no log messages"
         extra = f": {detail}" if detail else ""
         super().__init__(
@@ -52,7 +53,7 @@ class FMUCallError(RuntimeError):
     def __reduce__(self):  # crosses process boundaries intact
         return (
             type(self),
-            (self.fmu_path, self.instance, self.call, self.time, self.status, self.log_messages, ""),
+            (self.fmu_path, self.instance, self.call, self.time, self.status, self.log_messages, self.detail),
         )
 
 
@@ -60,11 +61,23 @@ class FMUCapabilityError(RuntimeError):
     """A call the FMU does not declare it supports."""
 
 
+class CallWatch(Protocol):
+    """Told when each FMI call starts and ends: a worker process reports it to the master,
+    which can then say in which call, at which time, an FMU hung or crashed."""
+
+    def started(self, call: str, time: float) -> None: ...
+
+    def finished(self) -> None: ...
+
+
 class FMUInstance:
     """An instantiated FMU: ``instantiate`` ... ``doStep`` ... ``terminate``, ``freeInstance``."""
 
-    def __init__(self, path: str | Path, instance_name: str, description: ModelDescription):
+    def __init__(
+        self, path: str | Path, instance_name: str, description: ModelDescription, watch: CallWatch | None = None
+    ):
         self.path = Path(path)
+        self.watch = watch
         self.instance_name = instance_name
         self.description = description
         self.time = 0.0  # s, the current communication point
@@ -76,6 +89,8 @@ class FMUInstance:
         self.instantiated = False
 
     def _call(self, call: str, function, *args):
+        if self.watch is not None:
+            self.watch.started(call, self.time)
         start = clock.perf_counter()
         try:
             return function(*args)
@@ -85,6 +100,8 @@ class FMUInstance:
             raise self.error(call, "failure", str(error)) from None
         finally:
             self.fmu_seconds += clock.perf_counter() - start
+            if self.watch is not None:
+                self.watch.finished()
 
     def error(self, call: str, status: str, detail: str = "") -> FMUCallError:
         return FMUCallError(self.path, self.instance_name, call, self.time, status, list(self.log), detail)

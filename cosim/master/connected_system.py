@@ -12,22 +12,26 @@ from __future__ import annotations
 import contextlib
 import math
 from collections import defaultdict
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
 from cosim.experiment.bindings import Assignment, Bindings, VariableRef
-from cosim.fmi.instance import FMUCallError, FMUInstance
+from cosim.fmi.instance import CallWatch, FMUCallError, FMUInstance
 
 
 class ConnectedSystem:
-    def __init__(self, bindings: Bindings, label: str):
-        """``label`` (e.g. ``seed3``) tells instances of different seeds apart in FMU logs."""
+    def __init__(self, bindings: Bindings, label: str, watches: Sequence[CallWatch] | None = None):
+        """``label`` (e.g. ``seed3``) tells instances of different seeds apart in FMU logs;
+        ``watches``, one per FMU, are told of every FMI call (a worker process's)."""
         self.bindings = bindings
         self.label = label
         self.instances = {
-            fmu.instance: FMUInstance(fmu.path, f"{fmu.instance}.{label}", fmu.description) for fmu in bindings.fmus
+            fmu.instance: FMUInstance(
+                fmu.path, f"{fmu.instance}.{label}", fmu.description, watches[i] if watches else None
+            )
+            for i, fmu in enumerate(bindings.fmus)
         }
         self.steps = 0
         self._sensor_reads = _ReadPlan([s.output for s in bindings.sensors])

@@ -52,8 +52,9 @@ def run_experiment(
     """Run the experiment file for ``seeds``; return the run directory.
 
     ``out`` defaults to ``runs/<experiment>-<UTC time>`` next to the experiment file;
-    ``separate_processes`` forces (or forbids) one worker process per seed, by default
-    only FMUs that declare canBeInstantiatedOnlyOncePerProcess get them.
+    ``separate_processes`` forces (or forbids) one worker process per seed; by default FMUs
+    that cogmech did not make, or that declare canBeInstantiatedOnlyOncePerProcess, get them
+    (forbidding them lets a crash in one seed's FMU end the whole run).
     ``policy_factory(name, spec, seeds)`` builds the policy; the default is the registry
     (``cosim.policy.registry``), a script may pass its own decision maker. ``store_windows``
     overrides the experiment's ``results.windows`` (sweeps leave the windows out).

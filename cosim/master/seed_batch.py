@@ -1,13 +1,16 @@
 """B seeds stepping in lockstep: one FMU system per seed, in this process or one process each.
 
-FMUs that declare ``canBeInstantiatedOnlyOncePerProcess`` get a worker process per seed
-(the batch's instances then also step in parallel). A seed whose FMU fails is marked
-dead; its error is kept, the other seeds go on.
+An FMU that cogmech did not make, or that declares ``canBeInstantiatedOnlyOncePerProcess``,
+runs in a worker process per seed (``worker``): a crash or a hang in one seed's FMU then
+fails that seed alone, and the seeds' instances step in parallel. cogmech's own FMUs run
+in this process unless told otherwise. A seed whose FMU fails is marked dead; its error
+is kept, the other seeds go on.
 """
 
 from __future__ import annotations
 
 import multiprocessing
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,6 +18,7 @@ import numpy as np
 from cosim.experiment.bindings import Assignment, Bindings
 from cosim.fmi.instance import FMUCallError
 from cosim.master.connected_system import ConnectedSystem
+from cosim.master.worker import WorkerSystem
 
 
 @dataclass
@@ -55,84 +59,24 @@ class _LocalSystem:
         self.system.close()
 
 
-class _WorkerSystem:
-    """An FMU system in a worker process of its own."""
-
-    def __init__(self, bindings: Bindings, label: str):
-        context = multiprocessing.get_context("spawn")  # fork is unsafe once JAX threads exist
-        self._connection, child = context.Pipe()
-        self._process = context.Process(target=_serve, args=(child, bindings, label), daemon=True, name=label)
-        self._process.start()
-        child.close()
-        self.label = label
-        self.fmu_seconds = 0.0
-        self._pending = False
-
-    def request(self, method: str, *args) -> None:
-        self._connection.send((method, args))
-        self._pending = True
-
-    def result(self):
-        self._pending = False
-        try:
-            status, value, fmu_seconds = self._connection.recv()
-        except (EOFError, ConnectionError):
-            self._process.join(1.0)
-            raise RuntimeError(
-                f"the worker process of {self.label} ended (exit code {self._process.exitcode}) while running its FMU"
-            ) from None
-        self.fmu_seconds = fmu_seconds
-        if status == "error":
-            raise value
-        return value
-
-    def close(self) -> None:
-        try:
-            if self._pending:
-                self.result()
-            self._connection.send(("close", ()))
-            self._connection.recv()
-        except Exception:  # the worker may be gone already; nothing left to release then
-            pass
-        self._process.join(5.0)
-        if self._process.is_alive():
-            self._process.kill()
-        self._connection.close()
-
-
-def _serve(connection, bindings: Bindings, label: str) -> None:
-    system = ConnectedSystem(bindings, label)
-    while True:
-        try:
-            method, args = connection.recv()
-        except (EOFError, ConnectionError):  # the master is gone (killed): release the FMUs and leave
-            system.close()
-            return
-        try:
-            value = getattr(system, method)(*args)
-            connection.send(("ok", value, system.fmu_seconds))
-        except Exception as error:  # sent back whole; the master decides what it means
-            connection.send(("error", _portable(error), system.fmu_seconds))
-        if method == "close":
-            return
-
-
-def _portable(error: Exception) -> Exception:
-    import pickle
-
-    try:
-        pickle.dumps(error)
-        return error
-    except Exception:
-        return RuntimeError(f"{type(error).__name__}: {error}")
+def needs_processes(bindings: Bindings) -> bool:
+    """Whether the batch's FMUs run in worker processes by default: any foreign or once-per-process FMU."""
+    return bindings.only_once_per_process or not all(fmu.made_by_cogmech for fmu in bindings.fmus)
 
 
 class SeedBatch:
     def __init__(self, bindings: Bindings, seeds: list[int], separate_processes: bool | None = None):
         self.bindings = bindings
         self.seeds = list(seeds)
-        self.separate_processes = bindings.only_once_per_process if separate_processes is None else separate_processes
-        kind = _WorkerSystem if self.separate_processes else _LocalSystem
+        self.separate_processes = needs_processes(bindings) if separate_processes is None else separate_processes
+        if self.separate_processes and multiprocessing.current_process().daemon:
+            warnings.warn(  # a daemonic process (e.g. a Dask worker set so) may not start children
+                "this process may not start worker processes: the FMUs run in it, unprotected",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+            self.separate_processes = False
+        kind = WorkerSystem if self.separate_processes else _LocalSystem
         self.systems = [kind(bindings, f"seed{seed}") for seed in self.seeds]
         self.alive = np.ones(len(self.seeds), dtype=bool)
         self.failures: list[SeedFailure] = []

@@ -159,17 +159,20 @@ class SchedulerUnreachable(RuntimeError):
 
 def local_cluster(workers: int) -> LocalCluster:
     """``workers`` single-threaded worker processes, scheduler and dashboard on this machine only."""
+    import dask
     from distributed import LocalCluster
 
     if workers < 1:
         raise ValueError(f"a local cluster needs at least one worker, got {workers}")
-    return LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",  # nothing of the cluster listens beyond this machine
-        dashboard_address="127.0.0.1:0",
-    )
+    # not daemonic: a batch of foreign FMUs starts a worker process per seed
+    with dask.config.set({"distributed.worker.daemon": False}):
+        return LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",  # nothing of the cluster listens beyond this machine
+            dashboard_address="127.0.0.1:0",
+        )
 
 
 def _run_on_dask(

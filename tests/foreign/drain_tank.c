@@ -9,22 +9,30 @@
  * Outputs: level h (m), outflow c s h (m^3/s), steps_taken (Integer), overflowing
  * (Boolean, h > overflow_level).
  *
- * Failure injection for the master's tests, through two inputs (so that a hidden context
- * can switch a fault on): a step that would end after fail_time (s, if >= 0) returns
- * fmi2Error with a log message; from nan_time (s, if >= 0) on, the level is NaN. Compiled with -DONLY_ONCE_PER_PROCESS, a second live instance in the same
- * process is refused, matching canBeInstantiatedOnlyOncePerProcess="true".
+ * Failure injection for the master's tests, through inputs (so that a hidden context can
+ * switch a fault on): a step that would end after fail_time (s, if >= 0) fails in the way
+ * fault_kind says: 0 returns fmi2Error with a log message, 1 crashes with a segmentation
+ * fault, 2 aborts, 3 never returns, 4 returns fmi2Discard, 5 returns fmi2Fatal; from
+ * nan_time (s, if >= 0) on, the level is NaN. Compiled with -DONLY_ONCE_PER_PROCESS, a
+ * second live instance in the same process is refused, matching
+ * canBeInstantiatedOnlyOncePerProcess="true".
  */
 
+#define _POSIX_C_SOURCE 200809L /* sleep() */
+
 #include <math.h>
+#include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "fmi2Functions.h"
 
 enum { VR_INFLOW, VR_LEVEL, VR_OUTFLOW, VR_AREA, VR_VALVE_COEFFICIENT, VR_INITIAL_LEVEL,
        VR_OVERFLOW_LEVEL, VR_FAIL_TIME, VR_NAN_TIME, N_REALS };
-enum { VR_VALVE_SETTING, VR_STEPS_TAKEN, N_INTEGERS };
+enum { VR_VALVE_SETTING, VR_STEPS_TAKEN, VR_FAULT_KIND, N_INTEGERS };
+enum { FAULT_ERROR, FAULT_SEGFAULT, FAULT_ABORT, FAULT_HANG, FAULT_DISCARD, FAULT_FATAL, N_FAULTS };
 enum { VR_PUMP_ON, VR_OVERFLOWING, N_BOOLEANS };
 
 typedef struct {
@@ -170,6 +178,10 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer value[]) {
     Tank *tank = (Tank *)c;
     for (size_t i = 0; i < n; i++) {
+        if (vr[i] == VR_FAULT_KIND && value[i] >= 0 && value[i] < N_FAULTS) {
+            tank->state.integers[VR_FAULT_KIND] = value[i];
+            continue;
+        }
         if (vr[i] != VR_VALVE_SETTING) return fmi2Error;
         if (value[i] < 0 || value[i] > 3) {
             log_message(tank, fmi2Error, "logStatusError", "drain_tank: valve_setting must be 0, 1, 2 or 3");
@@ -265,6 +277,14 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real dt, fmi2Boolean no_s
         char message[200];
         snprintf(message, sizeof(message), "drain_tank: valve jammed in the step from t = %.6g s (fail_time = %.6g s)",
                  t, fail_time);
+        switch (s->integers[VR_FAULT_KIND]) {
+        case FAULT_SEGFAULT: raise(SIGSEGV); break;
+        case FAULT_ABORT: abort();
+        case FAULT_HANG: for (;;) sleep(1);
+        case FAULT_DISCARD: return fmi2Discard;
+        case FAULT_FATAL: return fmi2Fatal;
+        default: break;
+        }
         log_message(tank, fmi2Error, "logStatusError", message);
         return fmi2Error;
     }
