@@ -77,7 +77,7 @@ class GenerativeModel:
             return tuple(chosen.log_preferences(n)) if chosen else (0.0,) * n
 
         def dependencies(name: str) -> tuple[int, ...]:
-            names = settings.modality_dependencies.get(name)
+            names = getattr(settings.modality_dependencies, name)
             return tuple(sorted(index[n] for n in names)) if names else tuple(range(len(factors)))
 
         modalities = [

@@ -8,7 +8,9 @@ are both validated by pydantic models; this turns pydantic's error list into lin
 
 from __future__ import annotations
 
-from typing import Any, get_args
+from collections.abc import Mapping
+from types import UnionType
+from typing import Any, Union, get_args, get_origin
 
 from pydantic import BaseModel, ValidationError
 
@@ -46,12 +48,16 @@ def key(loc: tuple) -> str:
 def allowed_keys(model: type[BaseModel], loc: tuple) -> list[str]:
     """The keys a table at ``loc`` inside ``model`` may hold (aliases where they are used)."""
     current: Any = model
+    keyed = False  # the part before was a table of models (``dict[str, Model]``): this part is its key
     for part in loc:
-        if isinstance(part, int) or not _is_model(current):
+        if keyed or isinstance(part, int) or not _is_model(current):
+            keyed = False
             continue
         if part not in current.model_fields:
             return []
-        current = _inner_model(current.model_fields[part].annotation)
+        annotation = current.model_fields[part].annotation
+        keyed = _is_table(annotation)
+        current = _inner_model(annotation)
     if _is_model(current):
         return [field.alias or name for name, field in current.model_fields.items()]
     return []
@@ -59,6 +65,12 @@ def allowed_keys(model: type[BaseModel], loc: tuple) -> list[str]:
 
 def _is_model(value: Any) -> bool:
     return isinstance(value, type) and issubclass(value, BaseModel)
+
+
+def _is_table(annotation: Any) -> bool:
+    if get_origin(annotation) in (dict, Mapping):
+        return True
+    return get_origin(annotation) in (Union, UnionType) and any(_is_table(a) for a in get_args(annotation))
 
 
 def _inner_model(annotation: Any) -> Any:

@@ -42,35 +42,82 @@ def _with(settings, section, **values):
 @pytest.mark.parametrize(
     "section, values, message",
     [
-        ("agent", {"context_slots": 0}, "agent.context_slots: expected a positive integer, got 0"),
-        ("agent", {"learning_rate": 1.5}, "agent.learning_rate: expected a number <= 1.0, got 1.5"),
+        ("agent", {"context_slots": 0}, "agent.context_slots: Input should be greater than or equal to 1 (got 0)"),
+        ("agent", {"context_slots": 3.0}, "agent.context_slots: Input should be a valid integer (got 3.0)"),
+        ("agent", {"learning_rate": 1.5}, "agent.learning_rate: Input should be less than or equal to 1 (got 1.5)"),
+        ("agent", {"gamma": True}, "agent.gamma: Input should be a valid number (got True)"),
         (
             "agent",
             {"controlled_factors": ["a", "b"]},
-            "agent.controlled_factors: expected one name per action factor (1)",
+            "agent.controlled_factors: expected one name per action factor (1) (got ['a', 'b'])",
         ),
+        ("agent", {"controlled_factors": ["context"]}, "agent.controlled_factors: expected names other than"),
         (
             "agent",
             {"identity_observations": ["k_c"]},
-            "agent.identity_observations: expected names of controlled factors",
+            "agent.identity_observations: expected names of controlled factors ['mass_position'] (got ['k_c'])",
         ),
-        ("agent", {"initial_levels": [10]}, "agent.initial_levels[0]: expected a level index below 10"),
-        ("agent", {"contxt_slots": 3}, "agent.contxt_slots: unknown key"),
+        (
+            "agent",
+            {"identity_observations": ["mass_position", "mass_position"]},
+            "agent.identity_observations: expected distinct names, repeated: ['mass_position']",
+        ),
+        (
+            "agent",
+            {"initial_levels": [10]},
+            "agent.initial_levels: entry 0 (mass_position) is 10; expected a level index below its 10 levels",
+        ),
+        ("agent", {"initial_levels": [0, 0]}, "agent.initial_levels: expected one level index per action factor (1)"),
+        ("agent", {"initial_context": 3}, "agent.initial_context: expected a slot index below context_slots = 3"),
+        (
+            "agent",
+            {"modality_dependencies": {"signal_norm": ["mass_position", "support"]}},
+            "agent.modality_dependencies: signal_norm names ['support']; "
+            "expected names of factors ['mass_position', 'context']",
+        ),
+        (
+            "agent",
+            {"modality_dependencies": {"signal": ["context"]}},
+            "agent.modality_dependencies.signal: unknown key; expected one of: context_cluster, signal_norm",
+        ),
+        ("agent", {"contxt_slots": 3}, "agent.contxt_slots: unknown key; expected one of: context_slots, "),
         (
             "agent",
             {"preferences": {"signal_norm": {"scale": "high"}}},
-            "agent.preferences.signal_norm.scale: expected a number",
+            "agent.preferences.signal_norm.scale: Input should be a valid number (got 'high')",
         ),
-        ("encoder", {"spectral_radius": 0}, "encoder.spectral_radius: expected a number > 0.0"),
+        (
+            "agent",
+            {"preferences": {"signal_norm": {"scal": 1.0}}},
+            "agent.preferences.signal_norm.scal: unknown key; expected one of: scale, exponent",
+        ),
+        (
+            "agent",
+            {"preferences": {"k_c": {"scale": -1.0}}},
+            "agent.preferences: ['k_c'] are no modalities; expected keys among ['context_cluster', 'signal_norm']",
+        ),
+        ("agent", {"parameter_info_gain": "kl"}, "agent.parameter_info_gain: Input should be 'exact' or 'spm'"),
+        ("encoder", {"spectral_radius": 0}, "encoder.spectral_radius: Input should be greater than 0 (got 0)"),
+        (
+            "encoder",
+            {"lower_percentile": 95},
+            "encoder.upper_percentile: expected a percentile above lower_percentile = 95.0 (got 90.0)",
+        ),
         (
             "schedule",
             {"model_reduction": {"step": 600, "factor": "position", "remove": 4}},
-            "schedule.model_reduction.factor: expected one of the controlled factors ['mass_position']",
+            "schedule.model_reduction.factor: expected one of the controlled factors ['mass_position'] "
+            "(got 'position')",
         ),
         (
             "schedule",
             {"model_reduction": {"step": 600, "factor": "mass_position", "remove": 10}},
-            "schedule.model_reduction.remove: expected fewer than the 10 levels of mass_position",
+            "schedule.model_reduction.remove: expected fewer than the 10 levels of mass_position (got 10)",
+        ),
+        (
+            "schedule",
+            {"model_reduction": {"factor": "mass_position", "remove": 4}},
+            "schedule.model_reduction.step: missing; this key is required",
         ),
     ],
 )
@@ -78,6 +125,21 @@ def test_bad_settings_name_the_key_and_what_is_expected(section, values, message
     with pytest.raises(SettingsError) as error:
         parse_settings(_with(BEAM, section, **values), (10,))
     assert message in str(error.value)
+
+
+def test_every_problem_is_one_line_naming_its_key():
+    settings = _with(BEAM, "agent", context_slots=0, learning_rate=-1.0)
+    settings["encoder"]["density"] = 2.0
+    with pytest.raises(SettingsError) as error:
+        parse_settings(settings, (10,))
+    lines = str(error.value).splitlines()
+    assert [line.split(":")[0] for line in lines] == ["encoder.density", "agent.context_slots", "agent.learning_rate"]
+
+
+def test_settings_are_frozen():
+    parsed = parse_settings(BEAM, (10,))
+    with pytest.raises(ValueError, match="frozen"):
+        parsed.agent.gamma = 1.0
 
 
 def test_defaults_are_the_papers_common_hyperparameters():
