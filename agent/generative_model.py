@@ -120,9 +120,6 @@ class GenerativeModel:
     def controlled_factors(self) -> list[int]:
         return [i for i, f in enumerate(self.factors) if f.controlled]
 
-    def modality_index(self, name: str) -> int:
-        return [m.name for m in self.modalities].index(name)
-
     def factor_index(self, name: str) -> int:
         return [f.name for f in self.factors].index(name)
 
