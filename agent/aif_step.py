@@ -5,20 +5,21 @@
 posterior under the previous action), state inference, the EFE of every depth-1 policy
 split into its three terms, the policy posterior ``softmax(gamma * -G + ln E)``, learning
 of pA (lr from the settings) and of the initial-state counts pD (lr 1, for model
-reduction), and the sampled next action. The order is pymdp's own rollout: infer states,
-evaluate policies, learn, sample.
+reduction), and the next action (``agent/action_selection.py``). The order is pymdp's own
+rollout: infer states, evaluate policies, learn, select.
 
 EFE terms (each ``(B, P)``, larger is better, ``-G = sum of the terms in use``):
 utility ``E_q(o)[C]`` with C = ln softmax(log-preferences); state information gain
-``H[q(o)] - E_q(s)[H[A]]``; parameter information gain, pymdp 1.x's exact Dirichlet
-novelty ``E_q(o) q(s)[ln a0 - ln a + psi(a + 1) - psi(a0 + 1)]`` (Da Costa et al. 2020,
-eq. D.15), which is the KL divergence between the Dirichlet after one more count of
-(o, s) and the current one. ``pymdp.legacy`` uses SPM's approximation
-``1/a - 1/a0`` instead (see tests/test_agent_legacy_crosscheck.py); the setting
-``agent.parameter_info_gain = "spm"`` selects that approximation here too.
+``H[q(o)] - E_q(s)[H[A]]``; parameter information gain, either pymdp 1.x's exact
+Dirichlet novelty ``E_q(o) q(s)[ln a0 - ln a + psi(a + 1) - psi(a0 + 1)]`` (``"exact"``;
+Da Costa et al. 2020, eq. D.15), the KL divergence between the Dirichlet after one more
+count of (o, s) and the current one, or SPM's approximation ``E_q(o) q(s)[1/a - 1/a0]``,
+which ``pymdp.legacy`` uses (``agent.parameter_info_gain = "spm"``; see
+tests/test_agent_legacy_crosscheck.py).
 
-Compiled once per (variant, shapes): the agent's static fields (shapes, flags, policies)
-are part of the jit cache key, its arrays are traced.
+Compiled once per (variant, novelty formula, action selection, shapes): the agent's static
+fields (shapes, flags, policies) are part of the jit cache key, its arrays (gamma and the
+action precision alpha included) are traced.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from pymdp import control
 from pymdp.agent import Agent
 from pymdp.maths import factor_dot, spm_wnorm
 
+from agent.action_selection import select_action, uniform_action
 from agent.variants import Variant
 
 
@@ -59,8 +61,14 @@ def build_agent(
     gamma: float,
     inference_iterations: int,
     batch_size: int,
+    *,
+    action_precision: float,
 ) -> Agent:
-    """The pymdp agent from batched arrays (every array leads with the batch axis)."""
+    """The pymdp agent from batched arrays (every array leads with the batch axis).
+
+    The agent carries ``action_precision`` as pymdp's ``alpha``, but its action is chosen
+    by ``choose_action`` below, not by pymdp's ``Agent.sample_action``.
+    """
 
     def as_jax(xs):
         return [jnp.asarray(x, dtype=jnp.float32) for x in xs]
@@ -75,14 +83,12 @@ def build_agent(
         B_dependencies=[[f] for f in range(len(B))],
         policy_len=1,
         gamma=gamma,
-        alpha=1.0,
+        alpha=action_precision,
         num_iter=inference_iterations,
         use_utility=variant.use_utility,
         use_states_info_gain=variant.use_states_info_gain,
         use_param_info_gain=variant.use_param_info_gain,
         learn_A=variant.learn,
-        action_selection="stochastic",
-        sampling_mode="full",
         inference_algo="fpi",
         batch_size=batch_size,
     )
@@ -99,7 +105,7 @@ def parameter_information_gain(
     return gain
 
 
-def efe_terms(agent: Agent, qs: list, exact_novelty: bool = True) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray]:
+def efe_terms(agent: Agent, qs: list, exact_novelty: bool) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray]:
     """Utility, state and parameter information gain of every policy, each ``(B, P)``."""
     policies = agent.policies.policy_arr
 
@@ -128,16 +134,16 @@ def policy_posterior(agent: Agent, variant: Variant, utility, state_gain, parame
     return jax.nn.softmax(agent.gamma[:, None] * neg_efe + jnp.log(agent.E), axis=-1)
 
 
-def choose_action(agent: Agent, variant: Variant, q_pi: jnp.ndarray, keys: jnp.ndarray) -> jnp.ndarray:
-    """Sample a policy from q_pi (stochastic selection), or a uniformly random action."""
+def choose_action(agent: Agent, variant: Variant, q_pi: jnp.ndarray, keys: jnp.ndarray, selection: str) -> jnp.ndarray:
+    """The next action ``(B, F)`` from q_pi under ``selection``, or a uniformly random one (``random_learning``)."""
     if variant.random_actions:
+        return jax.vmap(lambda key: uniform_action(key, agent.num_controls))(keys)
+    policies = agent.policies.policy_arr
 
-        def uniform(key):
-            factor_keys = jr.split(key, len(agent.num_controls))
-            return jnp.stack([jr.randint(k, (), 0, n) for k, n in zip(factor_keys, agent.num_controls)])
+    def per_seed(q_pi_b, alpha_b, key):
+        return select_action(q_pi_b, policies, agent.num_controls, alpha_b, key, selection)
 
-        return jax.vmap(uniform)(keys)
-    return agent.sample_action(q_pi, rng_key=keys)
+    return jax.vmap(per_seed)(q_pi, agent.alpha, keys)
 
 
 @jax.jit
@@ -147,15 +153,24 @@ def split_keys(keys: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
     return split[:, 0], split[:, 1]
 
 
-@partial(jax.jit, static_argnames=("variant", "exact_novelty"))
-def plan(agent: Agent, qs: list, keys: jnp.ndarray, variant: Variant, exact_novelty: bool = True):
+@partial(jax.jit, static_argnames=("variant", "exact_novelty", "action_selection"))
+def plan(
+    agent: Agent,
+    qs: list,
+    keys: jnp.ndarray,
+    *,
+    variant: Variant,
+    exact_novelty: bool,
+    action_selection: str,
+):
     """Policy evaluation and action choice from the posterior ``qs``; ``keys`` is one PRNG key per seed."""
     utility, state_gain, parameter_gain = efe_terms(agent, qs, exact_novelty)
     q_pi = policy_posterior(agent, variant, utility, state_gain, parameter_gain)
-    return q_pi, utility, state_gain, parameter_gain, choose_action(agent, variant, q_pi, keys)
+    action = choose_action(agent, variant, q_pi, keys, action_selection)
+    return q_pi, utility, state_gain, parameter_gain, action
 
 
-@partial(jax.jit, static_argnames=("variant", "exact_novelty"))
+@partial(jax.jit, static_argnames=("variant", "exact_novelty", "action_selection"))
 def step(
     agent: Agent,
     qs_prev: list,
@@ -166,13 +181,17 @@ def step(
     keys: jnp.ndarray,
     learning_rate: jnp.ndarray,
     initial_state_learning_rate: jnp.ndarray,
+    *,
     variant: Variant,
-    exact_novelty: bool = True,
+    exact_novelty: bool,
+    action_selection: str,
 ) -> StepResult:
     predicted = agent.update_empirical_prior(actions_prev, [q[:, None] for q in qs_prev])
     prior = jtu.tree_map(lambda d, p: jnp.where(first, d, p), agent.D, predicted)
     qs = [q[:, -1] for q in agent.infer_states(observations, prior)]
-    q_pi, utility, state_gain, parameter_gain, action = plan(agent, qs, keys, variant, exact_novelty)
+    q_pi, utility, state_gain, parameter_gain, action = plan(
+        agent, qs, keys, variant=variant, exact_novelty=exact_novelty, action_selection=action_selection
+    )
     if variant.learn:
         agent = agent.infer_parameters(
             [q[:, None] for q in qs], [o[:, None] for o in observations], action, lr_pA=learning_rate

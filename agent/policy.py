@@ -201,6 +201,7 @@ class ActiveInferencePolicy:
             self.settings.agent.gamma,
             self.settings.agent.inference_iterations,
             len(self.seeds),
+            action_precision=self.settings.agent.action_precision,
         )
 
     def _step(self, observations: list[np.ndarray], reduced_actions: np.ndarray):
@@ -222,13 +223,21 @@ class ActiveInferencePolicy:
             keys,
             jnp.asarray(self.settings.agent.learning_rate, jnp.float32),
             jnp.asarray(reduction.initial_state_learning_rate if reduction else 1.0, jnp.float32),
-            variant=self.variant,
-            exact_novelty=self.settings.agent.parameter_info_gain == "exact",
+            **self._static_step_arguments(),
         )
         self._agent = result.agent
         self._qs = [np.asarray(q) for q in result.qs]
         self._pD = [np.asarray(p) for p in result.pD]
         return result
+
+    def _static_step_arguments(self) -> dict[str, Any]:
+        """The jitted step's static arguments (one compilation each): variant, novelty formula, action selection."""
+        agent = self.settings.agent
+        return {
+            "variant": self.variant,
+            "exact_novelty": agent.parameter_info_gain == "exact",
+            "action_selection": agent.action_selection,
+        }
 
     def _next_keys(self):
         from agent.aif_step import split_keys
@@ -245,8 +254,7 @@ class ActiveInferencePolicy:
             self._agent,
             [jnp.asarray(q, jnp.float32) for q in self._qs],
             self._next_keys(),
-            variant=self.variant,
-            exact_novelty=self.settings.agent.parameter_info_gain == "exact",
+            **self._static_step_arguments(),
         )
         return np.asarray(action)[:, : self._n_controlled]
 

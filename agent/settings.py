@@ -126,6 +126,11 @@ class AgentSettings(_Section):
     inference_iterations: Count = 16
     # Parameter information gain: pymdp 1.x's exact Dirichlet KL, or SPM's 1/a - 1/a0 ("spm").
     parameter_info_gain: Literal["exact", "spm"] = "exact"
+    # The next action (agent/action_selection.py): pymdp.legacy's stochastic selection, drawn per
+    # factor from softmax(action_precision * ln p(u)) ("sample"), or "argmax" of p(u), or pymdp 1.x's
+    # "sample_policy" (a policy from softmax(action_precision * ln q(pi))), with 1 this project's so far.
+    action_selection: Literal["sample", "argmax", "sample_policy"] = "sample_policy"
+    action_precision: Positive = 1.0
 
     @field_validator("controlled_factors")
     @classmethod

@@ -100,7 +100,7 @@ def bench(case: str, batch: int, repeats: int, prelearning: int) -> dict[str, fl
             policy._next_keys(),
             jnp.asarray(0.6),
             jnp.asarray(1.0),
-            variant=policy.variant,
+            **policy._static_step_arguments(),
         )
         result.action.block_until_ready()
 

@@ -3,14 +3,19 @@
 Tolerances: 1.x runs in float32, legacy in float64, so 1e-4 absolute on beliefs and
 EFE terms, 1e-5 relative on the Dirichlet counts.
 
-Novelty (parameter information gain) is where the two differ by design:
-- pymdp 1.x (and this project): the exact expected information gain,
+Novelty (parameter information gain) is where pymdp 1.x and legacy differ by design:
+- pymdp 1.x (agent.parameter_info_gain = "exact"): the exact expected information gain,
   sum_{o,s} q(o) q(s) [ln a0_s - ln a_os + psi(a_os + 1) - psi(a0_s + 1)], which is
   KL[Dir(a_s + e_o) || Dir(a_s)] for one more count of outcome o in column s
   (Da Costa et al. 2020, eq. D.15);
-- pymdp.legacy: SPM's approximation sum_{o,s} q(o) q(s) [1/a_os - 1/a0_s].
+- pymdp.legacy ("spm"): SPM's approximation
+  sum_{o,s} q(o) q(s) [1/a_os - 1/a0_s].
 Each is checked against its own formula written out here with scipy; everything else
 (beliefs, utility, state information gain, policy posterior, the A update) must agree.
+
+Action selection (agent/action_selection.py) is pymdp.legacy's control.sample_action:
+the distribution each factor's action is drawn from, softmax(alpha ln p(u)), is compared
+with legacy's for given q(pi) to 1e-6 (float32 against float64, alpha = 16).
 """
 
 import itertools
@@ -19,10 +24,13 @@ import jax.numpy as jnp
 import jax.random as jr
 import numpy as np
 import pytest
+from pymdp import control as pymdp_control
+from pymdp.legacy import control as legacy_control
 from pymdp.legacy import utils as legacy_utils
 from pymdp.legacy.agent import Agent as LegacyAgent
 from scipy.special import digamma, gammaln
 
+from agent.action_selection import action_distribution, select_action
 from agent.aif_step import build_agent, efe_terms, step
 from agent.generative_model import GenerativeModel
 from agent.settings import parse_settings
@@ -51,7 +59,7 @@ def model_arrays():
     return model, arrays
 
 
-def _jax_step(model, arrays, name):
+def _jax_step(model, arrays, name, exact_novelty=False):
     agent = build_agent(
         arrays["A"],
         arrays["pA"],
@@ -63,6 +71,7 @@ def _jax_step(model, arrays, name):
         16.0,
         16,
         1,
+        action_precision=16.0,
     )
     result = step(
         agent,
@@ -75,6 +84,8 @@ def _jax_step(model, arrays, name):
         jnp.asarray(LEARNING_RATE),
         jnp.asarray(1.0),
         variant=variant(name),
+        exact_novelty=exact_novelty,
+        action_selection="sample",
     )
     return agent, result
 
@@ -151,7 +162,7 @@ def _dirichlet_kl(a_new, a_old):
 
 def test_novelty_is_the_exact_dirichlet_information_gain_in_pymdp_and_spm_approximation_in_legacy(model_arrays):
     model, arrays = model_arrays
-    _, result = _jax_step(model, arrays, "aif")
+    _, result = _jax_step(model, arrays, "aif", exact_novelty=True)
     _, _, _, without = _legacy(model, arrays, use_param_info_gain=False)
     _, _, _, with_novelty = _legacy(model, arrays, use_param_info_gain=True)
     legacy_novelty = with_novelty - without
@@ -182,10 +193,11 @@ def test_dirichlet_update_of_A_agrees(model_arrays):
 
 
 def test_the_split_terms_add_up_to_pymdp_agents_own_efe(model_arrays):
+    # pymdp 1.x's Agent computes the exact novelty
     model, arrays = model_arrays
-    agent, result = _jax_step(model, arrays, "aif")
+    agent, result = _jax_step(model, arrays, "aif", exact_novelty=True)
     q_pi, neg_efe = agent.infer_policies([q[:, None] for q in result.qs])
-    utility, state_gain, parameter_gain = efe_terms(agent, result.qs)
+    utility, state_gain, parameter_gain = efe_terms(agent, result.qs, exact_novelty=True)
     np.testing.assert_allclose(np.asarray(utility + state_gain + parameter_gain), np.asarray(neg_efe), atol=1e-5)
     np.testing.assert_allclose(np.asarray(result.q_pi), np.asarray(q_pi), atol=1e-6)
 
@@ -225,6 +237,7 @@ def test_the_split_terms_add_up_to_pymdp_agents_own_efe_for_the_frame():
         16.0,
         16,
         2,
+        action_precision=16.0,
     )
     qs = [
         q[:, -1]
@@ -233,7 +246,7 @@ def test_the_split_terms_add_up_to_pymdp_agents_own_efe_for_the_frame():
         )
     ]
     _q_pi, neg_efe = agent.infer_policies([q[:, None] for q in qs])
-    utility, state_gain, parameter_gain = efe_terms(agent, qs)
+    utility, state_gain, parameter_gain = efe_terms(agent, qs, exact_novelty=True)
     assert neg_efe.shape == (2, 25)
     np.testing.assert_allclose(np.asarray(utility + state_gain + parameter_gain), np.asarray(neg_efe), atol=1e-5)
 
@@ -253,6 +266,8 @@ def test_a_second_step_from_the_empirical_prior_agrees(model_arrays):
         jnp.asarray(LEARNING_RATE),
         jnp.asarray(1.0),
         variant=variant("aif"),
+        exact_novelty=False,
+        action_selection="sample",
     )
     legacy, _, _, _ = _legacy(model, arrays)
     legacy.update_A(OBSERVATION)
@@ -273,3 +288,37 @@ def test_spm_novelty_setting_gives_legacys_parameter_information_gain(model_arra
     _, _, _, with_novelty = _legacy(model, arrays, use_param_info_gain=True)
     _, _, spm_gain = efe_terms(agent, result.qs, exact_novelty=False)
     np.testing.assert_allclose(np.asarray(spm_gain[0]), with_novelty - without, atol=1e-4)
+
+
+def _policy_posteriors(n_policies):
+    """q(pi) from flat to sharply peaked, rounded to float32 as the agent holds it."""
+    rng = np.random.default_rng(3)
+    for concentration in (5.0, 1.0, 0.3, 0.05):
+        for _ in range(10):
+            yield np.asarray(rng.dirichlet(np.full(n_policies, concentration)), np.float32)
+
+
+@pytest.mark.parametrize("num_states, num_controls", [([10, 3], [10, 1]), ([5, 5, 3], [5, 5, 1])])
+def test_action_distribution_is_legacys_sample_action(num_states, num_controls):
+    # the beam (10 positions) and the frame (5 x 5 multipliers); the context factor has one control
+    policies = pymdp_control.construct_policies(num_states, num_controls, policy_len=1)
+    legacy_policies = [np.asarray(p) for p in policies]
+    for q_pi in _policy_posteriors(len(policies)):
+        ours = action_distribution(jnp.asarray(q_pi), policies, num_controls, jnp.float32(16.0))
+        _, theirs = legacy_control._sample_action_test(
+            q_pi.astype(float), legacy_policies, num_controls, action_selection="stochastic", alpha=16.0
+        )
+        for f in range(len(num_controls)):
+            np.testing.assert_allclose(np.asarray(ours[f]), theirs[f], atol=1e-6)
+
+
+def test_argmax_is_legacys_deterministic_selection():
+    num_states, num_controls = [5, 5, 3], [5, 5, 1]
+    policies = pymdp_control.construct_policies(num_states, num_controls, policy_len=1)
+    legacy_policies = [np.asarray(p) for p in policies]
+    for q_pi in _policy_posteriors(len(policies)):
+        ours = select_action(jnp.asarray(q_pi), policies, num_controls, jnp.float32(16.0), jr.PRNGKey(0), "argmax")
+        theirs, _ = legacy_control._sample_action_test(
+            q_pi.astype(float), legacy_policies, num_controls, action_selection="deterministic"
+        )
+        np.testing.assert_array_equal(np.asarray(ours), theirs.astype(int))
