@@ -5,13 +5,13 @@ The paper's agent is adapted from pymdp, whose reference implementation for it i
 factor's first action, ``p(u_f) = sum over the policies whose first action on f is u_f``,
 then, per factor,
 
-- ``"sample"``: ``u_f ~ softmax(alpha ln p(u_f))``, alpha the action precision
+- ``"sample"`` (the default): ``u_f ~ softmax(alpha ln p(u_f))``, alpha the action precision
   (``agent.action_precision``, 16 as in pymdp.legacy);
 - ``"argmax"``: ``u_f = argmax p(u_f)`` (ties go to the lowest level; pymdp.legacy breaks
   them at random);
 - ``"sample_policy"``: pymdp 1.x's ``sampling_mode = "full"``: one policy drawn from
   ``softmax(alpha ln q(pi))`` and its first action on every factor. With alpha = 1 that is
-  q(pi) itself, this project's selection so far (the settings' default).
+  q(pi) itself, this project's selection before the legacy one became the default.
 
 The factors are drawn independently, each with its own key split from the seed's key
 (pymdp 1.x's marginal sampling reuses one key for every factor, which couples the draws

@@ -5,17 +5,18 @@
 posterior under the previous action), state inference, the EFE of every depth-1 policy
 split into its three terms, the policy posterior ``softmax(gamma * -G + ln E)``, learning
 of pA (lr from the settings) and of the initial-state counts pD (lr 1, for model
-reduction), and the next action (``agent/action_selection.py``). The order is pymdp's own
-rollout: infer states, evaluate policies, learn, select.
+reduction), and the next action (``agent/action_selection.py``; by default pymdp.legacy's,
+drawn per factor from ``softmax(alpha ln p(u))``). The order is pymdp's own rollout:
+infer states, evaluate policies, learn, select.
 
 EFE terms (each ``(B, P)``, larger is better, ``-G = sum of the terms in use``):
 utility ``E_q(o)[C]`` with C = ln softmax(log-preferences); state information gain
-``H[q(o)] - E_q(s)[H[A]]``; parameter information gain, either pymdp 1.x's exact
+``H[q(o)] - E_q(s)[H[A]]``; parameter information gain, either SPM's approximation
+``E_q(o) q(s)[1/a - 1/a0]``, which ``pymdp.legacy`` uses (``agent.parameter_info_gain =
+"spm"``, the default: the paper's reference implementation), or pymdp 1.x's exact
 Dirichlet novelty ``E_q(o) q(s)[ln a0 - ln a + psi(a + 1) - psi(a0 + 1)]`` (``"exact"``;
 Da Costa et al. 2020, eq. D.15), the KL divergence between the Dirichlet after one more
-count of (o, s) and the current one, or SPM's approximation ``E_q(o) q(s)[1/a - 1/a0]``,
-which ``pymdp.legacy`` uses (``agent.parameter_info_gain = "spm"``; see
-tests/test_agent_legacy_crosscheck.py).
+count of (o, s) and the current one (see tests/test_agent_legacy_crosscheck.py).
 
 Compiled once per (variant, novelty formula, action selection, shapes): the agent's static
 fields (shapes, flags, policies) are part of the jit cache key, its arrays (gamma and the

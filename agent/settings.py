@@ -124,13 +124,14 @@ class AgentSettings(_Section):
     initial_prior_amplitude: NonNegative = 100.0
     gamma: Positive = 16.0
     inference_iterations: Count = 16
-    # Parameter information gain: pymdp 1.x's exact Dirichlet KL, or SPM's 1/a - 1/a0 ("spm").
-    parameter_info_gain: Literal["exact", "spm"] = "exact"
+    # Parameter information gain: SPM's 1/a - 1/a0 as pymdp.legacy (the paper's reference
+    # implementation), or pymdp 1.x's exact Dirichlet KL ("exact").
+    parameter_info_gain: Literal["spm", "exact"] = "spm"
     # The next action (agent/action_selection.py): pymdp.legacy's stochastic selection, drawn per
-    # factor from softmax(action_precision * ln p(u)) ("sample"), or "argmax" of p(u), or pymdp 1.x's
-    # "sample_policy" (a policy from softmax(action_precision * ln q(pi))), with 1 this project's so far.
-    action_selection: Literal["sample", "argmax", "sample_policy"] = "sample_policy"
-    action_precision: Positive = 1.0
+    # factor from softmax(action_precision * ln p(u)), or "argmax" of p(u), or pymdp 1.x's
+    # "sample_policy" (a policy from softmax(action_precision * ln q(pi))).
+    action_selection: Literal["sample", "argmax", "sample_policy"] = "sample"
+    action_precision: Positive = 16.0
 
     @field_validator("controlled_factors")
     @classmethod

@@ -2,6 +2,7 @@
 
     .venv/bin/python benchmarks/beam_sensitivity.py samples 1 10 30      # N_l, samples per window
     .venv/bin/python benchmarks/beam_sensitivity.py novelty exact spm    # parameter-info-gain formula
+    .venv/bin/python benchmarks/beam_sensitivity.py precision 1 4 16     # action precision alpha
     .venv/bin/python benchmarks/beam_sensitivity.py samples 1 30 --seeds 100 --agents aif,utility_learning
 
 Each value gets a copy of examples/pinball_beam.toml with that one setting changed,
@@ -25,6 +26,8 @@ REPO = Path(__file__).resolve().parents[1]
 SETTINGS = {
     "samples": lambda doc, value: doc["window"].__setitem__("samples", int(value)),
     "novelty": lambda doc, value: doc["agent"].__setitem__("parameter_info_gain", value),
+    "selection": lambda doc, value: doc["agent"].__setitem__("action_selection", value),
+    "precision": lambda doc, value: doc["agent"].__setitem__("action_precision", float(value)),
     "slots": lambda doc, value: doc["agent"].__setitem__("context_slots", int(value)),
 }
 

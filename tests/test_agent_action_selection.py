@@ -15,6 +15,7 @@ from pymdp import control
 
 from agent import ActiveInferencePolicy
 from agent.action_selection import select_action
+from agent.settings import parse_settings
 
 NUM_STATES, NUM_CONTROLS = [5, 5, 3], [5, 5, 1]  # the frame: k_c, k_b, context
 POLICIES = control.construct_policies(NUM_STATES, NUM_CONTROLS, policy_len=1)
@@ -82,7 +83,6 @@ BEAM = {
 
 
 def _run(agent_settings: dict, seeds=(0, 1), steps=6):
-    agent_settings = {"action_selection": "sample", "action_precision": 16.0, **agent_settings}
     world = SyntheticContexts(list(seeds))
     windows, actions, _ = world.prelearning(60)
     settings = {**BEAM, "agent": {**BEAM["agent"], **agent_settings}}
@@ -95,6 +95,11 @@ def _run(agent_settings: dict, seeds=(0, 1), steps=6):
         reports.append(report)
         chosen.append(action)
     return reports, chosen
+
+
+def test_the_defaults_are_pymdp_legacys_selection_and_novelty():
+    agent = parse_settings({}, (10,)).agent
+    assert (agent.action_selection, agent.action_precision, agent.parameter_info_gain) == ("sample", 16.0, "spm")
 
 
 @pytest.mark.parametrize("selection", [{"action_selection": "argmax"}, {"action_precision": 1e4}])

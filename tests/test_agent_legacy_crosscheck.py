@@ -8,7 +8,7 @@ Novelty (parameter information gain) is where pymdp 1.x and legacy differ by des
   sum_{o,s} q(o) q(s) [ln a0_s - ln a_os + psi(a_os + 1) - psi(a0_s + 1)], which is
   KL[Dir(a_s + e_o) || Dir(a_s)] for one more count of outcome o in column s
   (Da Costa et al. 2020, eq. D.15);
-- pymdp.legacy ("spm"): SPM's approximation
+- pymdp.legacy (and this project's default, "spm"): SPM's approximation
   sum_{o,s} q(o) q(s) [1/a_os - 1/a0_s].
 Each is checked against its own formula written out here with scipy; everything else
 (beliefs, utility, state information gain, policy posterior, the A update) must agree.
@@ -288,6 +288,13 @@ def test_spm_novelty_setting_gives_legacys_parameter_information_gain(model_arra
     _, _, _, with_novelty = _legacy(model, arrays, use_param_info_gain=True)
     _, _, spm_gain = efe_terms(agent, result.qs, exact_novelty=False)
     np.testing.assert_allclose(np.asarray(spm_gain[0]), with_novelty - without, atol=1e-4)
+
+
+def test_policy_posterior_with_the_default_spm_novelty_is_legacys(model_arrays):
+    model, arrays = model_arrays
+    _, result = _jax_step(model, arrays, "aif")  # the settings' default: "spm"
+    _, _, legacy_q_pi, _ = _legacy(model, arrays, use_param_info_gain=True)
+    np.testing.assert_allclose(np.asarray(result.q_pi[0]), legacy_q_pi, atol=1e-4)
 
 
 def _policy_posteriors(n_policies):

@@ -96,7 +96,7 @@ def _with(settings, section, **values):
             {"preferences": {"k_c": {"scale": -1.0}}},
             "agent.preferences: ['k_c'] are no modalities; expected keys among ['context_cluster', 'signal_norm']",
         ),
-        ("agent", {"parameter_info_gain": "kl"}, "agent.parameter_info_gain: Input should be 'exact' or 'spm'"),
+        ("agent", {"parameter_info_gain": "kl"}, "agent.parameter_info_gain: Input should be 'spm' or 'exact'"),
         ("agent", {"action_selection": "softmax"}, "agent.action_selection: Input should be 'sample', 'argmax' or"),
         ("agent", {"action_precision": 0}, "agent.action_precision: Input should be greater than 0 (got 0)"),
         ("encoder", {"spectral_radius": 0}, "encoder.spectral_radius: Input should be greater than 0 (got 0)"),
