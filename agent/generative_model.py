@@ -77,7 +77,7 @@ class GenerativeModel:
             return tuple(chosen.log_preferences(n)) if chosen else (0.0,) * n
 
         def dependencies(name: str) -> tuple[int, ...]:
-            names = settings.modality_dependencies.get(name)
+            names = getattr(settings.modality_dependencies, name)
             return tuple(sorted(index[n] for n in names)) if names else tuple(range(len(factors)))
 
         modalities = [
@@ -119,9 +119,6 @@ class GenerativeModel:
     @property
     def controlled_factors(self) -> list[int]:
         return [i for i, f in enumerate(self.factors) if f.controlled]
-
-    def modality_index(self, name: str) -> int:
-        return [m.name for m in self.modalities].index(name)
 
     def factor_index(self, name: str) -> int:
         return [f.name for f in self.factors].index(name)
