@@ -36,6 +36,7 @@ test-fast: $(STAMP) $(FMUS)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/mypy
 
 fmus: $(FMUS)
 

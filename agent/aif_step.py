@@ -103,7 +103,7 @@ def parameter_information_gain(
     for pa, qo_m, deps in zip(pA, qo, A_dependencies):
         weights = spm_wnorm(pa, exact_param_info_gain=exact) * (pa > 0.0)
         gain = gain - qo_m @ factor_dot(weights, [qs[i] for i in deps], keep_dims=(0,))
-    return gain
+    return jnp.asarray(gain)
 
 
 def efe_terms(agent: Agent, qs: list, exact_novelty: bool) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray]:

@@ -67,7 +67,8 @@ class GenerativeModel:
     ) -> GenerativeModel:
         controlled = tuple(
             Factor(name, int(n), True, int(initial))
-            for name, n, initial in zip(settings.controlled_factors, action_levels, settings.initial_levels)
+            # parse_settings fills both in (names and levels per action factor)
+            for name, n, initial in zip(settings.controlled_factors or (), action_levels, settings.initial_levels or ())
         )
         factors = controlled + (Factor(CONTEXT_FACTOR, settings.context_slots, False, settings.initial_context),)
         index = {f.name: i for i, f in enumerate(factors)}

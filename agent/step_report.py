@@ -44,7 +44,7 @@ def step_report(
     n_original = int(np.prod(levels.action_levels))
     rows = np.arange(batch)[:, None]
     index = levels.policy_index(policies)
-    grid = np.zeros((batch, n_original))
+    grid: np.ndarray = np.zeros((batch, n_original))
     grid[rows, index] = np.asarray(result.q_pi)
     grid = grid.reshape((batch,) + levels.action_levels)
     for f in range(n_controlled):

@@ -171,3 +171,24 @@ def test_the_local_cluster_listens_on_this_machine_only():
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
         assert cluster.dashboard_link.startswith("http://127.0.0.1:")
         assert all(w.address.startswith("tcp://127.0.0.1:") for w in cluster.workers.values())
+
+
+def test_a_bad_policy_setting_or_schedule_key_is_refused_before_a_run_directory_exists(tmp_path, drain_tank_fmu):
+    path = tank_experiment(tmp_path, drain_tank_fmu, prelearning=2, active=2)
+    path.write_text(path.read_text().replace("active = 2", "activ = 2") + "\n[agent]\ncontext_slots = 0\n")
+    for command in ("run", "sweep"):
+        out = tmp_path / command
+        result = subprocess.run(
+            [sys.executable, "-m", "cosim.cli", command, str(path), "--out", str(out), "--no-progress"]
+            + (["--agents", "aif,random"] if command == "sweep" else ["--policy", "aif"]),
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert result.returncode == 2 and "Traceback" not in result.stderr
+        assert "agent.context_slots: Input should be greater than or equal to 1 (got 0)" in result.stderr
+        assert "schedule.activ: unknown key; expected one of: prelearning, active" in result.stderr
+        assert not out.exists()
+    # the random policy reads no agent section, but a misspelt schedule key is still one
+    with pytest.raises(ValueError, match="schedule.activ: unknown key"):
+        run_experiment(path, [0], policy="random", out=tmp_path / "random")

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim.experiment.bindings import Assignment, Bindings, bind
-from cosim.experiment.schema import Experiment, load_experiment, resolved_document
+from cosim.experiment.schema import Experiment, ExperimentError, load_experiment, resolved_document
 from cosim.master.atomic_file import write_atomically
 from cosim.master.recorder import Recorder
 from cosim.master.run_lock import RunLock
@@ -34,7 +34,7 @@ from cosim.master.seed_batch import SeedBatch
 from cosim.master.seeding import SeedStreams, check_seeds
 from cosim.master.stop_signals import RunInterrupted, StopSignals
 from cosim.policy.protocol import ActionFactor, Policy, PolicySpec, checked_actions, checked_report
-from cosim.policy.registry import make_policy
+from cosim.policy.registry import PolicySettingsError, check_settings, make_policy
 
 PolicyFactory = Callable[[str, PolicySpec, list[int]], Policy]
 
@@ -60,11 +60,7 @@ def run_experiment(
     overrides the experiment's ``results.windows`` (sweeps leave the windows out).
     """
     experiment_path = Path(experiment_path)
-    experiment, _ = load_experiment(experiment_path)
-    bindings = bind(experiment, experiment_path)
-    experiment.window.step = bindings.step
-    if policy:
-        experiment.policy = policy
+    experiment, bindings = prepare(experiment_path, policy, check=policy_factory is make_policy)
     if store_windows is not None:
         experiment.results.windows = store_windows
     seeds = check_seeds(seeds)
@@ -78,6 +74,29 @@ def run_experiment(
             raise FileExistsError(f"{run_dir} already holds a step log; choose another --out")
         write_atomically(run_dir / "experiment.toml", resolved_document(experiment))
         return Run(experiment, bindings, seeds, run_dir, progress, separate_processes, policy_factory).execute()
+
+
+def prepare(experiment_path: Path, policy: str | None = None, check: bool = True) -> tuple[Experiment, Bindings]:
+    """The experiment file parsed and bound to its FMUs, for ``policy`` (default: the file's).
+
+    With ``check``, the registered policy's settings are validated too: every mistake in the
+    file is an ``ExperimentError`` here, before a run directory exists.
+    """
+    experiment, _ = load_experiment(experiment_path)
+    bindings = bind(experiment, experiment_path)
+    experiment.window.step = bindings.step
+    if policy:
+        experiment.policy = policy
+    if check:
+        levels = tuple(len(a.levels) for a in bindings.actions)
+        try:
+            check_settings(experiment.policy, experiment.policy_settings(), levels)
+        except PolicySettingsError as error:
+            listed = str(error).replace("\n", "\n  ")
+            raise ExperimentError(
+                f"{experiment_path}: the settings of policy {experiment.policy!r}:\n  {listed}"
+            ) from None
+    return experiment, bindings
 
 
 class Run:

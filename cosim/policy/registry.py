@@ -46,6 +46,39 @@ def entry(name: str) -> PolicyEntry:
     return POLICIES.get(name) or PolicyEntry(name, name, "tab:purple", agent_variant=False)
 
 
+class PolicySettingsError(ValueError):
+    """The experiment's sections for the decision maker are wrong; one line per problem."""
+
+
+MASTER_SCHEDULE_KEYS = ("prelearning", "active")
+
+
+def check_settings(name: str, settings: dict, action_levels: tuple[int, ...]) -> None:
+    """Validate ``settings`` (``PolicySpec.settings``) for policy ``name`` before a run starts.
+
+    The agent's variants validate their sections; every registered policy says which keys of
+    ``[schedule]`` it reads besides the master's, so that a misspelt one is an error too. A
+    policy a script brings (not registered) validates itself.
+    """
+    if name not in POLICIES:
+        return
+    schedule_keys: tuple[str, ...] = ()
+    lines = []
+    if POLICIES[name].agent_variant:
+        from agent.settings import ScheduleSettings, SettingsError, parse_settings
+
+        schedule_keys = tuple(ScheduleSettings.model_fields)
+        try:
+            parse_settings(settings, action_levels)
+        except SettingsError as error:
+            lines += str(error).splitlines()
+    allowed = MASTER_SCHEDULE_KEYS + schedule_keys
+    for key in sorted(set(settings.get("schedule", {})) - set(allowed)):
+        lines.append(f"schedule.{key}: unknown key; expected one of: {', '.join(allowed)}")
+    if lines:
+        raise PolicySettingsError("\n".join(lines))
+
+
 def make_policy(name: str, spec: PolicySpec, seeds: list[int]) -> Policy:
     """Build policy ``name`` for a batch of ``seeds`` (one row per seed in every array)."""
     if name == RANDOM.name:

@@ -132,9 +132,10 @@ def run_sweep(
     ``connect_timeout`` s or ``SchedulerUnreachable``; without it an embedded local cluster
     of ``workers`` single-threaded worker processes is started on 127.0.0.1.
     """
-    from cosim.experiment.schema import load_experiment
+    from cosim.master.run import prepare
 
-    load_experiment(experiment)  # a bad file fails here, before any worker starts
+    for agent in agents:  # a bad file or setting fails here, before any worker starts
+        prepare(Path(experiment), agent)
     sweep_dir = Path(sweep_dir)
     tasks = plan(experiment, seeds, agents, batch_size, sweep_dir, store_windows)
     sweep_dir.mkdir(parents=True, exist_ok=True)
