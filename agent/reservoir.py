@@ -120,6 +120,31 @@ def _step(input_weights, recurrent_weights, state, sample):
     return jnp.tanh(drive + jnp.einsum("bwm,bnm->bwn", state, recurrent_weights))
 
 
+def dense_features(windows, input_weights, recurrent_weights):
+    """Features ``(B, W, N)`` of windows ``(B, W, N_l, N_s)`` with dense weights, traceable inside jit.
+
+    One seed at a time: its W_r (0.6 MB at 400 neurons) stays in cache over the window's
+    samples, where streaming all B reservoirs per sample is memory-bound (about 3x slower
+    at B = 64). The window pipeline's fallback when the native kernel is unavailable.
+    """
+    import jax
+    import jax.numpy as jnp
+
+    def one_seed(arrays):
+        seed_windows, w_in, w_rec = (a[None] for a in arrays)
+
+        def body(carry, sample):
+            state, total = carry
+            state = _step(w_in, w_rec, state, sample)
+            return (state, total + state * state), None
+
+        zero = jnp.zeros(seed_windows.shape[:2] + (w_in.shape[1],), seed_windows.dtype)
+        (_, total), _ = jax.lax.scan(body, (zero, zero), jnp.moveaxis(seed_windows, 2, 0))
+        return total[0] / seed_windows.shape[2]
+
+    return jax.lax.map(one_seed, (windows, input_weights, recurrent_weights))
+
+
 def _compiled():
     # jax is imported on first use so that importing the package stays fast
     import jax
@@ -134,26 +159,7 @@ def _compiled():
         _, states = jax.lax.scan(body, initial_state, jnp.moveaxis(windows, 2, 0))
         return jnp.moveaxis(states, 0, 2)
 
-    @jax.jit
-    def features(windows, input_weights, recurrent_weights):
-        # one seed at a time: its W_r (0.6 MB at 400 neurons) stays in cache over the
-        # window's samples, where streaming all B reservoirs per sample is memory-bound
-        # (about 3x slower at B = 64)
-        def one_seed(arrays):
-            seed_windows, w_in, w_rec = (a[None] for a in arrays)
-
-            def body(carry, sample):
-                state, total = carry
-                state = _step(w_in, w_rec, state, sample)
-                return (state, total + state * state), None
-
-            zero = jnp.zeros(seed_windows.shape[:2] + (w_in.shape[1],), seed_windows.dtype)
-            (_, total), _ = jax.lax.scan(body, (zero, zero), jnp.moveaxis(seed_windows, 2, 0))
-            return total[0] / seed_windows.shape[2]
-
-        return jax.lax.map(one_seed, (windows, input_weights, recurrent_weights))
-
-    return trajectory, features
+    return trajectory, jax.jit(dense_features)
 
 
 _cache: dict[str, object] = {}

@@ -89,3 +89,93 @@ def test_standardizer_uses_prelearning_statistics_per_seed_and_channel():
     z_later = standardizer.transform(np.broadcast_to(later[:, None, None, :], (2, 1, 10, 3)))
     # 4000 samples per channel: the estimated mean and std are within a few percent of the truth
     np.testing.assert_allclose(z_later, 2.0, atol=0.15)
+
+
+def _recurrence_float64(reservoir, windows):
+    """The features written out in float64 NumPy: h = tanh(W_i u + W_r h) from h = 0, mean of h^2."""
+    out = np.zeros(windows.shape[:2] + (reservoir.n_neurons,))
+    for b in range(windows.shape[0]):
+        w_in = reservoir.input_weights_[b].astype(np.float64)
+        w_rec = reservoir.recurrent_weights_[b].astype(np.float64)
+        for w in range(windows.shape[1]):
+            h = np.zeros(reservoir.n_neurons)
+            for u in windows[b, w].astype(np.float32).astype(np.float64):
+                h = np.tanh(w_in @ u + w_rec @ h)
+                out[b, w] += h**2
+    return out / windows.shape[2]
+
+
+def test_packing_keeps_every_weight_of_w_r_in_its_slice_and_group():
+    from agent.esn_kernel import GROUP, SLICE, pack
+
+    reservoir = EchoStateReservoir(n_neurons=70, random_state=[1, 2]).fit(np.zeros((2, 1, 4, 3)))
+    packed = pack(reservoir.input_weights_, reservoir.recurrent_weights_)
+    for b in range(2):
+        rebuilt = np.zeros((80, 96), np.float32)  # 70 rows padded to 5 slices, 70 columns to 3 groups
+        for s in range(5):
+            for g in range(3):
+                start, end = packed.offsets[b, 3 * s + g], packed.offsets[b, 3 * s + g + 1]
+                for k in range(start, end):
+                    rows = SLICE * s + np.arange(SLICE)
+                    np.add.at(rebuilt, (rows, GROUP * g + packed.lanes[b, k]), packed.values[b, k])
+        np.testing.assert_array_equal(rebuilt[:70, :70], reservoir.recurrent_weights_[b])
+        assert not rebuilt[70:].any() and not rebuilt[:, 70:].any()
+        np.testing.assert_array_equal(packed.input_weights_t[b, :, :70], reservoir.input_weights_[b].T)
+
+
+@pytest.mark.parametrize("neurons", [400, 50, 37])
+def test_native_kernel_features_match_the_recurrence_written_out(neurons):
+    import jax
+    import jax.numpy as jnp
+
+    from agent import esn_kernel
+
+    if not esn_kernel.available():
+        pytest.skip(f"native reservoir kernel unavailable: {esn_kernel._state.get('reason')}")
+    rng = np.random.default_rng(neurons)
+    windows = rng.standard_normal((3, 2, 9, 3))
+    reservoir = EchoStateReservoir(n_neurons=neurons, random_state=[4, 5, 6]).fit(windows)
+    packed = esn_kernel.on_device(esn_kernel.pack(reservoir.input_weights_, reservoir.recurrent_weights_))
+    native = np.asarray(jax.jit(esn_kernel.features)(jnp.asarray(windows, jnp.float32), packed))
+    # float32 sums in another order than the float64 reference: a few float32 ulps of h^2 <= 1
+    np.testing.assert_allclose(native, _recurrence_float64(reservoir, windows), rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.slow
+def test_the_portable_kernel_build_computes_the_same_features():
+    import jax
+    import jax.numpy as jnp
+
+    from agent import esn_kernel
+
+    if esn_kernel._unavailable_reason() is not None:
+        pytest.skip(f"native reservoir kernel unavailable: {esn_kernel._unavailable_reason()}")
+    library = __import__("ctypes").CDLL(str(esn_kernel.build(portable=True)))
+    jax.ffi.register_ffi_target(
+        "cogmech_esn_features_portable", jax.ffi.pycapsule(library.CogmechEsnFeatures), platform="cpu"
+    )
+    rng = np.random.default_rng(3)
+    windows = rng.standard_normal((2, 2, 6, 3))
+    reservoir = EchoStateReservoir(n_neurons=45, random_state=[8, 9]).fit(windows)
+    packed = esn_kernel.on_device(esn_kernel.pack(reservoir.input_weights_, reservoir.recurrent_weights_))
+    result = jax.ShapeDtypeStruct((2, 2, 45), jnp.float32)
+    call = jax.ffi.ffi_call("cogmech_esn_features_portable", result, vmap_method="sequential")
+    portable = np.asarray(
+        call(jnp.asarray(windows, jnp.float32), packed.input_weights_t, packed.values, packed.lanes, packed.offsets)
+    )
+    np.testing.assert_allclose(portable, _recurrence_float64(reservoir, windows), rtol=1e-5, atol=1e-6)
+
+
+def test_the_kernel_refuses_offsets_outside_its_slots():
+    import jax
+    import jax.numpy as jnp
+
+    from agent import esn_kernel
+
+    if not esn_kernel.available():
+        pytest.skip(f"native reservoir kernel unavailable: {esn_kernel._state.get('reason')}")
+    reservoir = EchoStateReservoir(n_neurons=20, random_state=[1]).fit(np.zeros((1, 1, 2, 3)))
+    packed = esn_kernel.pack(reservoir.input_weights_, reservoir.recurrent_weights_)
+    packed.offsets[0, -1] = packed.values.shape[1] + 5
+    with pytest.raises(Exception, match="offsets of seed 0 are not slot ranges"):
+        jax.block_until_ready(esn_kernel.features(jnp.zeros((1, 1, 2, 3), jnp.float32), esn_kernel.on_device(packed)))

@@ -1,0 +1,58 @@
+"""Where the agent keeps what it compiles, so that a second process does not compile it again.
+
+Under the user's cache directory (``$COGMECH_CACHE_DIR``, else ``$XDG_CACHE_HOME/cogmech``,
+else ``~/.cache/cogmech``):
+
+- ``jax/``: JAX's persistent compilation cache. The window pipeline of every batch shape,
+  variant and settings is compiled once per machine instead of once per process (a sweep
+  starts one process per worker, and every run of ``cogmech run`` is a new process).
+  ``COGMECH_JAX_CACHE=0`` turns it off; a cache directory the user gave JAX
+  (``JAX_COMPILATION_CACHE_DIR``) is left as it is.
+- ``kernels/``: the native reservoir kernel (``agent/esn_kernel.py``), built once per
+  source, CPU and jaxlib version.
+
+Both are caches: deleting the directory costs one compilation, nothing else.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+_OFF = {"0", "off", "false", "no"}
+
+
+def switched_off(variable: str) -> bool:
+    """Whether the environment variable ``variable`` says 0, off, false or no."""
+    return os.environ.get(variable, "").strip().lower() in _OFF
+
+
+def cache_directory() -> Path:
+    """The root of cogmech's caches (not created here)."""
+    if os.environ.get("COGMECH_CACHE_DIR"):
+        return Path(os.environ["COGMECH_CACHE_DIR"]).expanduser()
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base).expanduser() / "cogmech"
+
+
+def enable_compilation_cache() -> Path | None:
+    """Point JAX's persistent compilation cache at ``<cache>/jax``; the directory in use, or None if off.
+
+    Call before the process's first JAX compilation: JAX decides once whether it caches.
+    """
+    import jax
+
+    if switched_off("COGMECH_JAX_CACHE"):
+        return None
+    chosen = jax.config.jax_compilation_cache_dir
+    if chosen:
+        return Path(chosen)
+    directory = cache_directory() / "jax"
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None  # a read-only home: compile in every process, as without the cache
+    jax.config.update("jax_compilation_cache_dir", str(directory))
+    # the pipeline's pieces compile in well under JAX's default threshold of 1 s each
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    return directory

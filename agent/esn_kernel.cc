@@ -1,0 +1,172 @@
+// The echo state network's window features as an XLA FFI handler (agent/esn_kernel.py builds it).
+//
+// For every seed b and window w: h_0 = 0, h_l = tanh(W_r h_{l-1} + W_i u_l), and the
+// feature s = mean_l h_l^2 (paper, Methods). W_r is 10 % dense: its nonzeros are stored
+// in slices of 16 rows by groups of 32 columns. Slot k of block (slice, group) holds, for
+// each of the slice's 16 rows, one nonzero of that row in the group (value and column
+// within the group, 0..31; rows with fewer nonzeros pad with 0). One slot is then one
+// two-register table lookup of h (the group's 32 entries) and one fused multiply-add for
+// 16 rows at once: a quarter of the bytes a dense row-major W_r streams per sample.
+//
+// Buffers (row-major, batch first):
+//   windows          f32 (B, W, N_l, N_s)  standardised samples
+//   input_weights_t  f32 (B, N_s, N_p)     W_i transposed, rows padded to N_p = 16 ceil(N / 16)
+//   values           f32 (B, T, 16)        slot values
+//   lanes            u8  (B, T, 16)        slot columns within their group
+//   offsets          s32 (B, S G + 1)      first slot of block (slice s, group g) at s G + g
+//   features         f32 (B, W, N)         the result
+// with S = N_p / 16 slices, G = ceil(N / 32) groups, T slots per seed (padded to the largest).
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#if defined(__AVX512F__) && !defined(COGMECH_PORTABLE)
+#define COGMECH_AVX512 1
+#include <immintrin.h>
+// glibc's libmvec: tanhf on 16 lanes, within 4 ulp like the scalar libm tanhf
+extern "C" __m512 _ZGVeN16v_tanhf(__m512);
+#endif
+
+#include "xla/ffi/api/ffi.h"
+
+namespace ffi = xla::ffi;
+
+namespace {
+
+constexpr int64_t kSlice = 16;  // rows per slice (one 512-bit register of float32)
+constexpr int64_t kGroup = 32;  // columns per group (two registers: one table lookup)
+
+struct Shapes {
+  int64_t batch, windows, samples, sensors, neurons, padded, slots, groups;
+};
+
+#if defined(COGMECH_AVX512)
+inline __m512 Slot(const float* values, const uint8_t* lanes, int64_t k, __m512 low, __m512 high, __m512 sum) {
+  __m512i index = _mm512_cvtepu8_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(lanes + kSlice * k)));
+  return _mm512_fmadd_ps(_mm512_loadu_ps(values + kSlice * k), _mm512_permutex2var_ps(low, index, high), sum);
+}
+
+// h_next for the 16 rows of slice s; four accumulators keep four fused multiply-adds in flight
+void SliceStep(const Shapes& n, int64_t s, const float* values, const uint8_t* lanes, const int32_t* offsets,
+               const float* input_t, const float* sample, const float* h, float* h_next) {
+  __m512 a0 = _mm512_setzero_ps(), a1 = a0, a2 = a0, a3 = a0;
+  for (int64_t g = 0; g < n.groups; ++g) {
+    const __m512 low = _mm512_loadu_ps(h + kGroup * g), high = _mm512_loadu_ps(h + kGroup * g + kSlice);
+    int64_t k = offsets[s * n.groups + g];
+    const int64_t end = offsets[s * n.groups + g + 1];
+    for (; k + 3 < end; k += 4) {
+      a0 = Slot(values, lanes, k, low, high, a0);
+      a1 = Slot(values, lanes, k + 1, low, high, a1);
+      a2 = Slot(values, lanes, k + 2, low, high, a2);
+      a3 = Slot(values, lanes, k + 3, low, high, a3);
+    }
+    for (; k < end; ++k) {
+      a0 = Slot(values, lanes, k, low, high, a0);
+      const __m512 first = a0;  // rotate, so that the next remainder slot starts another chain
+      a0 = a1, a1 = a2, a2 = a3, a3 = first;
+    }
+  }
+  __m512 drive = _mm512_add_ps(_mm512_add_ps(a0, a1), _mm512_add_ps(a2, a3));
+  for (int64_t q = 0; q < n.sensors; ++q) {
+    drive = _mm512_fmadd_ps(_mm512_loadu_ps(input_t + q * n.padded + kSlice * s), _mm512_set1_ps(sample[q]), drive);
+  }
+  _mm512_storeu_ps(h_next + kSlice * s, _ZGVeN16v_tanhf(drive));
+}
+#else
+void SliceStep(const Shapes& n, int64_t s, const float* values, const uint8_t* lanes, const int32_t* offsets,
+               const float* input_t, const float* sample, const float* h, float* h_next) {
+  float drive[kSlice] = {0.0f};
+  for (int64_t g = 0; g < n.groups; ++g) {
+    for (int64_t k = offsets[s * n.groups + g]; k < offsets[s * n.groups + g + 1]; ++k) {
+      for (int64_t r = 0; r < kSlice; ++r) {
+        drive[r] += values[kSlice * k + r] * h[kGroup * g + lanes[kSlice * k + r]];
+      }
+    }
+  }
+  for (int64_t r = 0; r < kSlice; ++r) {
+    for (int64_t q = 0; q < n.sensors; ++q) drive[r] += input_t[q * n.padded + kSlice * s + r] * sample[q];
+    h_next[kSlice * s + r] = std::tanh(drive[r]);
+  }
+}
+#endif
+
+// one seed's features (W, N) from its windows (W, N_l, N_s)
+void SeedFeatures(const Shapes& n, const float* windows, const float* input_t, const float* values,
+                  const uint8_t* lanes, const int32_t* offsets, float* features) {
+  // h is padded to whole groups; the padding rows have no weights, so they stay tanh(0) = 0
+  std::vector<float> h(kGroup * n.groups), h_next(kGroup * n.groups, 0.0f), total(n.padded);
+  const int64_t slices = n.padded / kSlice;
+  for (int64_t w = 0; w < n.windows; ++w) {
+    std::fill(h.begin(), h.end(), 0.0f);
+    std::fill(total.begin(), total.end(), 0.0f);
+    for (int64_t l = 0; l < n.samples; ++l) {
+      const float* sample = windows + (w * n.samples + l) * n.sensors;
+      for (int64_t s = 0; s < slices; ++s) {
+        SliceStep(n, s, values, lanes, offsets, input_t, sample, h.data(), h_next.data());
+      }
+      for (int64_t i = 0; i < n.padded; ++i) {
+        h[i] = h_next[i];
+        total[i] += h_next[i] * h_next[i];
+      }
+    }
+    for (int64_t i = 0; i < n.neurons; ++i) features[w * n.neurons + i] = total[i] / static_cast<float>(n.samples);
+  }
+}
+
+std::string Dims(ffi::Span<const int64_t> dims) {
+  std::string out = "(";
+  for (size_t i = 0; i < dims.size(); ++i) out += (i ? ", " : "") + std::to_string(dims[i]);
+  return out + ")";
+}
+
+ffi::Error EsnFeaturesImpl(ffi::Buffer<ffi::F32> windows, ffi::Buffer<ffi::F32> input_weights_t,
+                           ffi::Buffer<ffi::F32> values, ffi::Buffer<ffi::U8> lanes, ffi::Buffer<ffi::S32> offsets,
+                           ffi::ResultBuffer<ffi::F32> features) {
+  const auto u = windows.dimensions(), wi = input_weights_t.dimensions(), v = values.dimensions();
+  const auto c = lanes.dimensions(), o = offsets.dimensions(), f = features->dimensions();
+  if (u.size() != 4 || wi.size() != 3 || v.size() != 3 || c.size() != 3 || o.size() != 2 || f.size() != 3) {
+    return ffi::Error::InvalidArgument("cogmech_esn_features: expected windows (B, W, N_l, N_s), input weights "
+                                       "(B, N_s, N_p), values and lanes (B, T, 16), offsets (B, S G + 1), "
+                                       "features (B, W, N)");
+  }
+  Shapes n{u[0], u[1], u[2], u[3], f[2], wi[2], v[1], (f[2] + kGroup - 1) / kGroup};
+  const int64_t slices = n.padded / kSlice;
+  const bool consistent = wi[0] == n.batch && wi[1] == n.sensors && n.padded % kSlice == 0 &&
+                          n.padded >= n.neurons && n.padded < n.neurons + kSlice && v[0] == n.batch &&
+                          v[2] == kSlice && c[0] == n.batch && c[1] == n.slots && c[2] == kSlice &&
+                          o[0] == n.batch && o[1] == slices * n.groups + 1 && f[0] == n.batch && f[1] == n.windows;
+  if (!consistent) {
+    return ffi::Error::InvalidArgument("cogmech_esn_features: inconsistent shapes: windows " + Dims(u) +
+                                       ", input weights " + Dims(wi) + ", values " + Dims(v) + ", lanes " + Dims(c) +
+                                       ", offsets " + Dims(o) + ", features " + Dims(f));
+  }
+  for (int64_t b = 0; b < n.batch; ++b) {
+    const int32_t* seed_offsets = offsets.typed_data() + b * o[1];
+    for (int64_t i = 0; i + 1 < o[1]; ++i) {
+      if (seed_offsets[i] < 0 || seed_offsets[i] > seed_offsets[i + 1] || seed_offsets[i + 1] > n.slots) {
+        return ffi::Error::InvalidArgument("cogmech_esn_features: offsets of seed " + std::to_string(b) +
+                                           " are not slot ranges within the " + std::to_string(n.slots) + " slots");
+      }
+    }
+    SeedFeatures(n, windows.typed_data() + b * n.windows * n.samples * n.sensors,
+                 input_weights_t.typed_data() + b * n.sensors * n.padded, values.typed_data() + b * n.slots * kSlice,
+                 lanes.typed_data() + b * n.slots * kSlice, seed_offsets,
+                 features->typed_data() + b * n.windows * n.neurons);
+  }
+  return ffi::Error::Success();
+}
+
+}  // namespace
+
+XLA_FFI_DEFINE_HANDLER_SYMBOL(CogmechEsnFeatures, EsnFeaturesImpl,
+                              ffi::Ffi::Bind()
+                                  .Arg<ffi::Buffer<ffi::F32>>()
+                                  .Arg<ffi::Buffer<ffi::F32>>()
+                                  .Arg<ffi::Buffer<ffi::F32>>()
+                                  .Arg<ffi::Buffer<ffi::U8>>()
+                                  .Arg<ffi::Buffer<ffi::S32>>()
+                                  .Ret<ffi::Buffer<ffi::F32>>());

@@ -1,0 +1,207 @@
+"""The reservoir's window features as a native XLA kernel, for the window pipeline.
+
+One active window is a chain of N_l matrix-vector products per seed, each seed with its
+own W_r: memory traffic, not arithmetic, bounds it (a dense 400 x 400 W_r is 0.64 MB per
+product). W_r is 10 % dense, so ``esn_kernel.cc`` keeps only its nonzeros, packed by
+``pack`` in slices of 16 rows by groups of 32 columns (the layout is described there),
+and runs the recurrence of every seed inside the jitted pipeline as an XLA FFI call. The
+sums are W_r h over the same nonzeros as XLA's dense product, in another order: features
+agree to float32 rounding (``tests/test_agent_reservoir.py``).
+
+The kernel is compiled with the machine's C++ compiler on first use (``$CXX``, else
+``g++``), for this CPU (``-march=native``), into ``<cache>/kernels``
+(``agent/compilation_cache.py``), once per source, CPU and jaxlib version. Without a
+compiler, off x86-64 Linux, on a non-CPU JAX backend, or with
+``COGMECH_NATIVE_RESERVOIR=0``, ``available()`` is False and the pipeline uses XLA's dense
+recurrence (``agent/reservoir.py``), slower but the same to float32 rounding.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+import warnings
+from dataclasses import dataclass
+from functools import partial
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from agent.compilation_cache import cache_directory, switched_off
+
+SOURCE = Path(__file__).with_name("esn_kernel.cc")
+TARGET = "cogmech_esn_features"
+SLICE, GROUP = 16, 32  # rows per slice and columns per group, as in esn_kernel.cc
+# -march=native: the AVX-512 path (table lookups of h in registers) where the CPU has it
+FLAGS = ("-O3", "-march=native", "-std=c++17", "-shared", "-fPIC", "-w")
+PORTABLE = ("-DCOGMECH_PORTABLE",)  # plain C++ loops, no libmvec: the fallback build
+
+_state: dict[str, object] = {}  # what this process found: "available" (bool), "library", "reason"
+
+
+@partial(
+    jax.tree_util.register_dataclass,
+    data_fields=["input_weights_t", "values", "lanes", "offsets"],
+    meta_fields=["neurons"],
+)
+@dataclass(frozen=True)
+class PackedReservoir:
+    """Every seed's W_i and W_r in the kernel's layout (arrays lead with the batch axis).
+
+    ``input_weights_t`` (B, N_s, N_p) f32, ``values`` (B, T, 16) f32, ``lanes`` (B, T, 16) u8,
+    ``offsets`` (B, S G + 1) int32; ``neurons`` N is static.
+    """
+
+    input_weights_t: object
+    values: object
+    lanes: object
+    offsets: object
+    neurons: int
+
+
+def pack(input_weights: np.ndarray, recurrent_weights: np.ndarray) -> PackedReservoir:
+    """W_i ``(B, N, N_s)`` and W_r ``(B, N, N)`` in the kernel's layout, as NumPy arrays."""
+    batch, neurons, sensors = input_weights.shape
+    if recurrent_weights.shape != (batch, neurons, neurons):
+        raise ValueError(
+            f"esn_kernel.pack: expected W_r ({batch}, {neurons}, {neurons}) for W_i {input_weights.shape}, "
+            f"got {recurrent_weights.shape}"
+        )
+    padded, groups = SLICE * -(-neurons // SLICE), -(-neurons // GROUP)
+    slices = padded // SLICE
+    square = np.zeros((batch, padded, GROUP * groups), np.float32)
+    square[:, :neurons, :neurons] = recurrent_weights
+    blocks = square.reshape(batch, slices, SLICE, groups, GROUP)  # seed, slice, row, group, column
+    nonzero = blocks != 0.0
+    widths = nonzero.sum(axis=-1).max(axis=2)  # (B, slices, groups): slots per block
+    offsets = np.zeros((batch, slices * groups + 1), np.int32)
+    offsets[:, 1:] = np.cumsum(widths.reshape(batch, -1), axis=1)
+    rank = np.cumsum(nonzero, axis=-1) - 1  # a nonzero's slot within its block
+    b, s, r, g, c = np.nonzero(nonzero)
+    slot = offsets[b, s * groups + g] + rank[b, s, r, g, c]
+    values = np.zeros((batch, int(offsets[:, -1].max()), SLICE), np.float32)
+    lanes = np.zeros(values.shape, np.uint8)
+    values[b, slot, r] = blocks[b, s, r, g, c]
+    lanes[b, slot, r] = c
+    input_t = np.zeros((batch, sensors, padded), np.float32)
+    input_t[:, :, :neurons] = np.swapaxes(input_weights, 1, 2)
+    return PackedReservoir(input_t, values, lanes, offsets, neurons)
+
+
+def on_device(packed: PackedReservoir) -> PackedReservoir:
+    import jax.numpy as jnp
+
+    return PackedReservoir(
+        jnp.asarray(packed.input_weights_t),
+        jnp.asarray(packed.values),
+        jnp.asarray(packed.lanes),
+        jnp.asarray(packed.offsets),
+        packed.neurons,
+    )
+
+
+def features(windows, packed: PackedReservoir):
+    """Features ``(B, W, N)`` of standardised windows ``(B, W, N_l, N_s)`` f32, inside or outside jit."""
+    import jax.numpy as jnp
+
+    result = jax.ShapeDtypeStruct(windows.shape[:2] + (packed.neurons,), jnp.float32)
+    call = jax.ffi.ffi_call(TARGET, result, vmap_method="sequential")
+    return call(windows, packed.input_weights_t, packed.values, packed.lanes, packed.offsets)
+
+
+def available() -> bool:
+    """Whether the kernel is built, loaded and registered with XLA in this process (decided once)."""
+    if "available" not in _state:
+        _state["available"] = False
+        reason = _unavailable_reason()
+        if reason is None:
+            try:
+                _register(_load())
+                _state["available"] = True
+            except (OSError, subprocess.SubprocessError) as error:
+                reason = f"it did not build or load: {error}"
+        if reason is not None:
+            _state["reason"] = reason
+            if not switched_off("COGMECH_NATIVE_RESERVOIR"):
+                warnings.warn(
+                    f"agent: the native reservoir kernel is not used ({reason}); the reservoir runs as "
+                    "XLA's dense recurrence, the same features to float32 rounding, several times slower",
+                    RuntimeWarning,
+                    stacklevel=2,
+                )
+    return bool(_state["available"])
+
+
+def _unavailable_reason() -> str | None:
+    if switched_off("COGMECH_NATIVE_RESERVOIR"):
+        return "COGMECH_NATIVE_RESERVOIR is off"
+    if platform.system() != "Linux" or platform.machine() not in ("x86_64", "AMD64"):
+        return f"built for x86-64 Linux only, this is {platform.system()} {platform.machine()}"
+    if jax.default_backend() != "cpu":
+        return f"JAX runs on {jax.default_backend()}, the kernel on the CPU"
+    if _compiler() is None:
+        return "no C++ compiler: set CXX or install g++"
+    return None
+
+
+def _compiler() -> str | None:
+    return shutil.which(os.environ.get("CXX", "g++")) or shutil.which("c++")
+
+
+def _cpu_flags() -> str:
+    try:
+        with open("/proc/cpuinfo") as info:
+            return next((line for line in info if line.startswith("flags")), "")
+    except OSError:
+        return platform.processor()
+
+
+def library_path(portable: bool) -> Path:
+    """Where the build for this source, CPU, jaxlib and flavour lives (or will)."""
+    import jaxlib
+
+    key = hashlib.sha256()
+    for part in (SOURCE.read_bytes(), " ".join(FLAGS + (PORTABLE if portable else ())).encode()):
+        key.update(part)
+    key.update(f"{jaxlib.__version__} {_cpu_flags()}".encode())
+    flavour = "portable" if portable else "native"
+    return cache_directory() / "kernels" / f"esn_kernel-{flavour}-{key.hexdigest()[:16]}.so"
+
+
+def build(portable: bool = False) -> Path:
+    """Compile the kernel unless this exact build exists; its path. Raises CalledProcessError with g++'s message."""
+    path = library_path(portable)
+    if path.exists():
+        return path
+    path.parent.mkdir(parents=True, exist_ok=True)
+    compiler = _compiler() or "g++"
+    flags = FLAGS + PORTABLE if portable else FLAGS
+    libraries = ["-lm"] if portable else ["-lmvec", "-lm"]
+    # written beside its final name and renamed: processes building at once never see half a file
+    with tempfile.TemporaryDirectory(dir=path.parent) as scratch:
+        partial = Path(scratch) / path.name
+        command = [compiler, *flags, f"-I{jax.ffi.include_dir()}", str(SOURCE), "-o", str(partial), *libraries]
+        done = subprocess.run(command, capture_output=True, text=True)
+        if done.returncode != 0:
+            raise subprocess.CalledProcessError(done.returncode, command, done.stdout, done.stderr)
+        os.replace(partial, path)
+    return path
+
+
+def _load() -> ctypes.CDLL:
+    try:
+        return ctypes.CDLL(str(build(portable=False)))
+    except (OSError, subprocess.SubprocessError):
+        # no AVX-512 libmvec (another libc, an older glibc): the plain loops still beat XLA's dense product
+        return ctypes.CDLL(str(build(portable=True)))
+
+
+def _register(library: ctypes.CDLL) -> None:
+    jax.ffi.register_ffi_target(TARGET, jax.ffi.pycapsule(library.CogmechEsnFeatures), platform="cpu")
+    _state["library"] = library  # keeps the handler's code mapped for the process's lifetime
