@@ -1,7 +1,7 @@
 """One perception-action-learning step of the batched pymdp agent, as a pure jitted function.
 
-``step(agent, qs_prev, actions_prev, first, observations, pD, key)`` ->
-``StepResult``: the empirical prior (D at the first step, else B applied to the previous
+``transition(agent, qs_prev, actions_prev, first, observations, pD, key)`` ->
+``StepResult`` (``step`` is the same, jitted): the empirical prior (D at the first step, else B applied to the previous
 posterior under the previous action), state inference, the EFE of every depth-1 policy
 split into its three terms, the policy posterior ``softmax(gamma * -G + ln E)``, learning
 of pA (lr from the settings) and of the initial-state counts pD (lr 1, for model
@@ -147,11 +147,13 @@ def choose_action(agent: Agent, variant: Variant, q_pi: jnp.ndarray, keys: jnp.n
     return jax.vmap(per_seed)(q_pi, agent.alpha, keys)
 
 
-@jax.jit
-def split_keys(keys: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+def next_keys(keys: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
     """One PRNG key per seed -> (keys to carry, keys to use now)."""
     split = jax.vmap(jr.split)(keys)
     return split[:, 0], split[:, 1]
+
+
+split_keys = jax.jit(next_keys)
 
 
 @partial(jax.jit, static_argnames=("variant", "exact_novelty", "action_selection"))
@@ -171,8 +173,7 @@ def plan(
     return q_pi, utility, state_gain, parameter_gain, action
 
 
-@partial(jax.jit, static_argnames=("variant", "exact_novelty", "action_selection"))
-def step(
+def transition(
     agent: Agent,
     qs_prev: list,
     actions_prev: jnp.ndarray,
@@ -199,3 +200,7 @@ def step(
         )
     pD = [p + initial_state_learning_rate * q for p, q in zip(pD, qs)]
     return StepResult(agent, qs, q_pi, utility, state_gain, parameter_gain, action, pD)
+
+
+# the step alone, jitted (the window pipeline, agent/window_pipeline.py, inlines ``transition``)
+step = jax.jit(transition, static_argnames=("variant", "exact_novelty", "action_selection"))

@@ -4,7 +4,10 @@ Batch-first: one row per seed, all seeds stepping in lockstep through one batche
 agent. The master speaks in the ORIGINAL level indices of each action factor, before and
 after model reduction; the agent's reduced indices never leave this class.
 
-The report of ``act`` is built in ``agent/step_report.py``; its keys are in docs/agent.md.
+``act`` is one call of the jitted window pipeline (``agent/window_pipeline.py``): the
+fitted encoder and the agent's state stay on the device between calls, the host computes
+the window's energy and standardisation in float64 and receives the report and the next
+action. The report's keys are in docs/agent.md (``agent/step_report.py``).
 """
 
 from __future__ import annotations
@@ -14,7 +17,9 @@ from typing import Any
 
 import numpy as np
 
+from agent import esn_kernel
 from agent.clustering import ContextClusters
+from agent.compilation_cache import enable_compilation_cache
 from agent.generative_model import GenerativeModel
 from agent.levels import RetainedLevels
 from agent.model_reduction import best_reduction, prune_factor
@@ -22,8 +27,17 @@ from agent.reservoir import EchoStateReservoir
 from agent.settings import parse_settings
 from agent.signal_norm import SignalNormLevels, signal_energy
 from agent.standardizer import ChannelStandardizer
-from agent.step_report import step_report
+from agent.step_report import LevelMap, host_report
 from agent.variants import variant as find_variant
+from agent.window_pipeline import (
+    Carry,
+    DenseReservoir,
+    Encoder,
+    PipelineConfig,
+    WindowInputs,
+    encode,
+    window_step,
+)
 
 
 class ActiveInferencePolicy:
@@ -38,6 +52,10 @@ class ActiveInferencePolicy:
     variant : one of ``agent.VARIANTS``.
     seeds : one integer per batch row; every random draw of row b derives from seeds[b].
     """
+
+    _carry: Carry  # the agent's state on the device, from one window to the next
+    _level_map: LevelMap
+    _encoder: Encoder
 
     def __init__(
         self,
@@ -74,8 +92,11 @@ class ActiveInferencePolicy:
         self.reduced = False
         self._before_reduction: dict[str, np.ndarray] = {}  # A just before model reduction, once done
         self._prelearned = False
+        self._n_controlled = n_controlled
+        self._identity_factors = [self.model.factor_index(m.name) for m in self.model.modalities[2:]]
+        enable_compilation_cache()  # before the process's first compilation
         A = self.model.observation_model(self.seeds)
-        self._arrays = {
+        arrays = {
             "A": A,
             "pA": self.model.observation_prior(A),
             "B": [np.broadcast_to(b, (batch,) + b.shape).copy() for b in self.model.transition_model()],
@@ -84,14 +105,20 @@ class ActiveInferencePolicy:
         }
         reduction = self.settings.schedule.model_reduction
         concentration = reduction.prior_concentration if reduction else 1.0
-        self._pD = [np.full((batch, f.n_states), concentration) for f in self.model.factors]
-        self._qs = [np.array(d) for d in self._arrays["D"]]
-        self._n_controlled = n_controlled
-        self._build_agent()
-        import jax.numpy as jnp
+        pD = [np.full((batch, f.n_states), concentration) for f in self.model.factors]
         import jax.random as jr
 
-        self._keys = jnp.stack([jr.PRNGKey(s) for s in self.seeds])
+        keys = np.stack([np.asarray(jr.PRNGKey(s)) for s in self.seeds])
+        self._build(arrays, [np.array(d) for d in arrays["D"]], pD, keys, first=True)
+        self._config = PipelineConfig(
+            self.model,
+            self.variant,
+            self.action_levels,
+            self.settings.agent.parameter_info_gain == "exact",
+            self.settings.agent.action_selection,
+            self.settings.agent.learning_rate,
+            reduction.initial_state_learning_rate if reduction else 1.0,
+        )
 
     # ---- the seam ---------------------------------------------------------------------
 
@@ -130,41 +157,47 @@ class ActiveInferencePolicy:
         self.signal_norm = SignalNormLevels(
             encoder.signal_levels, encoder.lower_percentile, encoder.upper_percentile
         ).fit(signal_energy(per_seed), assigned, slots)
+        self._encoder = self._device_encoder()
         self._prelearned = True
 
+    def _device_encoder(self) -> Encoder:
+        """The fitted reservoirs and centroids as device arrays, in the native kernel's layout where it runs."""
+        import jax.numpy as jnp
+
+        w_in, w_rec = self.reservoir.input_weights_, self.reservoir.recurrent_weights_
+        if esn_kernel.available():
+            reservoir: esn_kernel.PackedReservoir | DenseReservoir = esn_kernel.on_device(esn_kernel.pack(w_in, w_rec))
+        else:
+            reservoir = DenseReservoir(jnp.asarray(w_in), jnp.asarray(w_rec))
+        return Encoder(reservoir, jnp.asarray(self.clusters.centroids_, jnp.float32))
+
     def act(self, windows: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        import jax
+
         if not self._prelearned:
             raise RuntimeError("act: call prelearn(windows, actions) before the first act()")
-        windows = np.asarray(windows, dtype=float)
-        batch = len(self.seeds)
-        if windows.shape != (batch, self.samples_per_window, self.n_sensors):
-            raise ValueError(
-                f"act: expected windows ({batch}, {self.samples_per_window}, {self.n_sensors}), got {windows.shape}"
-            )
+        windows = self._check_windows(windows, "act")
         actions = self._check_actions(np.asarray(actions), "act")
-        cluster, level, energy = self.encode(windows)
-        reduced_actions = self.levels.to_reduced(actions, self.seeds, [f.name for f in self.model.factors])
-        observations = [cluster, level - 1] + [
-            actions[:, self.model.factor_index(m.name)] for m in self.model.modalities[2:]
-        ]
-        result = self._step(observations, reduced_actions)
+        energy = signal_energy(windows)
+        names = [f.name for f in self.model.factors]
+        reduced = self.levels.to_reduced(actions, self.seeds, names) if self.reduced else actions
+        inputs = self._inputs(windows, energy, actions, reduced)
+        self._carry, device = window_step(self._carry, self._encoder, self._level_map, inputs, config=self._config)
+        device = jax.device_get(device)
+        next_actions = device.pop("action").astype(np.int64)
         self.steps_done += 1
-        report = step_report(
-            self.model, self.levels, self.variant, result, self._policies(), cluster, level, energy, actions
-        )
+        report = host_report(self.model, device, energy, actions)
         reduction = self.settings.schedule.model_reduction
         if reduction and not self.reduced and self.steps_done == reduction.step:
             self._reduce(reduction)
-            next_reduced = self._replan()
-        else:
-            next_reduced = np.asarray(result.action)[:, : self._n_controlled]
-        return self.levels.to_original(next_reduced), report
+            next_actions = self.levels.to_original(self._replan())
+        return next_actions, report
 
     def snapshot(self) -> dict[str, np.ndarray]:
         """The observation model in original level indices (NaN where a state was pruned)."""
         out = {}
-        A = [np.asarray(a) for a in self._agent.A]
-        pA = [np.asarray(p) for p in self._agent.pA]
+        A = [np.asarray(a) for a in self._carry.agent.A]
+        pA = [np.asarray(p) for p in self._carry.agent.pA]
         for m, modality in enumerate(self.model.modalities):
             out[f"A_{modality.name}"] = self.levels.expand(A[m], list(modality.factors), offset=2)
             out[f"pA_{modality.name}"] = self.levels.expand(pA[m], list(modality.factors), offset=2)
@@ -177,25 +210,36 @@ class ActiveInferencePolicy:
 
     def encode(self, windows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Cluster index (0-based), signal level (1..6) and energy (units^2) of windows ``(B, N_l, N_s)``."""
-        per_seed = windows[:, None]
-        features = self.reservoir.transform(self.standardizer.transform(per_seed))
-        cluster = self.clusters.predict(features)
-        energy = signal_energy(per_seed)
-        level = self.signal_norm.transform(energy, cluster)
-        return cluster[:, 0], level[:, 0], energy[:, 0]
+        windows = self._check_windows(windows, "encode")
+        energy = signal_energy(windows)
+        no_actions = np.zeros((len(self.seeds), self._n_controlled), np.int64)
+        cluster, level = encode(self._encoder, self._inputs(windows, energy, no_actions, no_actions))
+        return np.asarray(cluster).astype(np.int64), np.asarray(level).astype(np.int64), energy
+
+    def _inputs(self, windows: np.ndarray, energy: np.ndarray, actions: np.ndarray, reduced: np.ndarray):
+        """The host's part of a window (float64, as the step log records it) for the device."""
+        return WindowInputs(
+            self.standardizer.transform(windows[:, None])[:, 0].astype(np.float32),
+            self.signal_norm.levels_by_cluster(energy).astype(np.int32),
+            actions[:, self._identity_factors].astype(np.int32),
+            reduced.astype(np.int32),
+        )
 
     # ---- the agent --------------------------------------------------------------------
 
-    def _build_agent(self) -> None:
+    def _build(self, arrays: dict, qs: list, pD: list, keys: np.ndarray, first: bool) -> None:
+        """The pymdp agent and its carry on the device, and the level map of the current (reduced) levels."""
+        import jax.numpy as jnp
+
         from agent.aif_step import build_agent
 
-        a = self._arrays
-        self._agent = build_agent(
-            a["A"],
-            a["pA"],
-            a["B"],
-            a["C"],
-            a["D"],
+        self._arrays = arrays
+        agent = build_agent(
+            arrays["A"],
+            arrays["pA"],
+            arrays["B"],
+            arrays["C"],
+            arrays["D"],
             self.model.A_dependencies,
             self.variant,
             self.settings.agent.gamma,
@@ -203,32 +247,17 @@ class ActiveInferencePolicy:
             len(self.seeds),
             action_precision=self.settings.agent.action_precision,
         )
-
-    def _step(self, observations: list[np.ndarray], reduced_actions: np.ndarray):
-        import jax.numpy as jnp
-
-        from agent.aif_step import step
-
-        batch = len(self.seeds)
-        actions_full = np.concatenate([reduced_actions, np.zeros((batch, 1), np.int64)], axis=1)
-        keys = self._next_keys()
-        reduction = self.settings.schedule.model_reduction
-        result = step(
-            self._agent,
-            [jnp.asarray(q, jnp.float32) for q in self._qs],
-            jnp.asarray(actions_full),
-            jnp.asarray(self.steps_done == 0),
-            [jnp.asarray(o) for o in observations],
-            [jnp.asarray(p, jnp.float32) for p in self._pD],
-            keys,
-            jnp.asarray(self.settings.agent.learning_rate, jnp.float32),
-            jnp.asarray(reduction.initial_state_learning_rate if reduction else 1.0, jnp.float32),
-            **self._static_step_arguments(),
+        self._carry = Carry(
+            agent,
+            [jnp.asarray(q, jnp.float32) for q in qs],
+            [jnp.asarray(p, jnp.float32) for p in pD],
+            jnp.asarray(keys),
+            jnp.asarray(first),
         )
-        self._agent = result.agent
-        self._qs = [np.asarray(q) for q in result.qs]
-        self._pD = [np.asarray(p) for p in result.pD]
-        return result
+        self._level_map = LevelMap(
+            tuple(jnp.asarray(kept, jnp.int32) for kept in self.levels.kept),
+            jnp.asarray(self.levels.policy_index(self._policies()), jnp.int32),
+        )
 
     def _static_step_arguments(self) -> dict[str, Any]:
         """The jitted step's static arguments (one compilation each): variant, novelty formula, action selection."""
@@ -239,37 +268,30 @@ class ActiveInferencePolicy:
             "action_selection": agent.action_selection,
         }
 
-    def _next_keys(self):
-        from agent.aif_step import split_keys
-
-        self._keys, use = split_keys(self._keys)
-        return use
-
     def _replan(self) -> np.ndarray:
-        import jax.numpy as jnp
+        """The next action (reduced levels) of the agent just reduced, from the current beliefs."""
+        from agent.aif_step import plan, split_keys
 
-        from agent.aif_step import plan
-
-        *_, action = plan(
-            self._agent,
-            [jnp.asarray(q, jnp.float32) for q in self._qs],
-            self._next_keys(),
-            **self._static_step_arguments(),
-        )
+        keys, use = split_keys(self._carry.keys)
+        self._carry = self._carry._replace(keys=keys)
+        *_, action = plan(self._carry.agent, self._carry.qs, use, **self._static_step_arguments())
         return np.asarray(action)[:, : self._n_controlled]
 
     def _reduce(self, reduction) -> None:
+        import jax
+
+        carry = jax.device_get(self._carry)
         f = self.model.factor_index(reduction.factor)
         kept, _ = best_reduction(
-            self._pD[f], reduction.remove, reduction.prior_concentration, reduction.removed_concentration
+            carry.pD[f], reduction.remove, reduction.prior_concentration, reduction.removed_concentration
         )
-        current = {k: [np.asarray(x) for x in getattr(self._agent, k)] for k in ("A", "pA", "B", "D")}
+        current = {k: [np.asarray(x) for x in getattr(carry.agent, k)] for k in ("A", "pA", "B", "C", "D")}
         # kept for the before/after figures (Fig. 4d): snapshot() reports them from now on
         self._before_reduction = {
             f"A_{m.name}_before_reduction": self.levels.expand(a, list(m.factors), offset=2)
             for m, a in zip(self.model.modalities, current["A"])
         }
-        A, pA, B, D, self._qs, self._pD = prune_factor(
+        A, pA, B, D, qs, pD = prune_factor(
             f,
             kept,
             current["A"],
@@ -277,13 +299,19 @@ class ActiveInferencePolicy:
             self.model.A_dependencies,
             current["B"],
             current["D"],
-            self._qs,
-            self._pD,
+            [np.asarray(q) for q in carry.qs],
+            [np.asarray(p) for p in carry.pD],
         )
         self.levels.keep(f, kept)
-        self._arrays = {"A": A, "pA": pA, "B": B, "C": [np.asarray(c) for c in self._agent.C], "D": D}
         self.reduced = True
-        self._build_agent()
+        self._build({"A": A, "pA": pA, "B": B, "C": current["C"], "D": D}, qs, pD, carry.keys, first=False)
+
+    def _check_windows(self, windows: np.ndarray, where: str) -> np.ndarray:
+        windows = np.asarray(windows, dtype=float)
+        expected = (len(self.seeds), self.samples_per_window, self.n_sensors)
+        if windows.shape != expected:
+            raise ValueError(f"{where}: expected windows {expected}, got {windows.shape}")
+        return windows
 
     def _check_actions(self, actions: np.ndarray, where: str) -> np.ndarray:
         batch = len(self.seeds)
@@ -296,4 +324,4 @@ class ActiveInferencePolicy:
 
     def _policies(self) -> np.ndarray:
         """The agent's policies as reduced levels of the controlled factors, ``(P, F)``."""
-        return np.asarray(self._agent.policies.policy_arr)[:, 0, : self._n_controlled]
+        return np.asarray(self._carry.agent.policies.policy_arr)[:, 0, : self._n_controlled]

@@ -59,6 +59,14 @@ class SignalNormLevels:
         clusters = np.asarray(clusters)
         lower = np.take_along_axis(self.lower_, clusters, axis=1)
         upper = np.take_along_axis(self.upper_, clusters, axis=1)
+        return self._levels(energy, lower, upper)
+
+    def levels_by_cluster(self, energy: np.ndarray) -> np.ndarray:
+        """Levels ``(B, n_clusters)`` that one energy per seed ``(B,)`` gets in each of the seed's clusters."""
+        energy = np.asarray(energy, dtype=float)
+        return self._levels(energy[:, None], self.lower_, self.upper_)
+
+    def _levels(self, energy: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
         # a cluster whose percentiles coincide puts everything above them in the top level
         span = np.maximum(upper - lower, np.finfo(float).tiny)
         fraction = np.clip((energy - lower) / span, 0.0, 1.0)

@@ -312,14 +312,14 @@ def test_unknown_variant_is_refused():
     assert VARIANTS == ("aif", "utility_learning", "random_learning", "utility_only")
 
 
-def test_the_step_compiles_once_per_shape():
-    from agent.aif_step import step
+def test_the_window_pipeline_compiles_once_per_shape():
+    from agent.window_pipeline import window_step
 
     policy, world = _beam_policy(seeds=(11, 12, 13, 14))
-    before = step._cache_size()
+    before = window_step._cache_size()
     _drive(policy, world, 8)
-    # eight steps, one compilation at most (none if another test compiled this shape already)
-    assert step._cache_size() <= before + 1
+    # eight windows, one compilation at most (none if another test compiled this shape already)
+    assert window_step._cache_size() <= before + 1
 
 
 def test_importing_the_package_loads_no_heavy_library():
