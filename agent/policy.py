@@ -16,6 +16,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from pymdp.agent import Agent
 
 from agent import esn_kernel
 from agent.clustering import ContextClusters
@@ -27,7 +28,7 @@ from agent.reservoir import EchoStateReservoir
 from agent.settings import parse_settings
 from agent.signal_norm import SignalNormLevels, signal_energy
 from agent.standardizer import ChannelStandardizer
-from agent.step_report import LevelMap, host_report
+from agent.step_report import LevelMap, columns, host_report
 from agent.variants import variant as find_variant
 from agent.window_pipeline import (
     Carry,
@@ -37,6 +38,7 @@ from agent.window_pipeline import (
     WindowInputs,
     encode,
     window_step,
+    with_learned,
 )
 
 
@@ -54,6 +56,7 @@ class ActiveInferencePolicy:
     """
 
     _carry: Carry  # the agent's state on the device, from one window to the next
+    _agent: Agent  # pymdp's agent: its A and pA are the carry's
     _level_map: LevelMap
     _encoder: Encoder
 
@@ -110,6 +113,7 @@ class ActiveInferencePolicy:
 
         keys = np.stack([np.asarray(jr.PRNGKey(s)) for s in self.seeds])
         self._build(arrays, [np.array(d) for d in arrays["D"]], pD, keys, first=True)
+        self._columns = columns(self.model, self.action_levels)  # the report's float columns, as packed
         self._config = PipelineConfig(
             self.model,
             self.variant,
@@ -182,11 +186,13 @@ class ActiveInferencePolicy:
         names = [f.name for f in self.model.factors]
         reduced = self.levels.to_reduced(actions, self.seeds, names) if self.reduced else actions
         inputs = self._inputs(windows, energy, actions, reduced)
-        self._carry, device = window_step(self._carry, self._encoder, self._level_map, inputs, config=self._config)
-        device = jax.device_get(device)
-        next_actions = device.pop("action").astype(np.int64)
+        self._carry, outputs = window_step(
+            self._carry, self._agent, self._encoder, self._level_map, inputs, config=self._config
+        )
+        floats, observed, next_actions = jax.device_get(outputs)
         self.steps_done += 1
-        report = host_report(self.model, device, energy, actions)
+        report = host_report(self.model, self._columns, floats, observed, energy, actions)
+        next_actions = next_actions.astype(np.int64)
         reduction = self.settings.schedule.model_reduction
         if reduction and not self.reduced and self.steps_done == reduction.step:
             self._reduce(reduction)
@@ -196,8 +202,8 @@ class ActiveInferencePolicy:
     def snapshot(self) -> dict[str, np.ndarray]:
         """The observation model in original level indices (NaN where a state was pruned)."""
         out = {}
-        A = [np.asarray(a) for a in self._carry.agent.A]
-        pA = [np.asarray(p) for p in self._carry.agent.pA]
+        A = [np.asarray(a) for a in self._carry.A]
+        pA = [np.asarray(p) for p in self._carry.pA]
         for m, modality in enumerate(self.model.modalities):
             out[f"A_{modality.name}"] = self.levels.expand(A[m], list(modality.factors), offset=2)
             out[f"pA_{modality.name}"] = self.levels.expand(pA[m], list(modality.factors), offset=2)
@@ -234,7 +240,7 @@ class ActiveInferencePolicy:
         from agent.aif_step import build_agent
 
         self._arrays = arrays
-        agent = build_agent(
+        self._agent = build_agent(
             arrays["A"],
             arrays["pA"],
             arrays["B"],
@@ -248,7 +254,8 @@ class ActiveInferencePolicy:
             action_precision=self.settings.agent.action_precision,
         )
         self._carry = Carry(
-            agent,
+            self._agent.A,
+            self._agent.pA,
             [jnp.asarray(q, jnp.float32) for q in qs],
             [jnp.asarray(p, jnp.float32) for p in pD],
             jnp.asarray(keys),
@@ -274,7 +281,8 @@ class ActiveInferencePolicy:
 
         keys, use = split_keys(self._carry.keys)
         self._carry = self._carry._replace(keys=keys)
-        *_, action = plan(self._carry.agent, self._carry.qs, use, **self._static_step_arguments())
+        agent = with_learned(self._agent, self._carry)
+        *_, action = plan(agent, self._carry.qs, use, **self._static_step_arguments())
         return np.asarray(action)[:, : self._n_controlled]
 
     def _reduce(self, reduction) -> None:
@@ -285,7 +293,8 @@ class ActiveInferencePolicy:
         kept, _ = best_reduction(
             carry.pD[f], reduction.remove, reduction.prior_concentration, reduction.removed_concentration
         )
-        current = {k: [np.asarray(x) for x in getattr(carry.agent, k)] for k in ("A", "pA", "B", "C", "D")}
+        agent = with_learned(self._agent, carry)
+        current = {k: [np.asarray(x) for x in getattr(agent, k)] for k in ("A", "pA", "B", "C", "D")}
         # kept for the before/after figures (Fig. 4d): snapshot() reports them from now on
         self._before_reduction = {
             f"A_{m.name}_before_reduction": self.levels.expand(a, list(m.factors), offset=2)
@@ -324,4 +333,4 @@ class ActiveInferencePolicy:
 
     def _policies(self) -> np.ndarray:
         """The agent's policies as reduced levels of the controlled factors, ``(P, F)``."""
-        return np.asarray(self._carry.agent.policies.policy_arr)[:, 0, : self._n_controlled]
+        return np.asarray(self._agent.policies.policy_arr)[:, 0, : self._n_controlled]

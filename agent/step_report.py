@@ -3,14 +3,16 @@
 Everything is in ORIGINAL level indices: beliefs and action posteriors get 0, per-policy
 EFE terms NaN, at levels removed by model reduction, so the columns keep their shape.
 
-``device_report`` runs inside the jitted window pipeline (float32, on the device);
-``host_report`` adds what the host knows (the window's energy, the identity observations)
-and gives every column the dtype the step log has always had (float64 where the report
-was assembled in float64 NumPy, the beliefs and chosen terms float32 as pymdp returns them).
+``device_report`` runs inside the jitted window pipeline (float32, on the device), and
+``packed`` puts its columns side by side in one array; ``host_report`` unpacks them, adds
+what the host knows (the window's energy, the identity observations) and gives every
+column the dtype the step log has always had (float64 where the report was assembled in
+float64 NumPy, the beliefs and chosen terms float32 as pymdp returns them).
 """
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import jax.numpy as jnp
@@ -86,29 +88,49 @@ def device_report(
     return report
 
 
-def device_columns(model: GenerativeModel) -> list[str]:
-    """The names ``device_report`` returns, in the step log's column order (a jitted dict comes back sorted)."""
+def columns(model: GenerativeModel, action_levels: tuple[int, ...]) -> list[tuple[str, tuple[int, ...]]]:
+    """The float columns ``device_report`` returns, in the step log's order, with their shapes per seed."""
+    n_policies = math.prod(action_levels)
+    layout: list[tuple[str, tuple[int, ...]]] = []
+    for i, factor in enumerate(model.factors):
+        layout.append((f"belief_{factor.name}", (action_levels[i] if factor.controlled else factor.n_states,)))
     controlled = [f.name for f in model.factors if f.controlled]
-    return (
-        [f"belief_{f.name}" for f in model.factors]
-        + [f"action_posterior_{name}" for name in controlled]
-        + [column for term in EFE_TERMS for column in (term, f"chosen_{term}")]
-        + [f"a_entropy_{m.name}" for m in model.modalities if m.learned]
-    )
+    layout += [(f"action_posterior_{name}", (n,)) for name, n in zip(controlled, action_levels)]
+    for term in EFE_TERMS:
+        layout += [(term, (n_policies,)), (f"chosen_{term}", ())]
+    layout += [(f"a_entropy_{m.name}", ()) for m in model.modalities if m.learned]
+    return layout
+
+
+def packed(report: dict[str, jnp.ndarray], names: list[tuple[str, tuple[int, ...]]]) -> jnp.ndarray:
+    """The float columns side by side, ``(B, sum of their sizes)``: one array to copy to the host, not twenty."""
+    batch = report[names[0][0]].shape[0]
+    return jnp.concatenate([report[name].reshape(batch, -1) for name, _ in names], axis=1)
 
 
 def host_report(
-    model: GenerativeModel, device: dict[str, np.ndarray], energy: np.ndarray, actions: np.ndarray
+    model: GenerativeModel,
+    layout: list[tuple[str, tuple[int, ...]]],
+    floats: np.ndarray,
+    observations: np.ndarray,
+    energy: np.ndarray,
+    actions: np.ndarray,
 ) -> dict[str, np.ndarray]:
-    """The step log's columns: the device's arrays (NumPy by now) with the host's, in the log's dtypes."""
+    """The step log's columns from the packed floats and the cluster and level ``(B, 2)``, in the log's dtypes.
+
+    ``layout`` is ``columns(model, action_levels)``, computed once by the caller.
+    """
     report = {
-        "obs_context_cluster": device.pop("obs_context_cluster").astype(np.int64),
-        "obs_signal_norm": device.pop("obs_signal_norm").astype(np.int64),
+        "obs_context_cluster": observations[:, 0].astype(np.int64),
+        "obs_signal_norm": observations[:, 1].astype(np.int64),
         "signal_energy": energy,
     }
     for modality in model.modalities[2:]:
         report[f"obs_{modality.name}"] = actions[:, model.factor_index(modality.name)].copy()
-    for key in device_columns(model):
-        values = device[key]
+    start, batch = 0, floats.shape[0]
+    for key, shape in layout:
+        size = math.prod(shape)
+        values = floats[:, start : start + size].reshape((batch,) + shape)
         report[key] = values.astype(np.float64) if key.startswith(FLOAT64) else values
+        start += size
     return report

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from functools import partial
 from typing import NamedTuple
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -38,7 +39,7 @@ from pymdp.agent import Agent
 from agent import esn_kernel
 from agent.aif_step import StepResult, next_keys, transition
 from agent.generative_model import GenerativeModel
-from agent.step_report import LevelMap, device_report
+from agent.step_report import LevelMap, columns, device_report, packed
 from agent.variants import Variant
 
 
@@ -57,13 +58,23 @@ class Encoder(NamedTuple):
 
 
 class Carry(NamedTuple):
-    """What one window changes: pymdp's agent (A, pA learned), beliefs and initial-state counts per factor, keys."""
+    """What one window changes: A and its Dirichlet counts pA, beliefs and initial-state counts per factor, keys.
 
-    agent: Agent
+    The rest of pymdp's agent (B, C, D, the policies, ...) is an argument that is not
+    returned, so that XLA does not copy it every window.
+    """
+
+    A: list
+    pA: list
     qs: list
     pD: list
     keys: jnp.ndarray  # (B, 2) one PRNG key per seed
     first: jnp.ndarray  # () bool: the next window is the first of active operation
+
+
+def with_learned(agent: Agent, carry: Carry) -> Agent:
+    """pymdp's agent with the carry's A and pA."""
+    return eqx.tree_at(lambda a: (a.A, a.pA), agent, (carry.A, carry.pA))
 
 
 class WindowInputs(NamedTuple):
@@ -115,11 +126,26 @@ def observe(encoder: Encoder, inputs: WindowInputs) -> tuple[jnp.ndarray, jnp.nd
 encode = jax.jit(observe)
 
 
+class WindowOutputs(NamedTuple):
+    """What the host receives: the report's float columns side by side (``step_report.packed``),
+    the cluster and level ``(B, 2)`` and the next action in original level indices ``(B, F)``."""
+
+    report: jnp.ndarray
+    observed: jnp.ndarray
+    action: jnp.ndarray
+
+
 @partial(jax.jit, static_argnames=("config",))
 def window_step(
-    carry: Carry, encoder: Encoder, level_map: LevelMap, inputs: WindowInputs, *, config: PipelineConfig
-) -> tuple[Carry, dict[str, jnp.ndarray]]:
-    """One window for the whole batch: the new carry and the report's arrays, ``action`` among them."""
+    carry: Carry,
+    agent: Agent,
+    encoder: Encoder,
+    level_map: LevelMap,
+    inputs: WindowInputs,
+    *,
+    config: PipelineConfig,
+) -> tuple[Carry, WindowOutputs]:
+    """One window for the whole batch: the new carry, and the report and next action for the host."""
     cluster, level = observe(encoder, inputs)
     observations = [cluster, level - 1] + [inputs.identity[:, i] for i in range(inputs.identity.shape[1])]
     batch = cluster.shape[0]
@@ -127,7 +153,7 @@ def window_step(
     actions = jnp.concatenate([inputs.actions, jnp.zeros((batch, 1), inputs.actions.dtype)], axis=1)
     keys, use = next_keys(carry.keys)
     result: StepResult = transition(
-        carry.agent,
+        with_learned(agent, carry),
         carry.qs,
         actions,
         carry.first,
@@ -141,11 +167,11 @@ def window_step(
         action_selection=config.action_selection,
     )
     report = device_report(config.model, config.variant, config.action_levels, result, level_map)
-    report["obs_context_cluster"], report["obs_signal_norm"] = cluster, level
     chosen = result.action[:, : len(config.action_levels)]
-    report["action"] = jnp.stack(
+    action = jnp.stack(
         [jnp.take_along_axis(kept, chosen[:, f : f + 1], axis=1)[:, 0] for f, kept in enumerate(level_map.kept)],
         axis=1,
     )
-    carry = Carry(result.agent, result.qs, result.pD, keys, jnp.zeros((), bool))
-    return carry, report
+    carry = Carry(result.agent.A, result.agent.pA, result.qs, result.pD, keys, jnp.zeros((), bool))
+    observed = jnp.stack([cluster, level], axis=1).astype(jnp.int32)
+    return carry, WindowOutputs(packed(report, columns(config.model, config.action_levels)), observed, action)

@@ -1,12 +1,27 @@
-"""Time one batched agent step for beam-sized and frame-sized agents, at batch 1 and 64.
+"""CPU time of the agent's act() for beam- and frame-shaped agents, beside the dense floor.
 
-Run by hand (not a test):  .venv/bin/python benchmarks/agent_step.py [--repeats 30]
+Run by hand (not a test):
 
-For each case it reports, as medians over ``--repeats`` calls after a warm-up call that
-compiles: ``prelearn`` (fitting the encoder on ``--prelearning`` windows, once), ``step`` (the jitted
-perception-policy-learning-action step alone),
-``encode`` (standardiser + 400-neuron reservoir + clusters + signal norm) and ``act``
-(everything the master waits for, report included). Timings on a shared machine are noisy.
+    PYTHONPATH=. .venv/bin/python benchmarks/agent_step.py [--batches 1,8,32,64] [--repeats 30]
+    PYTHONPATH=. .venv/bin/python benchmarks/agent_step.py --layouts   # the reservoir's batch layouts
+
+For each case and batch, after a warm-up call that compiles, the calls below are timed in
+turn, round after round (interleaved, so that a change of load on the shared cores hits
+them alike), in CPU seconds of this process (``time.process_time``), and their medians
+printed:
+
+- ``act``: ``policy.act(window, actions)``, everything the master waits for;
+- ``encode``: the host's float64 part (energy, standardisation, level per cluster) and the
+  jitted encoding (reservoir features, nearest centroid, the cluster's level);
+- ``step``: the jitted AIF step alone (inference, EFE, action, learning) on the same state;
+- ``floor``: the dense floor, the FLOPs of the window's recurrence, B N_l (2 N^2 + 2 N N_s)
+  for N = 400 neurons, at the single-thread sgemm rate measured in the same rounds
+  (NumPy's OpenBLAS, float32, (N x N) times (N x 2000), one thread).
+
+``--layouts`` times the reservoir features alone (B, N_l) in the layouts considered: the
+native kernel (``agent/esn_kernel.py``), XLA's dense recurrence one seed at a time
+(``agent/reservoir.py``, the fallback), all seeds per sample (one batched matrix-vector
+product per sample, every W_r streamed each sample), and blocks of 4 seeds per sample.
 
 Beam: 1 action factor of 10 levels, 3 context slots, 3 sensors, 10 samples per window.
 Frame: 2 action factors of 5 levels, 3 slots, 3 sensors, 100 samples, identity observations.
@@ -15,12 +30,15 @@ Frame: 2 action factors of 5 levels, 3 slots, 3 sensors, 100 samples, identity o
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from agent import ActiveInferencePolicy
 
+NEURONS, SENSORS = 400, 3
 CASES = {
     "beam": {
         "action_levels": (10,),
@@ -51,84 +69,164 @@ CASES = {
 }
 
 
-def _median_seconds(call, repeats: int) -> float:
-    call()  # compile
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        call()
-        times.append(time.perf_counter() - start)
-    return float(np.median(times))
+def recurrence_flops(batch: int, samples: int) -> float:
+    return batch * samples * (2.0 * NEURONS * NEURONS + 2.0 * NEURONS * SENSORS)
 
 
-def bench(case: str, batch: int, repeats: int, prelearning: int) -> dict[str, float]:
+def sgemm_call(columns: int = 2000):
+    """One float32 (N x N) @ (N x columns) product (one BLAS thread: see ``interleaved``), and its FLOPs."""
+    rng = np.random.default_rng(0)
+    a = rng.standard_normal((NEURONS, NEURONS)).astype(np.float32)
+    b = rng.standard_normal((NEURONS, columns)).astype(np.float32)
+    return lambda: a @ b, 2.0 * NEURONS * NEURONS * columns
+
+
+def interleaved(calls: dict, repeats: int) -> dict[str, float]:
+    """Median CPU seconds of each call, the calls timed in turn within every round (one BLAS thread)."""
+    times: dict[str, list[float]] = {name: [] for name in calls}
+    with threadpool_limits(limits=1):
+        for call in calls.values():
+            call()  # compile
+        for _ in range(repeats):
+            for name, call in calls.items():
+                start = time.process_time()
+                call()
+                times[name].append(time.process_time() - start)
+    return {name: float(np.median(t)) for name, t in times.items()}
+
+
+def prelearned_policy(case: str, batch: int, prelearning: int) -> ActiveInferencePolicy:
     spec = CASES[case]
     rng = np.random.default_rng(0)
     levels = spec["action_levels"]
-    policy = ActiveInferencePolicy(levels, 3, spec["samples"], spec["settings"], "aif", list(range(batch)))
+    policy = ActiveInferencePolicy(levels, SENSORS, spec["samples"], spec["settings"], "aif", list(range(batch)))
     actions = np.stack([rng.integers(0, n, (prelearning, batch)) for n in levels], axis=-1)
     gain = 1.0 + actions.sum(-1)[..., None, None]
-    start = time.perf_counter()
-    policy.prelearn(gain * rng.standard_normal((prelearning, batch, spec["samples"], 3)), actions)
-    prelearn_seconds = time.perf_counter() - start
-    window = rng.standard_normal((batch, spec["samples"], 3))
+    policy.prelearn(gain * rng.standard_normal((prelearning, batch, spec["samples"], SENSORS)), actions)
+    return policy
+
+
+def bench(case: str, batch: int, repeats: int, prelearning: int) -> dict[str, float]:
+    import jax
+    import jax.numpy as jnp
+
+    from agent.aif_step import step
+    from agent.signal_norm import signal_energy
+    from agent.window_pipeline import encode, with_learned
+
+    policy = prelearned_policy(case, batch, prelearning)
+    samples = CASES[case]["samples"]
+    window = np.random.default_rng(1).standard_normal((batch, samples, SENSORS))
     state = {"action": policy.initial_actions()}
 
     def act():
         state["action"], _ = policy.act(window, state["action"])
 
+    def encoding():
+        energy = signal_energy(window)
+        inputs = policy._inputs(window, energy, state["action"], state["action"])
+        jax.block_until_ready(encode(policy._encoder, inputs))
+
+    carry = policy._carry
+    agent = with_learned(policy._agent, carry)
+    observations = [jnp.zeros(batch, jnp.int32), jnp.zeros(batch, jnp.int32)] + [
+        jnp.zeros(batch, jnp.int32) for _ in policy.model.modalities[2:]
+    ]
+    full_actions = jnp.zeros((batch, len(CASES[case]["action_levels"]) + 1), jnp.int32)
+    keys = carry.keys
+    rates = jnp.asarray(0.6, jnp.float32), jnp.asarray(1.0, jnp.float32)
+
+    def aif_step():
+        result = step(agent, carry.qs, full_actions, carry.first, observations, carry.pD, keys, *rates,
+                      **policy._static_step_arguments())  # fmt: skip
+        jax.block_until_ready(result.action)
+
+    sgemm, flops = sgemm_call()
+    medians = interleaved({"act": act, "encode": encoding, "step": aif_step, "sgemm": sgemm}, repeats)
+    medians["floor"] = recurrence_flops(batch, samples) / (flops / medians["sgemm"])
+    medians["gflops"] = flops / medians["sgemm"] / 1e9
+    return medians
+
+
+def layouts(case: str, batch: int, repeats: int) -> dict[str, float]:
+    """Median CPU seconds of the reservoir features of one window per seed, per layout."""
+    import jax
     import jax.numpy as jnp
 
-    from agent.aif_step import step
+    from agent import esn_kernel
+    from agent.reservoir import EchoStateReservoir, dense_features
 
-    cluster, level, _ = policy.encode(window)
-    observations = [jnp.asarray(cluster), jnp.asarray(level - 1)] + [
-        jnp.asarray(state["action"][:, policy.model.factor_index(m.name)]) for m in policy.model.modalities[2:]
-    ]
-    qs = [jnp.asarray(q, jnp.float32) for q in policy._qs]
-    pD = [jnp.asarray(p, jnp.float32) for p in policy._pD]
-    full_actions = jnp.zeros((batch, len(levels) + 1), int)
+    samples = CASES[case]["samples"]
+    rng = np.random.default_rng(2)
+    windows = jnp.asarray(rng.standard_normal((batch, 1, samples, SENSORS)), jnp.float32)
+    reservoir = EchoStateReservoir(NEURONS, random_state=list(range(batch))).fit(np.zeros((batch, 1, 1, SENSORS)))
+    w_in, w_rec = jnp.asarray(reservoir.input_weights_), jnp.asarray(reservoir.recurrent_weights_)
 
-    def jitted_step():
-        result = step(
-            policy._agent,
-            qs,
-            full_actions,
-            jnp.asarray(False),
-            observations,
-            pD,
-            policy._next_keys(),
-            jnp.asarray(0.6),
-            jnp.asarray(1.0),
-            **policy._static_step_arguments(),
-        )
-        result.action.block_until_ready()
+    def per_sample(block: int):
+        @jax.jit
+        def run(windows, w_in, w_rec):
+            # seeds in blocks of `block`; within a block one batched product per sample
+            def one_block(arrays):
+                u, wi, wr = arrays
 
-    return {
-        "prelearn": prelearn_seconds,
-        "step": _median_seconds(jitted_step, repeats),
-        "encode": _median_seconds(lambda: policy.encode(window), repeats),
-        "act": _median_seconds(act, repeats),
+                def body(carry, sample):
+                    h, total = carry
+                    h = jnp.tanh(jnp.einsum("bs,bns->bn", sample, wi) + jnp.einsum("bm,bnm->bn", h, wr))
+                    return (h, total + h * h), None
+
+                zero = jnp.zeros((u.shape[0], NEURONS), jnp.float32)
+                (_, total), _ = jax.lax.scan(body, (zero, zero), jnp.moveaxis(u[:, 0], 1, 0))
+                return total / samples
+
+            shape = (batch // block, block)
+            blocked = [a.reshape(shape + a.shape[1:]) for a in (windows, w_in, w_rec)]
+            return jax.lax.map(one_block, tuple(blocked)).reshape(batch, NEURONS)
+
+        return lambda: run(windows, w_in, w_rec).block_until_ready()
+
+    dense = jax.jit(dense_features)
+    calls = {
+        "dense, one seed at a time": lambda: dense(windows, w_in, w_rec).block_until_ready(),
+        "dense, all seeds per sample": per_sample(batch),
     }
+    if batch % 4 == 0 and batch > 4:
+        calls["dense, blocks of 4 seeds"] = per_sample(4)
+    if esn_kernel.available():
+        packed = esn_kernel.on_device(esn_kernel.pack(reservoir.input_weights_, reservoir.recurrent_weights_))
+        native = jax.jit(esn_kernel.features)
+        calls["native sparse kernel"] = lambda: native(windows, packed).block_until_ready()
+    sgemm, flops = sgemm_call()
+    calls["sgemm"] = sgemm
+    medians = interleaved(calls, repeats)
+    medians["floor"] = recurrence_flops(batch, samples) / (flops / medians.pop("sgemm"))
+    return medians
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=30)
     parser.add_argument("--prelearning", type=int, default=100, help="pre-learning windows to fit the encoder")
-    parser.add_argument("--batches", default="1,64")
+    parser.add_argument("--batches", default="1,8,32,64")
     parser.add_argument("--cases", default="beam,frame")
+    parser.add_argument("--layouts", action="store_true", help="time the reservoir's batch layouts instead")
     args = parser.parse_args()
-    print(
-        f"{'case':6} {'batch':>5} {'step ms':>9} {'encode ms':>10} {'act ms':>8} {'prelearn s':>11}"
-        f"  (T = {args.prelearning})"
-    )
+    print(f"load average {os.getloadavg()[0]:.2f} (1 min); CPU ms per call, medians of {args.repeats} interleaved")
+    if args.layouts:
+        for case in args.cases.split(","):
+            for batch in (int(b) for b in args.batches.split(",")):
+                medians = layouts(case, batch, args.repeats)
+                floor = medians.pop("floor")
+                cells = "  ".join(f"{name} {1e3 * t:.2f} ({t / floor:.1f}x)" for name, t in medians.items())
+                print(f"{case:6} {batch:3d}  floor {1e3 * floor:.2f}  {cells}", flush=True)
+        return
+    print(f"{'case':6} {'batch':>5}" + "".join(f"{h:>9}" for h in ("act", "encode", "step", "floor")), end="")
+    print(f" {'act/floor':>9} {'sgemm GF/s':>10}")
     for case in args.cases.split(","):
         for batch in (int(b) for b in args.batches.split(",")):
             t = bench(case, batch, args.repeats, args.prelearning)
             print(
-                f"{case:6} {batch:5d} {1e3 * t['step']:9.2f} {1e3 * t['encode']:10.2f} {1e3 * t['act']:8.2f} "
-                f"{t['prelearn']:11.1f}",
+                f"{case:6} {batch:5d} {1e3 * t['act']:8.3f} {1e3 * t['encode']:8.3f} {1e3 * t['step']:8.3f} "
+                f"{1e3 * t['floor']:8.3f} {t['act'] / t['floor']:9.2f} {t['gflops']:10.1f}",
                 flush=True,
             )
 

@@ -66,7 +66,7 @@ def _policy(seeds):
 def test_one_window_is_the_encoder_pieces_then_the_aif_step():
     policy, world = _policy([2, 3])
     reference, _ = _policy([2, 3])  # the same fit, stepped by hand
-    agent, qs, pD, keys = reference._carry.agent, reference._carry.qs, reference._carry.pD, reference._carry.keys
+    agent, qs, pD, keys = reference._agent, reference._carry.qs, reference._carry.pD, reference._carry.keys
     action = policy.initial_actions()
     for t in range(12):
         window = world.step(action[:, 0])
