@@ -56,7 +56,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"comma-separated policies, some of {', '.join(POLICY_NAMES)} (default: the agent's variants)",
     )
     parser.add_argument(
-        "--batch-size", type=_positive, default=25, help="seeds stepping in lockstep per task (default 25)"
+        "--batch-size", type=_positive, default=50, help="seeds stepping in lockstep per task (default 50)"
     )
     parser.add_argument(
         "--scheduler", default=None, help="address of a running Dask scheduler (default: an embedded local cluster)"
