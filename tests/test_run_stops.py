@@ -13,6 +13,7 @@ import time
 import duckdb
 import pandas as pd
 import pyarrow.dataset as ds
+import pyarrow.parquet as pq
 import pytest
 
 from cosim.master.run import run_experiment
@@ -40,13 +41,13 @@ prelearning = {prelearning}
 active = {active}
 
 [results]
-flush_seconds = 0.1
+flush_seconds = {flush}
 """
 
 
-def tank_experiment(tmp_path, fmu, prelearning=5, active=10**7, fail_time=-1.0):
+def tank_experiment(tmp_path, fmu, prelearning=5, active=10**7, fail_time=-1.0, flush=0.1):
     path = tmp_path / "tank.toml"
-    path.write_text(TANK.format(fmu=fmu, prelearning=prelearning, active=active, fail_time=fail_time))
+    path.write_text(TANK.format(fmu=fmu, prelearning=prelearning, active=active, fail_time=fail_time, flush=flush))
     return path
 
 
@@ -72,8 +73,9 @@ def stopped(process, signum) -> tuple[int, str]:
 @pytest.mark.parametrize(("signum", "status"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_a_signal_stops_the_run_after_a_whole_interaction(tmp_path, drain_tank_fmu, signum, status):
     run_dir = tmp_path / "run"
-    process = start_run(tank_experiment(tmp_path, drain_tank_fmu), run_dir)
-    wait_for_parts(process, run_dir)
+    # a part per interaction or so: parts of pre-learning rows alone, then of active rows
+    process = start_run(tank_experiment(tmp_path, drain_tank_fmu, prelearning=20, flush=1e-4), run_dir)
+    wait_for_parts(process, run_dir, parts=30)
     code, stderr = stopped(process, signum)
     assert code == status
     assert "Traceback" not in stderr and len(stderr.strip().splitlines()) == 1, stderr
@@ -89,6 +91,10 @@ def test_a_signal_stops_the_run_after_a_whole_interaction(tmp_path, drain_tank_f
     assert {p.suffix for p in steps.iterdir() if not p.name.startswith(".")} == {".parquet"}
     assert not list(steps.glob(".*")), "a partial part was left behind"
     assert len(pd.read_parquet(steps)) == len(log) == ds.dataset(steps).count_rows()
+    # every part has the same columns, the policy's report included (pre-learning rows hold nulls)
+    schemas = {pq.read_schema(part) for part in steps.glob("part-*.parquet")}
+    assert len(schemas) == 1 and "signal_energy" in pd.read_parquet(steps).columns
+    assert set(log["phase"]) == {"prelearning", "active"}
     rows = duckdb.sql(f"select count(*) from read_parquet('{steps}/*.parquet', union_by_name=true)").fetchall()
     assert rows == [(len(log),)]
 

@@ -37,6 +37,15 @@ class Recorder:
             column for a in bindings.actions for column in (f"action_{a.name}", f"action_{a.name}_value")
         }
 
+    def declare_report(self, template: dict[str, np.ndarray] | None) -> None:
+        """The columns of every part, from the policy's report template (see ``Policy``).
+
+        Without a template (a policy that does not declare its report), parts carry the
+        columns their rows have, and a reader must unify their schemas.
+        """
+        if template is not None:
+            self.log.schema = step_log_schema(self.bindings, self.experiment.results.windows, template)
+
     def rows(
         self,
         step: int,
@@ -117,6 +126,31 @@ class Recorder:
             **(ending or {}),
         }
         write_atomically(self.run_dir / "summary.json", json.dumps(summary, indent=2) + "\n")
+
+
+def step_log_schema(bindings: Bindings, windows: bool, template: dict[str, np.ndarray]):
+    """The step log's columns in the order rows hold them: the master's, then the report's."""
+    import pyarrow as pa
+
+    fields = [
+        ("seed", pa.int64()),
+        ("step", pa.int64()),
+        ("phase", pa.string()),
+        ("time", pa.float64()),
+        ("context", pa.string()),
+        ("context_index", pa.int64()),
+    ]
+    for action in bindings.actions:
+        fields += [(f"action_{action.name}", pa.int64()), (f"action_{action.name}_value", pa.float64())]
+    if windows:
+        fields.append(("window", pa.list_(pa.float64())))
+    for key, value in template.items():
+        value = np.asarray(value)
+        kind = {"b": pa.bool_(), "i": pa.int64(), "u": pa.int64()}.get(value.dtype.kind, pa.float64())
+        for _ in value.shape[1:]:  # one list level per axis after the batch axis
+            kind = pa.list_(kind)
+        fields.append((key, kind))
+    return pa.schema(fields)
 
 
 def _failure_record(failure: SeedFailure) -> dict:

@@ -151,6 +151,7 @@ class Run:
         try:
             with self.stop:
                 policy = self._timed(self.policy_factory, self.experiment.policy, self.spec, self.seeds)
+                self._declare_report(policy)
                 batch = SeedBatch(self.bindings, self.seeds, self.separate_processes)
                 if schedule.prelearning:
                     actions = self._random_actions()
@@ -247,6 +248,13 @@ class Run:
 
     def _checked(self, actions) -> np.ndarray:
         return checked_actions(actions, len(self.seeds), self.n_levels, self.experiment.policy)
+
+    def _declare_report(self, policy) -> None:
+        """Every step-log part gets the same columns when the policy says what it will report."""
+        declare = getattr(policy, "report_template", None)
+        if declare is not None:
+            template = checked_report(declare(), len(self.seeds), self.recorder.master_columns, self.experiment.policy)
+            self.recorder.declare_report(template)
 
     def _snapshot(self, policy) -> None:
         self.recorder.snapshot(self.step, self._timed(policy.snapshot))

@@ -20,8 +20,11 @@ PART_PATTERN = "part-{:06d}.parquet"
 
 
 class StepLog:
+    """``schema`` (pyarrow), once set, is every part's: rows without a column get nulls."""
+
     def __init__(self, directory: Path, flush_seconds: float = 2.0):
         self.directory = Path(directory)
+        self.schema = None
         self.directory.mkdir(parents=True, exist_ok=True)
         self.flush_seconds = flush_seconds
         self.rows: list[dict[str, Any]] = []
@@ -45,8 +48,15 @@ class StepLog:
         import pyarrow.parquet as pq
 
         start = time.perf_counter()
-        columns = list(dict.fromkeys(key for row in self.rows for key in row))  # union: phases report differently
-        table = pa.table({key: [row.get(key) for row in self.rows] for key in columns})
+        table = None
+        if self.schema is not None:
+            try:
+                table = pa.Table.from_pylist(self.rows, schema=self.schema)
+            except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError):
+                table = None  # a report that does not match what its policy declared: keep the rows anyway
+        if table is None:
+            columns = list(dict.fromkeys(key for row in self.rows for key in row))  # the union of the rows' keys
+            table = pa.table({key: [row.get(key) for row in self.rows] for key in columns})
         write_atomically(self.directory / PART_PATTERN.format(self.parts), lambda path: pq.write_table(table, path))
         self.parts += 1
         self.rows_written += len(self.rows)

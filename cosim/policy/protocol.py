@@ -18,6 +18,10 @@ The order of calls in a run:
    to the step log (observations, beliefs, EFE terms, ...).
 4. ``snapshot()`` whenever the master stores the observation model (named arrays).
 
+Optionally, ``report_template()`` returns arrays shaped and typed as every ``act`` report
+will be (zeros will do): the master then writes the same columns into every step-log part,
+pre-learning included, so that plain Parquet readers see every column.
+
 Windows carry the master's sensor noise already and are in the FMU's units.
 A policy is a plain object with these four methods (``agent`` implements it without
 importing ``cosim``); ``PolicySpec`` is what the master builds it from.

@@ -33,6 +33,9 @@ class RandomPolicy:
                 f"pre-learning windows have shape {windows.shape[1:]} per interaction, expected {expected}"
             )
 
+    def report_template(self) -> Report:
+        return {"signal_energy": np.zeros(len(self.rngs))}
+
     def act(self, windows: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, Report]:
         # the window's mean squared amplitude E(U) = ||U||_F^2 / (N_l N_s), a cheap per-step record
         signal_energy = np.mean(np.square(windows), axis=(1, 2))
