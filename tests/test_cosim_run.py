@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -157,7 +158,9 @@ def test_a_run_killed_midway_leaves_the_log_readable_up_to_the_last_flush(tmp_pa
     steps = killed.groupby("seed")["step"].agg(list)
     written = len(steps[0])
     assert written > 5 and steps[0] == list(range(written)) and steps[1] == list(range(written))
-    assert read_summary(run_dir)["status"] == "running"  # it never got to write its final summary
+    # it never got to write its final summary, which still says "running": the reader sees it died
+    assert read_summary(run_dir)["status"] == "died"
+    assert json.loads((run_dir / "summary.json").read_text())["status"] == "running"
     # the rows up to the last flush are those of an uninterrupted run of the same length
     complete = read_step_log(
         run_experiment(

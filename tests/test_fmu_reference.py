@@ -28,21 +28,22 @@ def assert_matches(actual, reference):
     )
 
 
+def _rom_and_fmu(request, structure: str):
+    """(ROM, FMU path) of the synthetic ROM or of the project's DOLFINx-built one."""
+    if request.param == "synthetic":
+        return request.getfixturevalue(f"synthetic_{structure}")
+    return request.getfixturevalue(f"{structure}_rom"), request.getfixturevalue(f"{structure}_fmu")
+
+
 @pytest.fixture(params=["synthetic", "project"])
 def beam(request, tmp_path):
-    if request.param == "synthetic":
-        rom, path = request.getfixturevalue("synthetic_beam")
-    else:
-        rom, path = request.getfixturevalue("beam_rom"), request.getfixturevalue("beam_fmu")
+    rom, path = _rom_and_fmu(request, "beam")
     return rom, open_fmu(path, tmp_path)
 
 
 @pytest.fixture(params=["synthetic", "project"])
 def frame(request, tmp_path):
-    if request.param == "synthetic":
-        rom, path = request.getfixturevalue("synthetic_frame")
-    else:
-        rom, path = request.getfixturevalue("frame_rom"), request.getfixturevalue("frame_fmu")
+    rom, path = _rom_and_fmu(request, "frame")
     return rom, path, tmp_path
 
 

@@ -57,6 +57,7 @@ def build_report(
         "seeds": {a: len(r.seeds) for a, r in runs.items()},
         "active_steps": {a: int(r.context.shape[1]) for a, r in runs.items()},
         "wall_seconds": _wall_seconds(results),
+        "run_status": {a: [s["status"] for s in summaries] for a, summaries in results.summaries().items()},
         "figures": {k: str(Path(v).relative_to(out)) for k, v in made.items()},
     }
     if spec.kind == "efficiency":

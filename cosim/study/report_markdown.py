@@ -17,9 +17,17 @@ def _cell(entry: dict) -> str:
 
 def _score_table(report: dict) -> list[str]:
     score = report["score"]
+    unfinished = {
+        agent: [s for s in statuses if s != "complete"] for agent, statuses in report.get("run_status", {}).items()
+    }
     lines = [
         f"# Results: {Path(report['results']).name}",
         "",
+        *(
+            f"**{agent}: {len(bad)} run(s) not complete ({', '.join(sorted(set(bad)))}); their rows so far count.**"
+            for agent, bad in unfinished.items()
+            if bad
+        ),
         f"Active phase only; CIs are 95 % t-intervals over seeds; `_final` = last {report['final_steps']} "
         f"active steps.",
         "",

@@ -40,7 +40,27 @@ def windows(log: pd.DataFrame, run_dir: str | Path) -> np.ndarray:
 
 
 def read_summary(run_dir: str | Path) -> dict:
-    return json.loads((Path(run_dir) / "summary.json").read_text())
+    """The run's summary; a run that says "running" but whose process is gone says "died"."""
+    summary = json.loads((Path(run_dir) / "summary.json").read_text())
+    if summary["status"] == "running" and not _alive(summary.get("pid"), summary.get("host")):
+        summary["status"] = "died"
+    return summary
+
+
+def _alive(pid: int | None, host: str | None) -> bool:
+    """Whether the process is alive; one on another host (or unnamed) is taken to be."""
+    import os
+    import socket
+
+    if pid is None or host != socket.gethostname():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive, another user's
+        return True
+    return True
 
 
 def read_experiment(run_dir: str | Path) -> Experiment:
