@@ -29,7 +29,7 @@ demo: $(STAMP) $(FMUS)
 test: $(STAMP) $(FMUS)
 	$(VPY) -m pytest $(PYTEST_ARGS)
 
-# the inner loop: everything but the tests marked slow (under a minute on two idle cores)
+# the inner loop: everything but the tests marked slow (51 s with the machine busy, FMUs built)
 test-fast: $(STAMP) $(FMUS)
 	$(VPY) -m pytest -m 'not slow' $(PYTEST_ARGS)
 

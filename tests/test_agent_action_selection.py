@@ -42,6 +42,7 @@ def _frequencies(values: np.ndarray, n: int) -> np.ndarray:
     return np.bincount(values, minlength=n) / len(values)
 
 
+@pytest.mark.slow
 def test_sample_draws_each_factor_from_softmax_of_alpha_log_its_marginal_independently():
     q_pi = _diagonal_posterior()
     alpha = 2.0  # spread enough to count every level
@@ -65,6 +66,7 @@ def test_sample_policy_with_precision_one_draws_the_joint_action_from_q_pi():
     np.testing.assert_allclose(_frequencies(5 * draws[:, 0] + draws[:, 1], 25), q_pi, atol=TOLERANCE)
 
 
+@pytest.mark.slow
 def test_a_high_precision_sample_is_the_argmax():
     q_pi = _diagonal_posterior()
     argmax = np.asarray(select_action(jnp.asarray(q_pi), POLICIES, NUM_CONTROLS, 16.0, jr.PRNGKey(0), "argmax"))
@@ -102,6 +104,7 @@ def test_the_defaults_are_pymdp_legacys_selection_and_novelty():
     assert (agent.action_selection, agent.action_precision, agent.parameter_info_gain) == ("sample", 16.0, "spm")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("selection", [{"action_selection": "argmax"}, {"action_precision": 1e4}])
 def test_argmax_and_a_very_precise_sample_take_the_mode_of_the_reported_action_posterior(selection):
     # were the precision left at 1, all 32 draws would be the mode with probability about 1e-15 here
@@ -110,6 +113,7 @@ def test_argmax_and_a_very_precise_sample_take_the_mode_of_the_reported_action_p
         np.testing.assert_array_equal(action[:, 0], report["action_posterior_mass_position"].argmax(axis=1))
 
 
+@pytest.mark.slow
 def test_the_action_precision_is_traced_not_compiled_in():
     from agent.aif_step import step
 

@@ -11,6 +11,9 @@ from agent_synthetic_environment import BEST_ACTION, SyntheticContexts
 
 from agent import ActiveInferencePolicy, metrics
 
+# DOLFINx solves, or many jitted agent steps: left out of make test-fast
+pytestmark = pytest.mark.slow
+
 SEEDS = list(range(8))
 SETTINGS = {
     "encoder": {"reservoir_size": 100},

@@ -36,6 +36,9 @@ from agent.generative_model import GenerativeModel
 from agent.settings import parse_settings
 from agent.variants import variant
 
+# DOLFINx solves, or many jitted agent steps: left out of make test-fast
+pytestmark = pytest.mark.slow
+
 OBSERVATION = [2, 4]  # cluster 2, signal level 5
 LEARNING_RATE = 0.6
 

@@ -196,6 +196,7 @@ def _drive(policy, world, steps):
     return np.stack(applied, 1), reports, action
 
 
+@pytest.mark.slow
 def test_beam_policy_reports_every_documented_key():
     policy, world = _beam_policy()
     applied, reports, last = _drive(policy, world, 3)
@@ -240,6 +241,7 @@ def test_beam_policy_reports_every_documented_key():
     assert snapshot["A_signal_norm"].shape == (2, 6, 10, 3)
 
 
+@pytest.mark.slow
 def test_frame_policy_with_two_factors_and_identity_observations():
     rng = np.random.default_rng(0)
     seeds = [3, 4]
@@ -261,6 +263,7 @@ def test_frame_policy_with_two_factors_and_identity_observations():
     assert "a_entropy_k_c" not in report  # identity observations are not learned
 
 
+@pytest.mark.slow
 def test_utility_only_does_not_learn_and_random_learning_ignores_its_posterior():
     policy, world = _beam_policy("utility_only")
     before = policy.snapshot()["A_signal_norm"]
@@ -275,6 +278,7 @@ def test_utility_only_does_not_learn_and_random_learning_ignores_its_posterior()
     assert not np.allclose(policy.snapshot()["A_signal_norm"], before)
 
 
+@pytest.mark.slow
 def test_a_batch_behaves_as_its_seeds_run_alone():
     batched, world = _beam_policy(seeds=(5, 9))
     applied_batched, reports_batched, _ = _drive(batched, world, 6)
@@ -287,6 +291,7 @@ def test_a_batch_behaves_as_its_seeds_run_alone():
             np.testing.assert_allclose(r_alone["belief_context"][0], r_batched["belief_context"][row], atol=1e-5)
 
 
+@pytest.mark.slow
 def test_model_reduction_prunes_levels_and_keeps_original_indices():
     settings = _with(BEAM, "schedule", model_reduction={"step": 30, "factor": "mass_position", "remove": 4})
     policy, world = _beam_policy("aif", seeds=(0, 1, 2), settings=settings)
@@ -312,6 +317,7 @@ def test_unknown_variant_is_refused():
     assert VARIANTS == ("aif", "utility_learning", "random_learning", "utility_only")
 
 
+@pytest.mark.slow
 def test_the_step_compiles_once_per_shape():
     from agent.aif_step import step
 

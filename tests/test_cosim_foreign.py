@@ -64,6 +64,7 @@ active = 15
     assert read_summary(run_dir)["failures"] == []
 
 
+@pytest.mark.slow
 def test_the_example_experiment_runs_through_the_cli_as_written(tmp_path, drain_tank_fmu):
     shutil.copy(REPO / "examples" / "foreign" / "drain_tank.toml", tmp_path)
     shutil.copy(drain_tank_fmu, tmp_path / "drain_tank.fmu")

@@ -86,6 +86,7 @@ def test_the_cli_runs_a_project_fmu_for_a_batch_of_eight_seeds(tmp_path, name, b
     assert summary["status"] == "complete" and summary["rows"] == 80 and summary["fmu_seconds"] > 0
 
 
+@pytest.mark.slow
 def test_the_agent_policy_drives_the_beam_through_the_registry(tmp_path, beam_fmu):
     """The seam end to end: `aif` is built from the experiment, its report lands in the log."""
     path = shortened(tmp_path, "pinball_beam_random.toml", beam_fmu, prelearning=40, active=6)

@@ -126,6 +126,7 @@ def test_the_run_directory_holds_the_resolved_experiment_and_a_summary(tmp_path,
     np.testing.assert_allclose(active["signal_energy"].to_numpy(), energy, rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_a_run_killed_midway_leaves_the_log_readable_up_to_the_last_flush(tmp_path, drain_tank_fmu):
     path = experiment(tmp_path, drain_tank_fmu, prelearning=5, active=10**7, flush=0.2, samples=20)
     run_dir = tmp_path / "killed"

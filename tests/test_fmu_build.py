@@ -7,11 +7,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from fmpy import read_model_description
 
 from fmu_build.rom import StaticModalROM
 
 
+@pytest.mark.slow
 def test_build_command_writes_fmu_report_and_rom(tmp_path):
     cogmech = Path(sys.executable).with_name("cogmech")
     result = subprocess.run(

@@ -70,7 +70,9 @@ def faulty_experiment(tmp_path, fmu, kind, active=15, timeout=1.0):
     return path
 
 
-@pytest.mark.parametrize("kind", list(KINDS))
+@pytest.mark.parametrize(
+    "kind", [pytest.param(kind, marks=pytest.mark.slow) if kind == "hang" else kind for kind in KINDS]
+)
 def test_a_fault_in_one_seeds_fmu_fails_that_seed_alone_and_says_where(tmp_path, drain_tank_fmu, kind):
     run_dir = run_experiment(faulty_experiment(tmp_path, drain_tank_fmu, kind), SEEDS, out=tmp_path / "run")
     summary, log = read_summary(run_dir), read_step_log(run_dir)
@@ -92,6 +94,7 @@ def test_a_fault_in_one_seeds_fmu_fails_that_seed_alone_and_says_where(tmp_path,
         assert WHAT[kind] in failure["error"]
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_a_run_whose_fmu_hangs(tmp_path, drain_tank_fmu):
     path = faulty_experiment(tmp_path, drain_tank_fmu, "hang", active=10**6, timeout=600.0)
     run_dir = tmp_path / "run"

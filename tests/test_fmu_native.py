@@ -103,6 +103,7 @@ def test_c_program_steps_the_frame_like_the_reference(loader, frame_fmu, frame_r
     _close(outputs, reference)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fixture", ["beam_fmu", "frame_fmu"])
 def test_fmpy_compile_rebuilds_a_working_binary_from_the_sources(request, fixture, tmp_path):
     original = request.getfixturevalue(fixture)

@@ -21,6 +21,9 @@ from fmu_build.fem import point_rows
 from fmu_build.pinball_beam import OUTPUT_NAMES, SUPPORTS, BeamFOM, BeamOptions
 from fmu_build.rom import GRAVITY
 
+# DOLFINx solves, or many jitted agent steps: left out of make test-fast
+pytestmark = pytest.mark.slow
+
 E, RHO, L, W, H = 70e9, 2700.0, 1.0, 0.04, 0.01
 INERTIA = W * H**3 / 12  # m^4, bending about the width axis
 FORCE = 1.0 * GRAVITY  # N, the 1 kg mass

@@ -16,6 +16,9 @@ from fmu_build.frame_mesh import BEAM, COLUMNS
 from fmu_build.modal import damped_eigenvalues, lowest_modes
 from fmu_build.portal_frame import FrameFOM, FrameOptions
 
+# DOLFINx solves, or many jitted agent steps: left out of make test-fast
+pytestmark = pytest.mark.slow
+
 A, H, S = 0.04, 1.0, 1.0
 
 

@@ -19,6 +19,9 @@ from fmu_build.newmark import NewmarkIntegrator, NewmarkStates
 from fmu_build.rom import GRAVITY, NewmarkState, StaticModalROM, simulate_window
 from fmu_build.validation import beam_positions, simulate_windows
 
+# DOLFINx solves, or many jitted agent steps: left out of make test-fast
+pytestmark = pytest.mark.slow
+
 # --- beam -----------------------------------------------------------------------------
 
 

@@ -70,7 +70,9 @@ def stopped(process, signum) -> tuple[int, str]:
     return process.returncode, stderr
 
 
-@pytest.mark.parametrize(("signum", "status"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+@pytest.mark.parametrize(
+    ("signum", "status"), [(signal.SIGTERM, 143), pytest.param(signal.SIGINT, 130, marks=pytest.mark.slow)]
+)
 def test_a_signal_stops_the_run_after_a_whole_interaction(tmp_path, drain_tank_fmu, signum, status):
     run_dir = tmp_path / "run"
     # a part per interaction or so: parts of pre-learning rows alone, then of active rows
@@ -99,6 +101,7 @@ def test_a_signal_stops_the_run_after_a_whole_interaction(tmp_path, drain_tank_f
     assert rows == [(len(log),)]
 
 
+@pytest.mark.slow
 def test_a_second_run_into_the_same_directory_is_refused_and_the_first_keeps_its_rows(tmp_path, drain_tank_fmu):
     path = tank_experiment(tmp_path, drain_tank_fmu)
     run_dir = tmp_path / "run"
@@ -150,6 +153,7 @@ def test_a_bug_in_a_command_is_one_line_and_a_traceback_file(tmp_path, drain_tan
     assert "Traceback" in (out / "traceback.txt").read_text() and str(out / "traceback.txt") in message
 
 
+@pytest.mark.slow
 def test_a_sweep_refuses_no_workers_and_an_unreachable_scheduler_in_one_line(tmp_path, drain_tank_fmu):
     path = tank_experiment(tmp_path, drain_tank_fmu, prelearning=2, active=2)
     sweep = [sys.executable, "-m", "cosim.cli", "sweep", str(path), "--seeds", "2", "--no-progress"]
