@@ -202,3 +202,31 @@ def test_a_bad_policy_setting_or_schedule_key_is_refused_before_a_run_directory_
     # the random policy reads no agent section, but a misspelt schedule key is still one
     with pytest.raises(ValueError, match="schedule.activ: unknown key"):
         run_experiment(path, [0], policy="random", out=tmp_path / "random")
+
+
+def test_files_and_sizes_a_run_cannot_take_are_one_line_before_a_run_directory_exists(tmp_path, drain_tank_fmu):
+    good = tank_experiment(tmp_path, drain_tank_fmu, prelearning=2, active=2)
+    cases = {
+        "latin1.toml": (good.read_text() + "\n# caf\xe9\n").encode("latin-1"),
+        "unknown_policy.toml": ('policy = "clever"\n' + good.read_text()).encode(),
+        # 10^11 pre-learning windows of 4 samples: 3.2 TB for one seed, more than any machine here has
+        "huge.toml": good.read_text().replace("prelearning = 2", "prelearning = 100000000000").encode(),
+    }
+    expected = {
+        "latin1.toml": "not UTF-8 text",
+        "unknown_policy.toml": "policy = 'clever' is not a policy; expected one of aif",
+        "huge.toml": "schedule.prelearning = 100000000000 windows of 4 x 1 samples need",
+    }
+    for name, content in cases.items():
+        path = tmp_path / name
+        path.write_bytes(content)
+        out = tmp_path / f"run-{name}"
+        result = subprocess.run(
+            [sys.executable, "-m", "cosim.cli", "run", str(path), "--out", str(out), "--no-progress"],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+        assert expected[name] in result.stderr and len(result.stderr.strip().splitlines()) == 1, result.stderr
+        assert not out.exists()

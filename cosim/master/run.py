@@ -34,7 +34,7 @@ from cosim.master.seed_batch import SeedBatch
 from cosim.master.seeding import SeedStreams, check_seeds
 from cosim.master.stop_signals import RunInterrupted, StopSignals
 from cosim.policy.protocol import ActionFactor, Policy, PolicySpec, checked_actions, checked_report
-from cosim.policy.registry import PolicySettingsError, check_settings, make_policy
+from cosim.policy.registry import POLICY_NAMES, PolicySettingsError, check_settings, make_policy
 
 PolicyFactory = Callable[[str, PolicySpec, list[int]], Policy]
 
@@ -64,6 +64,7 @@ def run_experiment(
     if store_windows is not None:
         experiment.results.windows = store_windows
     seeds = check_seeds(seeds)
+    _check_memory(experiment, bindings, experiment_path, len(seeds))
     if out is None:
         stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
         out = experiment_path.parent / "runs" / f"{experiment_path.stem}-{stamp}"
@@ -88,6 +89,11 @@ def prepare(experiment_path: Path, policy: str | None = None, check: bool = True
     if policy:
         experiment.policy = policy
     if check:
+        if experiment.policy not in POLICY_NAMES:
+            raise ExperimentError(
+                f"{experiment_path}: policy = {experiment.policy!r} is not a policy; expected one of "
+                f"{', '.join(POLICY_NAMES)}"
+            )
         levels = tuple(len(a.levels) for a in bindings.actions)
         try:
             check_settings(experiment.policy, experiment.policy_settings(), levels)
@@ -97,6 +103,20 @@ def prepare(experiment_path: Path, policy: str | None = None, check: bool = True
                 f"{experiment_path}: the settings of policy {experiment.policy!r}:\n  {listed}"
             ) from None
     return experiment, bindings
+
+
+def _check_memory(experiment: Experiment, bindings: Bindings, experiment_path: Path, seeds: int = 1) -> None:
+    """Refuse a schedule whose pre-learning windows could not be held in memory (float64, per seed)."""
+    import os
+
+    per_seed = experiment.schedule.prelearning * bindings.samples * len(bindings.sensors) * 8
+    available = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    if per_seed * seeds > available:
+        raise ExperimentError(
+            f"{experiment_path}: schedule.prelearning = {experiment.schedule.prelearning} windows of "
+            f"{bindings.samples} x {len(bindings.sensors)} samples need {per_seed * seeds / 2**30:.1f} GiB "
+            f"for {seeds} seed(s); this machine has {available / 2**30:.1f} GiB"
+        )
 
 
 class Run:
