@@ -24,9 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.experiment.bindings import Assignment, Bindings, bind
-from cosim.experiment.schema import Experiment, ExperimentError, load_experiment, resolved_document
+from cosim.experiment.bindings import Assignment, Bindings
+from cosim.experiment.schema import Experiment, resolved_document
 from cosim.master.atomic_file import write_atomically
+from cosim.master.prepare import check_memory, prepare
 from cosim.master.recorder import Recorder
 from cosim.master.run_lock import RunLock
 from cosim.master.scenario import Scenario
@@ -34,7 +35,7 @@ from cosim.master.seed_batch import SeedBatch
 from cosim.master.seeding import SeedStreams, check_seeds
 from cosim.master.stop_signals import RunInterrupted, StopSignals
 from cosim.policy.protocol import ActionFactor, Policy, PolicySpec, checked_actions, checked_report
-from cosim.policy.registry import POLICY_NAMES, PolicySettingsError, check_settings, make_policy
+from cosim.policy.registry import make_policy
 
 PolicyFactory = Callable[[str, PolicySpec, list[int]], Policy]
 
@@ -64,7 +65,7 @@ def run_experiment(
     if store_windows is not None:
         experiment.results.windows = store_windows
     seeds = check_seeds(seeds)
-    _check_memory(experiment, bindings, experiment_path, len(seeds))
+    check_memory(experiment, bindings, experiment_path, len(seeds))
     if out is None:
         stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
         out = experiment_path.parent / "runs" / f"{experiment_path.stem}-{stamp}"
@@ -75,48 +76,6 @@ def run_experiment(
             raise FileExistsError(f"{run_dir} already holds a step log; choose another --out")
         write_atomically(run_dir / "experiment.toml", resolved_document(experiment))
         return Run(experiment, bindings, seeds, run_dir, progress, separate_processes, policy_factory).execute()
-
-
-def prepare(experiment_path: Path, policy: str | None = None, check: bool = True) -> tuple[Experiment, Bindings]:
-    """The experiment file parsed and bound to its FMUs, for ``policy`` (default: the file's).
-
-    With ``check``, the registered policy's settings are validated too: every mistake in the
-    file is an ``ExperimentError`` here, before a run directory exists.
-    """
-    experiment, _ = load_experiment(experiment_path)
-    bindings = bind(experiment, experiment_path)
-    experiment.window.step = bindings.step
-    if policy:
-        experiment.policy = policy
-    if check:
-        if experiment.policy not in POLICY_NAMES:
-            raise ExperimentError(
-                f"{experiment_path}: policy = {experiment.policy!r} is not a policy; expected one of "
-                f"{', '.join(POLICY_NAMES)}"
-            )
-        levels = tuple(len(a.levels) for a in bindings.actions)
-        try:
-            check_settings(experiment.policy, experiment.policy_settings(), levels)
-        except PolicySettingsError as error:
-            listed = str(error).replace("\n", "\n  ")
-            raise ExperimentError(
-                f"{experiment_path}: the settings of policy {experiment.policy!r}:\n  {listed}"
-            ) from None
-    return experiment, bindings
-
-
-def _check_memory(experiment: Experiment, bindings: Bindings, experiment_path: Path, seeds: int = 1) -> None:
-    """Refuse a schedule whose pre-learning windows could not be held in memory (float64, per seed)."""
-    import os
-
-    per_seed = experiment.schedule.prelearning * bindings.samples * len(bindings.sensors) * 8
-    available = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    if per_seed * seeds > available:
-        raise ExperimentError(
-            f"{experiment_path}: schedule.prelearning = {experiment.schedule.prelearning} windows of "
-            f"{bindings.samples} x {len(bindings.sensors)} samples need {per_seed * seeds / 2**30:.1f} GiB "
-            f"for {seeds} seed(s); this machine has {available / 2**30:.1f} GiB"
-        )
 
 
 class Run:

@@ -132,7 +132,7 @@ def run_sweep(
     ``connect_timeout`` s or ``SchedulerUnreachable``; without it an embedded local cluster
     of ``workers`` single-threaded worker processes is started on 127.0.0.1.
     """
-    from cosim.master.run import prepare
+    from cosim.master.prepare import prepare
 
     for agent in agents:  # a bad file or setting fails here, before any worker starts
         prepare(Path(experiment), agent)
