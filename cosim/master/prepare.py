@@ -11,6 +11,7 @@ from pathlib import Path
 
 from cosim.experiment.bindings import Bindings, bind
 from cosim.experiment.schema import Experiment, ExperimentError, load_experiment
+from cosim.fmi import archive
 from cosim.policy.registry import POLICY_NAMES, PolicySettingsError, check_settings
 
 
@@ -22,6 +23,11 @@ def prepare(experiment_path: Path, policy: str | None = None, check: bool = True
     """
     experiment, _ = load_experiment(experiment_path)
     bindings = bind(experiment, experiment_path)
+    for i, fmu in enumerate(bindings.fmus):
+        try:
+            archive.check(fmu.path, fmu.description.coSimulation.modelIdentifier)
+        except archive.FMUArchiveError as error:
+            raise ExperimentError(f"{experiment_path}: fmu[{i}].path: {error}") from None
     experiment.window.step = bindings.step
     if policy:
         experiment.policy = policy

@@ -14,6 +14,7 @@ costs milliseconds, and none inherits the master's JAX threads.
 from __future__ import annotations
 
 import multiprocessing
+import os
 import pickle
 import signal
 import time
@@ -21,6 +22,7 @@ from multiprocessing.connection import Connection
 from multiprocessing.sharedctypes import RawArray
 
 from cosim.experiment.bindings import Bindings
+from cosim.fmi import archive
 from cosim.fmi.instance import FMUCallError
 from cosim.master.connected_system import ConnectedSystem
 
@@ -112,6 +114,7 @@ class WorkerSystem:
             if hung is not None:
                 self._process.kill()
                 self._process.join(5.0)
+                archive.remove_directory_of(self._process.pid)
                 self._pending = False
                 raise hung
         self._pending = False
@@ -146,6 +149,7 @@ class WorkerSystem:
 
     def _death(self) -> WorkerDied:
         self._process.join(5.0)
+        archive.remove_directory_of(self._process.pid)
         code = self._process.exitcode
         how = (
             f"the worker process died of {signal.Signals(-code).name}"
@@ -171,6 +175,7 @@ class WorkerSystem:
         if self._process.is_alive():
             self._process.kill()
             self._process.join(5.0)
+        archive.remove_directory_of(self._process.pid)  # gone however it ended: its FMU copies too
         self._connection.close()
 
 
@@ -183,6 +188,7 @@ def _serve(connection: Connection, bindings: Bindings, label: str, record) -> No
             method, args = connection.recv()
         except (EOFError, ConnectionError):  # the master is gone (killed): release the FMUs and leave
             system.close()
+            archive.remove_directory_of(os.getpid())
             return
         try:
             value = getattr(system, method)(*args)
@@ -190,6 +196,7 @@ def _serve(connection: Connection, bindings: Bindings, label: str, record) -> No
         except Exception as error:  # sent back whole; the master decides what it means
             connection.send(("error", _portable(error), system.fmu_seconds))
         if method == "close":
+            archive.remove_directory_of(os.getpid())  # a forked process runs no atexit handlers
             return
 
 

@@ -1,0 +1,118 @@
+"""FMU archives that cannot be run safely are refused before a run directory exists;
+extraction is private to the process and leaves nothing behind."""
+
+from __future__ import annotations
+
+import os
+import stat
+import subprocess
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from cosim.fmi import archive
+from cosim.master.run import run_experiment
+
+EXPERIMENT = """
+[[fmu]]
+path = "{fmu}"
+instance = "tank"
+
+[[action]]
+name = "inflow"
+input = "inflow"
+levels = [0.05, 0.2]
+
+[[sensor]]
+output = "level"
+
+[window]
+samples = 2
+
+[schedule]
+prelearning = 3
+active = 3
+"""
+
+
+def rewritten(source: Path, target: Path, rename=None, extra=(), xml=None) -> Path:
+    """A copy of the FMU with entries renamed, entries added (name, data, mode) or the XML edited."""
+    with zipfile.ZipFile(source) as old, zipfile.ZipFile(target, "w") as new:
+        for entry in old.infolist():
+            data = old.read(entry)
+            name = rename(entry.filename) if rename else entry.filename
+            if entry.filename == "modelDescription.xml" and xml:
+                data = xml(data.decode()).encode()
+            new.writestr(name, data)
+        for name, data, mode in extra:
+            info = zipfile.ZipInfo(name)
+            info.external_attr = mode << 16
+            new.writestr(info, data)
+    return target
+
+
+def cogmech_run(tmp_path: Path, fmu: Path) -> subprocess.CompletedProcess:
+    path = tmp_path / "experiment.toml"
+    path.write_text(EXPERIMENT.format(fmu=fmu))
+    return subprocess.run(
+        [sys.executable, "-m", "cosim.cli", "run", str(path), "--out", str(tmp_path / "run"), "--no-progress"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+
+
+CASES = {
+    "absolute": ({"extra": [("/tmp/cogmech-planted", b"x", stat.S_IFREG | 0o644)]}, "has an absolute path"),
+    "dotdot": ({"extra": [("resources/../../planted", b"x", stat.S_IFREG | 0o644)]}, "leads outside the FMU"),
+    "symlink": ({"extra": [("resources/link", b"/etc/passwd", stat.S_IFLNK | 0o777)]}, "is a symbolic link"),
+    "platform": ({"rename": lambda n: n.replace("binaries/linux64", "binaries/win64")}, "no binary for this"),
+    "identifier": (
+        {"xml": lambda x: x.replace('modelIdentifier="drain_tank"', 'modelIdentifier="../drain_tank"')},
+        "is not a plain C identifier",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_an_archive_that_cannot_run_safely_is_refused_in_one_line(tmp_path, drain_tank_fmu, case):
+    edits, message = CASES[case]
+    fmu = rewritten(drain_tank_fmu, tmp_path / f"{case}.fmu", **edits)
+    result = cogmech_run(tmp_path, fmu)
+    assert result.returncode == 2, result.stderr
+    assert message in result.stderr and "Traceback" not in result.stderr, result.stderr
+    assert not (tmp_path / "run").exists()
+    assert not Path("/tmp/cogmech-planted").exists() and not (tmp_path.parent / "planted").exists()
+
+
+def test_an_archive_larger_than_the_limit_is_refused_before_it_is_written(tmp_path, drain_tank_fmu):
+    model_identifier = "drain_tank"
+    with pytest.raises(archive.FMUArchiveError, match="unpacks to .* more than the limit"):
+        archive.check(drain_tank_fmu, model_identifier, limit=1000)
+    target = tmp_path / "unpacked"
+    target.mkdir()
+    with pytest.raises(archive.FMUArchiveError, match="more than the limit"):
+        archive.extract(drain_tank_fmu, target, limit=1000)
+    # the declared sizes are checked first: nothing was written
+    assert not any(target.iterdir())
+
+
+def test_extraction_is_private_and_a_dead_process_leaves_nothing_behind(tmp_path, drain_tank_fmu):
+    root = Path(tempfile.gettempdir()) / f"cogmech-{os.getuid()}"
+    root.mkdir(mode=0o700, exist_ok=True)
+    stale = root / "pid-999999999"  # beyond any pid this kernel hands out: a process that died
+    stale.mkdir(exist_ok=True)
+    directory = Path(archive.unzip_directory(drain_tank_fmu))
+    assert directory.parent == root / f"pid-{os.getpid()}"
+    assert stat.S_IMODE(root.stat().st_mode) == 0o700 and stat.S_IMODE(directory.stat().st_mode) == 0o700
+    assert (directory / "binaries" / "linux64" / "drain_tank.so").exists()
+    assert not stale.exists()
+    # a run of a foreign FMU: its workers' copies are gone when it ends, crashed or not
+    path = tmp_path / "tank.toml"
+    path.write_text(EXPERIMENT.format(fmu=drain_tank_fmu))
+    before = {p.name for p in root.glob("pid-*")}
+    run_experiment(path, [0, 1], out=tmp_path / "run")
+    assert {p.name for p in root.glob("pid-*")} == before
