@@ -114,11 +114,11 @@ def test_model_exchange_and_other_versions_are_refused_by_name(drain_tank_fmu, t
     )
     with pytest.raises(FMUDescriptionError, match=r"me\.fmu.*Model Exchange.*Co-Simulation"):
         read_model_description(me_only)
-    fmi3 = _rewritten(
-        drain_tank_fmu, tmp_path / "v3.fmu", lambda xml: xml.replace('fmiVersion="2.0"', 'fmiVersion="3.0"')
+    fmi1 = _rewritten(
+        drain_tank_fmu, tmp_path / "v1.fmu", lambda xml: xml.replace('fmiVersion="2.0"', 'fmiVersion="1.0"')
     )
-    with pytest.raises(FMUDescriptionError, match=r"v3\.fmu.*FMI 3\.0"):
-        read_model_description(fmi3)
+    with pytest.raises(FMUDescriptionError, match=r"v1\.fmu: an FMI 1\.0 FMU.*2\.0 and 3\.0 Co-Simulation"):
+        read_model_description(fmi1)
     not_a_zip = tmp_path / "broken.fmu"
     not_a_zip.write_text("not a zip")
     with pytest.raises(FMUDescriptionError, match="broken.fmu"):

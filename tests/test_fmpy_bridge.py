@@ -77,3 +77,27 @@ def test_the_logger_proxy_is_where_the_bridge_expects_it():
     import fmpy.logging
 
     assert callable(fmpy.logging.addLoggerProxy)
+
+
+def test_fmi3_raw_reader_reads_arrays_and_other_types_into_reused_views(pump_station_fmu, tmp_path):
+    description = read_model_description(str(pump_station_fmu))
+    slave = fmpy_bridge.new_slave3(
+        extract(str(pump_station_fmu), unzipdir=str(tmp_path)),
+        description.guid,
+        description.coSimulation.modelIdentifier,
+        "bridged3",
+    )
+    slave.instantiate(logMessage=fmu_log.message_callback(fmu_log.new_log()))
+    slave.enterInitializationMode(startTime=0.0)
+    slave.exitInitializationMode()
+    slave.setInt32([1], [3])
+    read_flows = fmpy_bridge.value_reader3(slave, "Float64", [10, 11], 4)  # flow (3 values) and total_flow
+    read_on = fmpy_bridge.value_reader3(slave, "UInt8", [12], 1)
+    slave.doStep(0.0, 0.1)
+    first = read_flows()
+    assert np.array_equal(first, slave.getFloat64([10, 11], 4)) and read_on().tolist() == [3]
+    slave.doStep(0.1, 0.1)
+    again = read_flows()
+    assert again is first and np.array_equal(again, slave.getFloat64([10, 11], 4))
+    slave.terminate()
+    slave.freeInstance()

@@ -5,8 +5,11 @@ model descriptions, its causality and type are checked against its use, and a na
 FMU lacks is reported with the closest names it has. Nothing here instantiates an FMU.
 
 A variable is written ``instance.variable``; with a single FMU the instance prefix may
-be left out. Instance names contain no dots, so the first dot separates the two even
-when the variable's own name has dots (``body.frame_a.r[1]``).
+be left out. The longest instance name followed by a dot is the instance, so variables
+whose own names have dots (``body.frame_a.r[1]``) and instances named after nested SSP
+systems (``hoist.motor``) both read as expected. An element of an FMI 3.0 array is
+``name[i]`` (1-based); a sensor may name a whole array, which becomes one sensor per
+element.
 """
 
 from __future__ import annotations
@@ -17,14 +20,21 @@ from pathlib import Path
 
 from fmpy.model_description import ModelDescription
 
-from cosim.experiment.schema import Experiment, ExperimentError
+from cosim.experiment.schema import Experiment, ExperimentError, SensorEntry
 from cosim.fmi.model_description import (
     SUPPORTED_TYPES,
     UnknownVariableError,
+    call_type,
     default_step_size,
-    find_variable,
+    element_names,
+    enumeration_items,
+    find_element,
+    fmi_major,
     read_model_description,
+    size,
+    value_kind,
 )
+from cosim.fmi.value_slots import ValueSlot
 
 SETTABLE = {"input", "parameter"}
 
@@ -36,20 +46,37 @@ class FixedStepWarning(UserWarning):
 READABLE = {"output", "local"}
 
 
+# the range of each FMI 3.0 integer type (FMI 2.0's Integer is 32-bit)
+_INTEGER_BITS = {"Integer": (32, True), "Int64": (64, True), "UInt64": (64, False)}
+_INTEGER_BITS |= {f"{sign}Int{bits}": (bits, sign == "") for bits in (8, 16, 32) for sign in ("", "U")}
+
+
 @dataclass(frozen=True)
 class VariableRef:
-    """One FMU variable of one instance."""
+    """One FMU variable of one instance, or one element of an array variable."""
 
     instance: str
-    name: str
-    type: str  # "Real", "Integer" or "Boolean" (Enumerations are read and set as Integer)
+    name: str  # as the experiment names it: ``flow[2]`` for an element
+    type: str  # of the get/set call: Real, Integer, Boolean (2.0); Float64, Int32, ... (3.0); Enumerations as integers
     value_reference: int
     causality: str
     variability: str
+    size: int = 1  # values behind the value reference
+    element: int | None = None  # 0-based row-major index into an array variable
+    items: tuple[tuple[str, int], ...] = ()  # an Enumeration's items, name -> value
 
     @property
     def qualified(self) -> str:
         return f"{self.instance}.{self.name}"
+
+    @property
+    def kind(self) -> str:
+        """``float``, ``integer`` or ``boolean``: what its values are, whatever their FMI type."""
+        return value_kind(self.type)
+
+    @property
+    def slot(self) -> ValueSlot:
+        return ValueSlot(self.type, self.value_reference, self.size, self.element)
 
 
 Assignment = tuple[VariableRef, float | int | bool]
@@ -99,7 +126,11 @@ class Bindings:
 
 
 def bind(experiment: Experiment, source: str | Path) -> Bindings:
-    """Check every name in ``experiment`` against its FMUs; ``source`` is the file, for errors."""
+    """Check every name in ``experiment`` against its FMUs; ``source`` is the file, for errors.
+
+    A sensor that names a whole array becomes one ``[[sensor]]`` per element in
+    ``experiment`` itself, so that the resolved experiment lists the channels recorded.
+    """
     source = str(source)
     descriptions: dict[str, ModelDescription] = {}
     for i, entry in enumerate(experiment.fmu):
@@ -115,10 +146,7 @@ def bind(experiment: Experiment, source: str | Path) -> Bindings:
         ref = lookup.ref(action.input, f"action[{i}].input", SETTABLE)
         actions.append(ActionBinding(action.name, ref, lookup.values(ref, action.levels, f"action[{i}].levels")))
     contexts = _bind_contexts(experiment, lookup)
-    sensors = [  # Integer and Boolean outputs are read as floats
-        SensorBinding(sensor.name, lookup.ref(sensor.output, f"sensor[{i}].output", READABLE), sensor.noise)
-        for i, sensor in enumerate(experiment.sensor)
-    ]
+    sensors = _bind_sensors(experiment, lookup)
     _check_single_writer(source, connections, actions, contexts)
     step = experiment.window.step or _default_step(fmus, source)
     _warn_about_fixed_steps(fmus, step)
@@ -147,15 +175,37 @@ def _bind_fmus(experiment: Experiment, lookup: _Lookup) -> list[FMUBinding]:
     return fmus
 
 
+def _bind_sensors(experiment: Experiment, lookup: _Lookup) -> list[SensorBinding]:
+    """Integer and Boolean outputs are read as floats; a whole array is one sensor per element."""
+    sensors, entries = [], []
+    for i, sensor in enumerate(experiment.sensor):
+        where = f"sensor[{i}].output"
+        ref = lookup.ref(sensor.output, where, READABLE, whole_array=True)
+        if ref.size == 1 or ref.element is not None:
+            sensors.append(SensorBinding(sensor.name, ref, sensor.noise))
+            entries.append(sensor)
+            continue
+        prefix = sensor.output[: len(sensor.output) - len(ref.name)]  # the instance part, as written
+        for element in lookup.elements(ref, where):
+            label = element.name if sensor.name == sensor.output else sensor.name + element.name[len(ref.name) :]
+            sensors.append(SensorBinding(label, element, sensor.noise))
+            entries.append(SensorEntry(output=prefix + element.name, name=label, noise=sensor.noise))
+    experiment.sensor = entries
+    repeated = sorted({s.name for s in sensors if [t.name for t in sensors].count(s.name) > 1})
+    if repeated:
+        raise ExperimentError(f"{lookup.source}: [[sensor]] names must be unique, repeated: {repeated}")
+    return sensors
+
+
 def _bind_connections(experiment: Experiment, lookup: _Lookup) -> list[tuple[VariableRef, VariableRef]]:
     connections = []
     for i, connection in enumerate(experiment.connection):
         output = lookup.ref(connection.source, f"connection[{i}].from", {"output"})
         target = lookup.ref(connection.to, f"connection[{i}].to", {"input"})
-        if output.type != target.type:
+        if output.kind != target.kind:
             raise ExperimentError(
                 f"{lookup.source}: connection[{i}]: {output.qualified} is {output.type} but {target.qualified} is "
-                f"{target.type}; connect variables of the same type"
+                f"{target.type}; connect variables of the same kind (floating point, integer or boolean)"
             )
         connections.append((output, target))
     return connections
@@ -196,25 +246,50 @@ class _Lookup:
         self.descriptions = descriptions
         self.source = source
 
-    def ref(self, text: str, where: str, causalities: set[str]) -> VariableRef:
+    def ref(self, text: str, where: str, causalities: set[str], whole_array: bool = False) -> VariableRef:
+        """The variable ``text`` names; a whole array only where ``whole_array`` (sensors)."""
         instance, name = self._split(text, where)
         description = self.descriptions[instance]
         try:
-            variable = find_variable(description, name, f"{self.source}: {where}")
+            variable, element = find_element(description, name, f"{self.source}: {where}")
         except UnknownVariableError as error:
             raise ExperimentError(str(error)) from None
-        if variable.type not in SUPPORTED_TYPES:
+        major = fmi_major(description)
+        if variable.type not in SUPPORTED_TYPES[major]:
             raise ExperimentError(
-                f"{self.source}: {where}: {instance}.{name} is a {variable.type}; only Real, Integer, Boolean "
-                "and Enumeration variables can be used"
+                f"{self.source}: {where}: {instance}.{name} is a {variable.type}; FMI {description.fmiVersion} "
+                f"variables of type {', '.join(SUPPORTED_TYPES[major])} can be used"
             )
         if variable.causality not in causalities:
             raise ExperimentError(
                 f"{self.source}: {where}: {instance}.{name} has causality {variable.causality!r}; "
                 f"expected {' or '.join(sorted(causalities))}"
             )
-        kind = "Integer" if variable.type == "Enumeration" else variable.type
-        return VariableRef(instance, name, kind, variable.valueReference, variable.causality, variable.variability)
+        count = size(variable)
+        if count > 1 and element is None and not whole_array:
+            raise ExperimentError(
+                f"{self.source}: {where}: {instance}.{name} is an array of shape {list(variable.shape)}; "
+                f"name one element, e.g. {element_names(variable)[0]!r}"
+            )
+        return VariableRef(
+            instance,
+            name,
+            call_type(variable, major),
+            variable.valueReference,
+            variable.causality,
+            variable.variability,
+            count,
+            element,
+            tuple(enumeration_items(variable).items()),
+        )
+
+    def elements(self, ref: VariableRef, where: str) -> list[VariableRef]:
+        """Every element of the array ``ref`` names, as refs of their own."""
+        variable = find_element(self.descriptions[ref.instance], ref.name, where)[0]
+        return [
+            VariableRef(ref.instance, name, ref.type, ref.value_reference, ref.causality, ref.variability, ref.size, k)
+            for k, name in enumerate(element_names(variable))
+        ]
 
     def value(self, ref: VariableRef, value, where: str):
         return _convert(ref, value, self.source, where)
@@ -223,9 +298,10 @@ class _Lookup:
         return tuple(_convert(ref, v, self.source, f"{where}[{j}]") for j, v in enumerate(values))
 
     def _split(self, text: str, where: str) -> tuple[str, str]:
-        head, dot, tail = text.partition(".")
-        if dot and head in self.descriptions:
-            return head, tail
+        prefixed = [name for name in self.descriptions if text.startswith(name + ".")]
+        if prefixed:
+            instance = max(prefixed, key=len)
+            return instance, text[len(instance) + 1 :]
         if len(self.descriptions) == 1:
             return next(iter(self.descriptions)), text
         raise ExperimentError(
@@ -235,17 +311,37 @@ class _Lookup:
 
 
 def _convert(ref: VariableRef, value, source: str, where: str):
-    if ref.type == "Real":
+    """``value`` as the variable's kind; an Enumeration also takes an item's name."""
+    items = dict(ref.items)
+    if isinstance(value, str):
+        if value in items:
+            return items[value]
+        expected = f"one of its items {list(items)}" if items else "a number or true/false"
+        raise ExperimentError(f"{source}: {where}: {ref.qualified} is {ref.type}; got the text {value!r} ({expected})")
+    if ref.kind == "float":
         if isinstance(value, bool):
-            raise ExperimentError(f"{source}: {where}: {ref.qualified} is Real; got the boolean {value}")
+            raise ExperimentError(f"{source}: {where}: {ref.qualified} is {ref.type}; got the boolean {value}")
         return float(value)
-    if ref.type == "Integer":
+    if ref.kind == "integer":
         if isinstance(value, bool) or float(value) != int(value):
-            raise ExperimentError(f"{source}: {where}: {ref.qualified} is Integer; got {value!r}")
-        return int(value)
+            raise ExperimentError(f"{source}: {where}: {ref.qualified} is {ref.type}; got {value!r}")
+        return _in_range(ref, int(value), source, where)
     if isinstance(value, bool) or value in (0, 1):
         return bool(value)
     raise ExperimentError(f"{source}: {where}: {ref.qualified} is Boolean; got {value!r} (use true or false)")
+
+
+def _in_range(ref: VariableRef, value: int, source: str, where: str) -> int:
+    bits, signed = _INTEGER_BITS.get(ref.type, (64, True))
+    low, high = (-(2 ** (bits - 1)), 2 ** (bits - 1) - 1) if signed else (0, 2**bits - 1)
+    items = dict(ref.items)
+    if items and value not in items.values():
+        raise ExperimentError(
+            f"{source}: {where}: {ref.qualified} is an Enumeration with items {items}; got {value} (not an item)"
+        )
+    if not low <= value <= high:
+        raise ExperimentError(f"{source}: {where}: {ref.qualified} is {ref.type} ({low}..{high}); got {value}")
+    return value
 
 
 def _check_single_writer(source, connections, actions, contexts) -> None:

@@ -16,7 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from agent.metrics import EFFICIENCY_MAX, EFFICIENCY_MIN
 from agent.validation import problems
 
-Scalar = bool | int | float  # bool first: TOML true must stay a bool
+Scalar = bool | int | float | str  # bool first: TOML true must stay a bool; str: an Enumeration item
 
 
 class ExperimentError(ValueError):

@@ -1,12 +1,14 @@
 """The parts of fmpy below its documented API that cosim relies on, in one place.
 
 fmpy's public functions (``read_model_description``, ``extract``, ``validate_fmu``,
-``FMU2Slave``'s methods) are used as they are. Below them cosim needs four things:
+``FMU2Slave``'s and ``FMU3Slave``'s methods) are used as they are. Below them cosim needs:
 
 - the ctypes callback types of ``fmpy.fmi2`` and the logger proxy of ``fmpy.logging``,
   which expands the printf-style arguments of an FMU's log messages in C;
-- ``fmpy.fmi1.FMICallException``, the exception that carries a failed call's status;
-- the raw ``fmi2DoStep`` and ``fmi2GetReal`` of an ``FMU2Slave``: its methods build
+- ``fmpy.fmi1.FMICallException``, the exception that carries a failed call's status
+  (FMI 2.0 and 3.0 calls alike);
+- the raw ``fmi2DoStep`` and ``fmi2GetReal`` of an ``FMU2Slave`` and the raw
+  ``fmi3Get<Type>`` of an ``FMU3Slave``, with fmpy's ctypes types: its methods build
   ctypes arrays on every call, and the master reads the same sensors every sample.
 
 tests/test_fmpy_bridge.py checks each of them against the installed fmpy, so that an
@@ -23,6 +25,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions
+    from fmpy.fmi3 import FMU3Slave
 
 # logger(environment, instance_name: bytes, status: int, category: bytes, message: bytes)
 Logger = Callable[[object, bytes, int, bytes, bytes], None]
@@ -89,6 +92,39 @@ def real_reader(slave: FMU2Slave, value_references: list[int]) -> Callable[[], n
 
     def read() -> np.ndarray:
         slave.fmi2GetReal(slave.component, refs, len(value_references), values)
+        return view
+
+    return read
+
+
+def new_slave3(unzip_directory: str, instantiation_token: str, model_identifier: str, instance_name: str) -> FMU3Slave:
+    from fmpy.fmi3 import FMU3Slave
+
+    return FMU3Slave(
+        guid=instantiation_token,
+        unzipDirectory=unzip_directory,
+        modelIdentifier=model_identifier,
+        instanceName=instance_name,
+    )
+
+
+def value_reader3(
+    slave: FMU3Slave, type_name: str, value_references: list[int], n_values: int
+) -> Callable[[], np.ndarray]:
+    """``fmi3Get<type_name>`` of the same variables (``n_values`` values in all) again and again.
+
+    Its buffers are built once; the function returned reads into a numpy view, valid until
+    its next call.
+    """
+    from fmpy import fmi3
+
+    refs = (fmi3.fmi3ValueReference * len(value_references))(*value_references)
+    values = (getattr(fmi3, f"fmi3{type_name}") * n_values)()
+    view = np.ctypeslib.as_array(values)
+    get = getattr(slave, f"fmi3Get{type_name}")
+
+    def read() -> np.ndarray:
+        get(slave.component, refs, len(value_references), values, n_values)
         return view
 
     return read

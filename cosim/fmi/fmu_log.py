@@ -1,13 +1,16 @@
 """FMU log messages, routed to the instance that logged them.
 
-fmpy's native logger proxy keeps a single Python target, so there is one logger callback
-per process; it dispatches on the instance name each message carries. Each live instance
-keeps its last messages for the error reports (``FMUCallError``).
+FMI 2.0: fmpy's native logger proxy keeps a single Python target, so there is one logger
+callback per process; it dispatches on the instance name each message carries. FMI 3.0:
+a message carries no instance name (and no printf arguments), so each instance passes a
+callback of its own (``message_callback``). Each live instance keeps its last messages
+for the error reports (``FMUCallError``).
 """
 
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 from cosim.fmi import fmpy_bridge
@@ -47,6 +50,16 @@ def unregister(instance_name: str, log: deque[str]) -> None:
     logs[:] = [other for other in logs if other is not log]
     if not logs:
         _logs.pop(instance_name, None)
+
+
+def message_callback(log: deque[str]) -> Callable[[object, int, bytes, bytes], None]:
+    """An FMI 3.0 ``logMessage(instanceEnvironment, status, category, message)`` that appends to ``log``."""
+
+    def log_message(environment: object, status: int, category: bytes, message: bytes) -> None:
+        text = message.decode("utf-8", "replace") if message else ""
+        log.append(f"[{status_name(status)}] {text}")
+
+    return log_message
 
 
 def _dispatch(environment: object, instance_name: bytes, status: int, category: bytes, message: bytes) -> None:

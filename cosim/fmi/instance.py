@@ -4,7 +4,9 @@ The methods map one to one onto the FMI calls and keep their names, so a reader 
 knows the standard knows the code. Every call is timed (``fmu_seconds``: the time spent
 inside the FMU) and a failing call raises ``FMUCallError``, which names the FMU file,
 the instance, the call, the FMI status, the simulation time and the FMU's own last log
-messages (captured through the logger callback).
+messages (captured through the logger callback). ``FMU3Instance`` (instance3.py) is the
+same for FMI 3.0; both offer the master ``start``, ``set_slots`` and ``slot_reader``
+(cosim/fmi/slave.py).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import numpy as np
 
 from cosim.fmi import fmpy_bridge, fmu_log
 from cosim.fmi.archive import unzip_directory
+from cosim.fmi.value_slots import ValueSlot, slot_reader, write_groups
 
 if TYPE_CHECKING:
     from fmpy.model_description import ModelDescription
@@ -60,8 +63,8 @@ class FMUCapabilityError(RuntimeError):
     """A call the FMU does not declare it supports."""
 
 
-class FMUInstance:
-    """An instantiated FMU: ``instantiate`` ... ``doStep`` ... ``terminate``, ``freeInstance``."""
+class TimedCalls:
+    """What instances of both FMI versions share: timed calls, errors, capability checks."""
 
     def __init__(self, path: str | Path, instance_name: str, description: ModelDescription):
         self.path = Path(path)
@@ -70,9 +73,6 @@ class FMUInstance:
         self.time = 0.0  # s, the current communication point
         self.fmu_seconds = 0.0  # s, wall time spent inside FMI calls
         self.log = fmu_log.new_log()
-        self._slave = fmpy_bridge.new_slave(
-            unzip_directory(self.path), description.guid, description.coSimulation.modelIdentifier, instance_name
-        )
         self.instantiated = False
 
     def _call(self, call: str, function, *args):
@@ -88,6 +88,55 @@ class FMUInstance:
 
     def error(self, call: str, status: str, detail: str = "") -> FMUCallError:
         return FMUCallError(self.path, self.instance_name, call, self.time, status, list(self.log), detail)
+
+    def _require(self, flag: str) -> None:
+        if not getattr(self.description.coSimulation, flag):
+            raise FMUCapabilityError(f"{self.path} (instance {self.instance_name!r}) does not declare {flag}")
+
+
+class FMUInstance(TimedCalls):
+    """An instantiated FMI 2.0 FMU: ``instantiate`` ... ``doStep`` ... ``terminate``, ``freeInstance``."""
+
+    fmi_version = "2.0"
+
+    def __init__(self, path: str | Path, instance_name: str, description: ModelDescription):
+        super().__init__(path, instance_name, description)
+        self._slave = fmpy_bridge.new_slave(
+            unzip_directory(self.path), description.guid, description.coSimulation.modelIdentifier, instance_name
+        )
+
+    # what the master calls (cosim/fmi/slave.py)
+
+    def start(self, start_time: float, slots: list[ValueSlot], values: list) -> None:
+        """Instantiate, set up and initialize, with ``values`` set before initialization."""
+        self.instantiate()
+        self.setupExperiment(start_time=start_time)
+        self.set_slots(slots, values)
+        self.enterInitializationMode()
+        self.exitInitializationMode()
+
+    def set_slots(self, slots: list[ValueSlot], values: list) -> None:
+        setters: dict[str, Callable[[list[int], list], None]] = {
+            "Real": self.setReal,
+            "Integer": self.setInteger,
+            "Boolean": self.setBoolean,
+        }
+        for kind, (vrs, flat) in write_groups(slots, values, _no_arrays).items():
+            setters[kind](vrs, flat)
+
+    def slot_reader(self, slots: list[ValueSlot]) -> Callable[[], np.ndarray]:
+        """The values of ``slots`` as floats, read with one call per type (the array is reused)."""
+        return slot_reader(slots, self._reader)
+
+    def _reader(self, kind: str, vrs: list[int], n_values: int) -> Callable[[], np.ndarray]:
+        if kind == "Real":
+            return self.real_reader(vrs)
+        get = self.getInteger if kind == "Integer" else self.getBoolean
+        return lambda: np.asarray(get(vrs), dtype=float)
+
+    @staticmethod
+    def get_call(kind: str) -> str:
+        return f"fmi2Get{kind}"
 
     # creation, initialization, destruction
 
@@ -156,10 +205,6 @@ class FMUInstance:
 
     # FMU state, where the FMU declares it
 
-    def _require(self, flag: str) -> None:
-        if not getattr(self.description.coSimulation, flag):
-            raise FMUCapabilityError(f"{self.path} (instance {self.instance_name!r}) does not declare {flag}")
-
     def getFMUstate(self) -> object:
         self._require("canGetAndSetFMUstate")
         return self._call("fmi2GetFMUstate", self._slave.getFMUstate)
@@ -179,3 +224,7 @@ class FMUInstance:
     def deSerializeFMUstate(self, serialized: bytes) -> object:
         self._require("canSerializeFMUstate")
         return self._call("fmi2DeSerializeFMUstate", self._slave.deSerializeFMUstate, serialized)
+
+
+def _no_arrays(slot: ValueSlot) -> list:
+    raise ValueError(f"FMI 2.0 has no array variables (value reference {slot.value_reference}, element {slot.element})")

@@ -1,19 +1,43 @@
 """An FMU's modelDescription.xml, read with fmpy and checked for what the master needs.
 
-The master drives FMI 2.0 Co-Simulation FMUs only. Anything else is refused with an
-error naming the file and what it is. fmpy's validation problems become warnings:
-third-party FMUs often fail it and still run.
+The master drives FMI 2.0 and FMI 3.0 Co-Simulation FMUs. Anything else (FMI 1.0, Model
+Exchange only) is refused with an error naming the file and what it is. fmpy's
+validation problems become warnings: third-party FMUs often fail it and still run.
+
+FMI 3.0 variables may be arrays; the experiment file names one element as
+``name[i]`` (``name[i,j]`` for more dimensions), 1-based as in FMI's structured names.
 """
 
 from __future__ import annotations
 
 import difflib
+import re
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
-from fmpy.model_description import ModelDescription, ScalarVariable
+from fmpy.model_description import ModelDescription, ModelVariable
 
-SUPPORTED_TYPES = ("Real", "Integer", "Boolean", "Enumeration")
+# the variable types the master reads and sets, by FMI major version
+SUPPORTED_TYPES = {
+    2: ("Real", "Integer", "Boolean", "Enumeration"),
+    3: (
+        "Float64",
+        "Float32",
+        "Int8",
+        "UInt8",
+        "Int16",
+        "UInt16",
+        "Int32",
+        "UInt32",
+        "Int64",
+        "UInt64",
+        "Boolean",
+        "Enumeration",
+    ),
+}
+_KINDS = {"Real": "float", "Float64": "float", "Float32": "float", "Boolean": "boolean"}  # the rest are integers
+_ELEMENT = re.compile(r"^(?P<name>.+)\[(?P<indices>\s*\d+\s*(,\s*\d+\s*)*)\]$")
 
 
 class FMUDescriptionError(ValueError):
@@ -34,7 +58,7 @@ class UnknownVariableError(KeyError):
 def read_model_description(path: str | Path) -> ModelDescription:
     """Read and check the model description of the FMU at ``path``.
 
-    Raises ``FMUDescriptionError`` unless it is FMI 2.0 with Co-Simulation; warns
+    Raises ``FMUDescriptionError`` unless it is FMI 2.0 or 3.0 with Co-Simulation; warns
     (``FMUValidationWarning``) with the problems fmpy's validation reports.
     """
     import fmpy
@@ -44,8 +68,11 @@ def read_model_description(path: str | Path) -> ModelDescription:
     if not path.exists():
         raise FMUDescriptionError(f"{path}: no such FMU")
     version = _declared_version(path)
-    if version != "2.0":
-        raise FMUDescriptionError(f"{path}: an FMI {version} FMU; this master drives FMI 2.0 Co-Simulation FMUs only")
+    if version != "2.0" and not version.startswith("3."):
+        raise FMUDescriptionError(
+            f"{path}: an FMI {version} FMU; this master drives FMI 2.0 and 3.0 Co-Simulation FMUs only "
+            "(re-export it as FMI 2.0 or 3.0)"
+        )
     try:
         description = fmpy.read_model_description(str(path), validate=False)
     except Exception as error:  # XML errors: fmpy raises several kinds
@@ -53,7 +80,7 @@ def read_model_description(path: str | Path) -> ModelDescription:
     if description.coSimulation is None:
         kinds = "Model Exchange" if description.modelExchange is not None else "no interface"
         raise FMUDescriptionError(
-            f"{path}: an FMI 2.0 {kinds} FMU; this master needs Co-Simulation "
+            f"{path}: an FMI {version} {kinds} FMU; this master needs Co-Simulation "
             "(re-export it with a Co-Simulation interface)"
         )
     problems = validate_fmu(str(path))
@@ -85,11 +112,27 @@ def _declared_version(path: Path) -> str:
     return root.get("fmiVersion", "(no fmiVersion attribute)")
 
 
-def variables_by_name(description: ModelDescription) -> dict[str, ScalarVariable]:
+def fmi_major(description: ModelDescription) -> int:
+    return int(description.fmiVersion.split(".")[0])
+
+
+def call_type(variable: ModelVariable, major: int) -> str:
+    """The type of the get/set call for ``variable``: Enumerations go as Integer (2.0) or Int64 (3.0)."""
+    if variable.type == "Enumeration":
+        return "Integer" if major == 2 else "Int64"
+    return variable.type
+
+
+def value_kind(type_name: str) -> str:
+    """``float``, ``integer`` or ``boolean``: what values of an FMI type are, whatever their width."""
+    return _KINDS.get(type_name, "integer")
+
+
+def variables_by_name(description: ModelDescription) -> dict[str, ModelVariable]:
     return {variable.name: variable for variable in description.modelVariables}
 
 
-def find_variable(description: ModelDescription, name: str, where: str) -> ScalarVariable:
+def find_variable(description: ModelDescription, name: str, where: str) -> ModelVariable:
     """The variable called ``name``; ``where`` says who asked (file, key) for the error."""
     variables = variables_by_name(description)
     if name in variables:
@@ -99,18 +142,94 @@ def find_variable(description: ModelDescription, name: str, where: str) -> Scala
     raise UnknownVariableError(f"{where}: FMU {description.modelName!r} has no variable {name!r} ({hint})")
 
 
+def find_element(description: ModelDescription, text: str, where: str) -> tuple[ModelVariable, int | None]:
+    """The variable ``text`` names and, for ``name[i]`` of an array, the element's 0-based flat index.
+
+    A variable whose own name has brackets (FMI 2.0 flattens arrays that way) is found by
+    that name first.
+    """
+    variables = variables_by_name(description)
+    match = _ELEMENT.match(text)
+    if text in variables or match is None or match["name"] not in variables:
+        return find_variable(description, text, where), None
+    variable = variables[match["name"]]
+    shape = tuple(variable.shape or ())
+    indices = [int(i) for i in match["indices"].split(",")]
+    if len(indices) != len(shape) or any(not 1 <= i <= n for i, n in zip(indices, shape)):
+        expected = f"shape {list(shape)}, indices from 1" if shape else "a scalar, without an index"
+        raise UnknownVariableError(
+            f"{where}: {text!r} is not an element of {variable.name!r} in FMU {description.modelName!r} ({expected})"
+        )
+    flat = 0
+    for index, extent in zip(indices, shape):  # row-major, as FMI 3.0 orders array values
+        flat = flat * extent + (index - 1)
+    return variable, flat
+
+
+def element_names(variable: ModelVariable) -> list[str]:
+    """``name[1]``, ``name[2]``, ... for every element of an array variable, in row-major order."""
+    import itertools
+
+    shape = tuple(variable.shape or ())
+    return [
+        f"{variable.name}[{','.join(str(i + 1) for i in index)}]"
+        for index in itertools.product(*(range(n) for n in shape))
+    ]
+
+
+def size(variable: ModelVariable) -> int:
+    """Values behind the variable's value reference (1 for a scalar)."""
+    count = 1
+    for extent in variable.shape or ():
+        count *= int(extent)
+    return count
+
+
+def start_values(variable: ModelVariable) -> list:
+    """One start value per element (FMI 3.0 lists an array's in row-major order; one value fills all).
+
+    Without a declared start, zeros (false): the value the master assumes until it writes one.
+    """
+    kind = value_kind(variable.type)
+    words = str(variable.start).split() if variable.start is not None else []
+    converters: dict[str, Callable[[str], object]] = {
+        "float": float,
+        "integer": lambda word: int(float(word)),
+        "boolean": lambda word: word in ("true", "1"),
+    }
+    convert = converters[kind]
+    values = [convert(word) for word in words] or [convert("0")]
+    count = size(variable)
+    return values * count if len(values) == 1 else values[:count] + [convert("0")] * (count - len(values))
+
+
+def enumeration_items(variable: ModelVariable) -> dict[str, int]:
+    """An Enumeration variable's items, name -> value (empty for other types)."""
+    declared = variable.declaredType
+    if variable.type != "Enumeration" or declared is None:
+        return {}
+    return {item.name: int(item.value) for item in declared.items}
+
+
 def capabilities(description: ModelDescription) -> dict[str, bool | str]:
-    """The Co-Simulation capability flags, under their FMI names."""
+    """The Co-Simulation capability flags, under their FMI names (which differ between 2.0 and 3.0)."""
     cs = description.coSimulation
-    return {
+    state = "FMUState" if fmi_major(description) == 3 else "FMUstate"
+    flags: dict[str, bool | str] = {
         "modelIdentifier": cs.modelIdentifier,
         "canHandleVariableCommunicationStepSize": bool(cs.canHandleVariableCommunicationStepSize),
         "canBeInstantiatedOnlyOncePerProcess": bool(cs.canBeInstantiatedOnlyOncePerProcess),
-        "canGetAndSetFMUstate": bool(cs.canGetAndSetFMUstate),
-        "canSerializeFMUstate": bool(cs.canSerializeFMUstate),
-        "canInterpolateInputs": bool(cs.canInterpolateInputs),
-        "needsExecutionTool": bool(cs.needsExecutionTool),
+        f"canGetAndSet{state}": bool(cs.canGetAndSetFMUstate),
+        f"canSerialize{state}": bool(cs.canSerializeFMUstate),
     }
+    if fmi_major(description) == 3:
+        flags["hasEventMode"] = bool(cs.hasEventMode)
+        flags["providesIntermediateUpdate"] = bool(cs.providesIntermediateUpdate)
+        flags["mightReturnEarlyFromDoStep"] = bool(cs.mightReturnEarlyFromDoStep)
+    else:
+        flags["canInterpolateInputs"] = bool(cs.canInterpolateInputs)
+    flags["needsExecutionTool"] = bool(cs.needsExecutionTool)
+    return flags
 
 
 def default_step_size(description: ModelDescription) -> float | None:

@@ -13,12 +13,12 @@ import contextlib
 import math
 from collections import defaultdict
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 
 from cosim.experiment.bindings import Assignment, Bindings, VariableRef
-from cosim.fmi.instance import FMUCallError, FMUInstance
+from cosim.fmi.instance import FMUCallError
+from cosim.fmi.slave import Slave, new_instance
 
 
 class ConnectedSystem:
@@ -26,8 +26,8 @@ class ConnectedSystem:
         """``label`` (e.g. ``seed3``) tells instances of different seeds apart in FMU logs."""
         self.bindings = bindings
         self.label = label
-        self.instances = {
-            fmu.instance: FMUInstance(fmu.path, f"{fmu.instance}.{label}", fmu.description) for fmu in bindings.fmus
+        self.instances: dict[str, Slave] = {
+            fmu.instance: new_instance(fmu.path, f"{fmu.instance}.{label}", fmu.description) for fmu in bindings.fmus
         }
         self.steps = 0
         self._sensor_reads = _ReadPlan([s.output for s in bindings.sensors])
@@ -45,13 +45,8 @@ class ConnectedSystem:
     def start(self, assignments: list[Assignment]) -> None:
         """Instantiate and initialize every instance with its parameters and the first inputs."""
         for fmu in self.bindings.fmus:
-            instance = self.instances[fmu.instance]
-            instance.instantiate()
-            instance.setupExperiment(start_time=0.0)
             own = [a for a in list(fmu.parameters) + list(assignments) if a[0].instance == fmu.instance]
-            _set(instance, own)
-            instance.enterInitializationMode()
-            instance.exitInitializationMode()
+            self.instances[fmu.instance].start(0.0, [ref.slot for ref, _ in own], [value for _, value in own])
 
     def set(self, assignments: list[Assignment]) -> None:
         by_instance: dict[str, list[Assignment]] = defaultdict(list)
@@ -99,7 +94,7 @@ class ConnectedSystem:
         raise FMUCallError(
             instance.path,
             instance.instance_name,
-            "fmi2GetReal",
+            instance.get_call(ref.type),
             (first_step + k + 1) * self.bindings.step,
             "a non-finite output",
             list(instance.log),
@@ -122,48 +117,30 @@ class _ReadPlan:
 
     def __init__(self, refs: list[VariableRef]):
         self.size = len(refs)
-        groups: dict[tuple[str, str], list[tuple[int, int]]] = defaultdict(list)
+        groups: dict[str, list[int]] = defaultdict(list)  # instance -> positions in refs
         for position, ref in enumerate(refs):
-            groups[(ref.instance, ref.type)].append((position, ref.value_reference))
+            groups[ref.instance].append(position)
         self.groups = [
-            (instance, kind, np.array([p for p, _ in members]), [vr for _, vr in members])
-            for (instance, kind), members in groups.items()
+            (instance, np.array(positions), [refs[p].slot for p in positions]) for instance, positions in groups.items()
         ]
         self._readers: list[tuple[np.ndarray, Callable[[], np.ndarray]]] | None = None
 
-    def read(self, instances: dict[str, FMUInstance]) -> np.ndarray:
+    def read(self, instances: dict[str, Slave]) -> np.ndarray:
         if self._readers is None:  # built on first use, once the instances exist
-            self._readers = [
-                (positions, self._reader(instances[name], kind, vrs)) for name, kind, positions, vrs in self.groups
-            ]
+            self._readers = [(positions, instances[name].slot_reader(slots)) for name, positions, slots in self.groups]
         values = np.empty(self.size)
         for positions, read in self._readers:
             values[positions] = read()
         return values
 
-    @staticmethod
-    def _reader(instance: FMUInstance, kind: str, vrs: list[int]):
-        if kind == "Real":
-            return instance.real_reader(vrs)
-        getter = instance.getInteger if kind == "Integer" else instance.getBoolean
-        return lambda: getter(vrs)
 
-
-def _set(instance: FMUInstance, assignments: list[Assignment]) -> None:
-    setters: tuple[tuple[str, Callable[[list[int], list[Any]], None]], ...] = (
-        ("Real", instance.setReal),
-        ("Integer", instance.setInteger),
-        ("Boolean", instance.setBoolean),
-    )
-    for kind, setter in setters:
-        chosen = [(ref.value_reference, value) for ref, value in assignments if ref.type == kind]
-        if chosen:
-            setter([vr for vr, _ in chosen], [value for _, value in chosen])
+def _set(instance: Slave, assignments: list[Assignment]) -> None:
+    instance.set_slots([ref.slot for ref, _ in assignments], [value for _, value in assignments])
 
 
 def _typed(ref: VariableRef, value: float):
-    if ref.type == "Real":
+    if ref.kind == "float":
         return float(value)
-    if ref.type == "Integer":
+    if ref.kind == "integer":
         return round(value) if math.isfinite(value) else 0
     return bool(value)

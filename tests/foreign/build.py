@@ -1,4 +1,5 @@
-"""Build the foreign test FMUs: the hand-written C drain_tank (gcc) and the pythonfmu ThermalMass.
+"""Build the foreign test FMUs: the hand-written C drain_tank (FMI 2.0) and pump_station (FMI 3.0)
+with gcc, and the pythonfmu ThermalMass.
 
 Neither goes through fmu_build, so the master is tested against FMUs it did not make.
 """
@@ -16,7 +17,8 @@ import fmpy
 from fmu_build.atomic_file import atomic_path
 
 HERE = Path(__file__).parent
-FMI2_HEADERS = Path(fmpy.__file__).parent / "c-code"  # the standard's headers, shipped by fmpy
+FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"  # the standard's FMI 2.0 and 3.0 headers, shipped by fmpy
+GCC = ["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-fPIC", "-shared", f"-I{FMI_HEADERS}"]
 
 
 def build_drain_tank(out_dir: Path, only_once_per_process: bool = False) -> Path:
@@ -29,29 +31,29 @@ def build_drain_tank(out_dir: Path, only_once_per_process: bool = False) -> Path
     binaries = work / "binaries" / "linux64"
     binaries.mkdir(parents=True, exist_ok=True)
     flags = ["-DONLY_ONCE_PER_PROCESS"] if only_once_per_process else []
-    subprocess.run(
-        [
-            "gcc",
-            "-std=c99",
-            "-O2",
-            "-Wall",
-            "-Wextra",
-            "-fPIC",
-            "-shared",
-            *flags,
-            f"-I{FMI2_HEADERS}",
-            str(HERE / "drain_tank.c"),
-            "-lm",
-            "-o",
-            str(binaries / "drain_tank.so"),
-        ],
-        check=True,
-    )
+    subprocess.run([*GCC, *flags, str(HERE / "drain_tank.c"), "-lm", "-o", str(binaries / "drain_tank.so")], check=True)
     xml = (HERE / "drain_tank.xml").read_text().replace("@ONLY_ONCE@", str(only_once_per_process).lower())
-    (work / "modelDescription.xml").write_text(xml)
+    return _package(work, xml, HERE / "drain_tank.c", fmu)
+
+
+def build_pump_station(out_dir: Path) -> Path:
+    """Compile pump_station.c into an FMI 3.0 Co-Simulation FMU in ``out_dir``; return its path."""
+    fmu = Path(out_dir) / "pump_station.fmu"
+    if fmu.exists():
+        return fmu
+    work = Path(out_dir) / "pump_station_build"
+    binaries = work / "binaries" / "x86_64-linux"  # FMI 3.0 names platforms by architecture and system
+    binaries.mkdir(parents=True, exist_ok=True)
+    subprocess.run([*GCC, str(HERE / "pump_station.c"), "-lm", "-o", str(binaries / "pump_station.so")], check=True)
+    return _package(work, (HERE / "pump_station.xml").read_text(), HERE / "pump_station.c", fmu)
+
+
+def _package(work: Path, model_description: str, source: Path, fmu: Path) -> Path:
+    """Zip the build directory, with its model description and C source, into ``fmu``."""
+    (work / "modelDescription.xml").write_text(model_description)
     sources = work / "sources"
     sources.mkdir(exist_ok=True)
-    shutil.copy(HERE / "drain_tank.c", sources)
+    shutil.copy(source, sources)
     with atomic_path(fmu) as partial, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
         for path in sorted(work.rglob("*")):  # a concurrent reader never sees half an FMU
             if path.is_file():
@@ -74,14 +76,16 @@ if __name__ == "__main__":
     import argparse
 
     parser = argparse.ArgumentParser(
-        description="build the foreign test FMUs (drain_tank with gcc, ThermalMass with pythonfmu)"
+        description="build the foreign test FMUs (drain_tank and pump_station with gcc, ThermalMass with pythonfmu)"
     )
     parser.add_argument("--out", default=".", help="directory for the .fmu files")
-    parser.add_argument("--only", choices=("drain_tank", "thermal_mass"), default=None)
+    parser.add_argument("--only", choices=("drain_tank", "pump_station", "thermal_mass"), default=None)
     args = parser.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if args.only in (None, "drain_tank"):
         print(build_drain_tank(out))
+    if args.only in (None, "pump_station"):
+        print(build_pump_station(out))
     if args.only in (None, "thermal_mass"):
         print(build_thermal_mass(out))

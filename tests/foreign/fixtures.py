@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from foreign.build import build_drain_tank, build_thermal_mass
+from foreign.build import build_drain_tank, build_pump_station, build_thermal_mass
 
 
 @pytest.fixture(scope="session")
@@ -28,3 +28,8 @@ def drain_tank_once_fmu(foreign_fmu_dir):
 @pytest.fixture(scope="session")
 def thermal_mass_fmu(foreign_fmu_dir):
     return build_thermal_mass(foreign_fmu_dir)
+
+
+@pytest.fixture(scope="session")
+def pump_station_fmu(foreign_fmu_dir):
+    return build_pump_station(foreign_fmu_dir)
