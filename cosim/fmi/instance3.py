@@ -25,7 +25,7 @@ import numpy as np
 
 from cosim.fmi import fmpy_bridge, fmu_log
 from cosim.fmi.archive import unzip_directory
-from cosim.fmi.instance import TimedCalls
+from cosim.fmi.instance import CallWatch, TimedCalls
 from cosim.fmi.model_description import start_values
 from cosim.fmi.value_slots import ValueSlot, slot_reader, write_groups
 
@@ -40,8 +40,10 @@ class FMU3Instance(TimedCalls):
 
     fmi_version = "3.0"
 
-    def __init__(self, path: str | Path, instance_name: str, description: ModelDescription):
-        super().__init__(path, instance_name, description)
+    def __init__(
+        self, path: str | Path, instance_name: str, description: ModelDescription, watch: CallWatch | None = None
+    ):
+        super().__init__(path, instance_name, description, watch)
         self._slave = fmpy_bridge.new_slave3(
             unzip_directory(self.path), description.guid, description.coSimulation.modelIdentifier, instance_name
         )

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
-from cosim.fmi.instance import FMUCallError, FMUInstance
+from cosim.fmi.instance import CallWatch, FMUCallError, FMUInstance
 from cosim.fmi.instance3 import FMU3Instance
 from cosim.fmi.model_description import fmi_major
 from cosim.fmi.value_slots import ValueSlot
@@ -42,8 +42,11 @@ class Slave(Protocol):
     def error(self, call: str, status: str, detail: str = "") -> FMUCallError: ...
 
 
-def new_instance(path: str | Path, instance_name: str, description: ModelDescription) -> Slave:
-    """The FMI 2.0 or 3.0 instance for the FMU at ``path`` (its checked ``description``)."""
+def new_instance(
+    path: str | Path, instance_name: str, description: ModelDescription, watch: CallWatch | None = None
+) -> Slave:
+    """The FMI 2.0 or 3.0 instance for the FMU at ``path`` (its checked ``description``);
+    ``watch`` is told of every call it makes."""
     if fmi_major(description) == 3:
-        return FMU3Instance(path, instance_name, description)
-    return FMUInstance(path, instance_name, description)
+        return FMU3Instance(path, instance_name, description, watch)
+    return FMUInstance(path, instance_name, description, watch)
