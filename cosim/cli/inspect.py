@@ -1,24 +1,84 @@
-"""`cogmech inspect FMU`: an FMU's variables and capabilities, to write an experiment file for it."""
+"""`cogmech inspect PATH`: what an FMU (FMI 2.0 or 3.0) or an SSP system offers, to write an experiment file.
+
+For an FMU: its FMI version, binaries and capabilities, and its variables (arrays with
+their shape, Enumerations with their items), filtered by causality and a name pattern.
+For an SSP (``.ssp``, ``.ssd`` or a directory with SystemStructure.ssd): its components
+as the instances an experiment names, the connections between them, the parameter
+values bound to them, and the inputs and outputs nothing inside the system connects.
+"""
 
 from __future__ import annotations
 
 import argparse
+import fnmatch
 import sys
+from pathlib import Path
+
+CAUSALITIES = {"inputs": ("input",), "outputs": ("output",), "parameters": ("parameter", "structuralParameter")}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("fmu", help="path to an FMI 2.0 Co-Simulation FMU")
+    parser.add_argument("path", help="an FMI 2.0/3.0 Co-Simulation FMU, or an SSP (.ssp, .ssd or its directory)")
+    parser.add_argument("--match", metavar="GLOB", default=None, help="show only the names matching GLOB ('temp*')")
+    parser.add_argument("--inputs", action="store_true", help="show the inputs")
+    parser.add_argument("--outputs", action="store_true", help="show the outputs")
+    parser.add_argument("--parameters", action="store_true", help="show the parameters")
+    parser.add_argument(
+        "--no-validation-cache",
+        action="store_true",
+        help="run fmpy's validation again instead of using its cached result (COGMECH_CACHE=off always does)",
+    )
 
 
-def describe(path: str) -> str:
-    """The text `cogmech inspect` prints for the FMU at ``path``."""
+def is_system(path: Path) -> bool:
+    return path.suffix in (".ssp", ".ssd") or (path.is_dir() and (path / "SystemStructure.ssd").is_file())
+
+
+def run(args: argparse.Namespace) -> int:
+    from cosim.experiment.schema import ExperimentError
+    from cosim.fmi.model_description import FMUDescriptionError
+
+    shown = tuple(c for flag, causalities in CAUSALITIES.items() if getattr(args, flag) for c in causalities)
+    try:
+        if is_system(Path(args.path)):
+            print(describe_system(args.path, shown, args.match))
+        else:
+            print(describe(args.path, shown, args.match, not args.no_validation_cache))
+    except (FMUDescriptionError, ExperimentError) as error:
+        print(f"cogmech inspect: {error}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _matches(name: str, causality: str, shown: tuple[str, ...], pattern: str | None) -> bool:
+    return (not shown or causality in shown) and (pattern is None or fnmatch.fnmatchcase(name, pattern))
+
+
+def describe(
+    path: str, shown: tuple[str, ...] = (), pattern: str | None = None, use_validation_cache: bool = True
+) -> str:
+    """The text `cogmech inspect` prints for the FMU at ``path``, its variables filtered."""
     import warnings
 
-    from cosim.fmi.model_description import capabilities, default_step_size, read_model_description
+    from cosim.fmi.model_description import capabilities, read_model_description
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        description = read_model_description(path)
+        description = read_model_description(path, use_validation_cache)
+    lines = _header(path, description)
+    lines.append("capabilities:")
+    lines += [f"  {name} = {value}" for name, value in capabilities(description).items()]
+    variables = [v for v in description.modelVariables if _matches(v.name, v.causality or "", shown, pattern)]
+    lines += _variable_table(variables, len(description.modelVariables))
+    lines += _enumerations(variables)
+    lines += [f"warning: {warning.message}" for warning in caught]
+    return "\n".join(lines)
+
+
+def _header(path: str, description) -> list[str]:
+    from cosim.fmi.binaries import has_sources, platforms, this_platform
+    from cosim.fmi.model_description import default_step_size, fmi_major
+
     lines = [
         f"{path}",
         f"  model {description.modelName!r}, FMI {description.fmiVersion} Co-Simulation, "
@@ -28,38 +88,92 @@ def describe(path: str) -> str:
         lines.append(f"  {description.description}")
     step = default_step_size(description)
     lines.append(f"  default step size: {step} s" if step else "  default step size: not declared")
-    lines.append("capabilities:")
-    lines += [f"  {name} = {value}" for name, value in capabilities(description).items()]
+    present, here = platforms(path), this_platform(fmi_major(description))
+    sources = "sources included" if has_sources(path) else "no sources"
+    lines.append(f"  binaries: {', '.join(present) or 'none'}; {sources}")
+    if here not in present:
+        lines.append(
+            f"warning: no binary for this platform ({here}); the FMU cannot run here"
+            + (" unless built from its sources" if has_sources(path) else "")
+        )
+    return lines
+
+
+def _variable_table(variables: list, total: int) -> list[str]:
     header = ("name", "causality", "variability", "type", "unit", "start", "description")
     rows = [header]
-    for v in description.modelVariables:
-        unit = v.unit or (v.declaredType.unit if v.declaredType is not None and hasattr(v.declaredType, "unit") else "")
-        rows.append(
-            (
-                v.name,
-                v.causality or "",
-                v.variability or "",
-                v.type,
-                unit or "",
-                "" if v.start is None else str(v.start),
-                v.description or "",
-            )
-        )
+    for v in variables:
+        declared_unit = getattr(v.declaredType, "unit", None) if v.declaredType is not None else None
+        shape = f"[{','.join(str(n) for n in v.shape)}]" if v.shape else ""
+        kind = f"{v.type}{shape}" + (f"({v.declaredType.name})" if v.type == "Enumeration" and v.declaredType else "")
+        start = "" if v.start is None else str(v.start)
+        unit = v.unit or declared_unit or ""
+        rows.append((v.name, v.causality or "", v.variability or "", kind, unit, start, v.description or ""))
     widths = [max(len(row[i]) for row in rows) for i in range(len(header) - 1)]
-    lines.append(f"variables ({len(rows) - 1}):")
+    count = f"{len(variables)} of {total} shown" if len(variables) != total else f"{total}"
+    lines = [f"variables ({count}):"]
     for row in rows:
         lines.append("  " + "  ".join(cell.ljust(width) for cell, width in zip(row, widths)) + "  " + row[-1])
-    for warning in caught:
-        lines.append(f"warning: {warning.message}")
+    return lines
+
+
+def _enumerations(variables: list) -> list[str]:
+    """The items of every Enumeration type the variables shown use: what an experiment may name."""
+    types = {v.declaredType.name: v.declaredType for v in variables if v.type == "Enumeration" and v.declaredType}
+    if not types:
+        return []
+    lines = ["enumerations:"]
+    for name, declared in types.items():
+        items = ", ".join(f"{item.name} = {item.value}" for item in declared.items)
+        lines.append(f"  {name}: {items}")
+    return lines
+
+
+def describe_system(path: str, shown: tuple[str, ...] = (), pattern: str | None = None) -> str:
+    """The text `cogmech inspect` prints for the SSP at ``path``."""
+    import warnings
+
+    from cosim.experiment.ssd import read_system_structure
+    from cosim.experiment.system import flatten
+    from cosim.fmi.model_description import read_model_description, variables_by_name
+
+    flat = flatten(read_system_structure(path))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        descriptions = {name: read_model_description(c.source) for name, c in flat.components.items()}
+    lines = [f"{path}", f"  SSP system {flat.structure.name!r}, top-level system {flat.structure.system.name!r}"]
+    everything = not shown and pattern is None
+    if everything:
+        lines.append(f"components ({len(flat.components)}), named as the experiment names their instances:")
+        width = max(len(name) for name in flat.components)
+        for name, component in flat.components.items():
+            model = descriptions[name]
+            lines.append(f"  {name.ljust(width)}  FMI {model.fmiVersion}  {model.modelName!r}  {component.source}")
+        lines.append(f"connections ({len(flat.connections)}), output -> input:")
+        lines += [f"  {source} -> {target}" for source, target in flat.connections]
+    if everything or "parameter" in shown:
+        bound = [(f"{i}.{v}", value) for i, values in flat.parameters.items() for v, value in values.items()]
+        bound = [(name, value) for name, value in bound if pattern is None or fnmatch.fnmatchcase(name, pattern)]
+        lines.append(f"parameter values bound ({len(bound)}):")
+        lines += [f"  {name} = {value!r}" for name, value in bound]
+    for title, names, causality in (
+        ("free inputs", flat.free_inputs, "input"),
+        ("free outputs", flat.free_outputs, "output"),
+    ):
+        if not _matches("", causality, shown, None):
+            continue
+        chosen = [n for n in names if pattern is None or fnmatch.fnmatchcase(n, pattern)]
+        lines.append(f"{title} ({len(chosen)}), not connected inside the system:")
+        width = max((len(n) for n in chosen), default=0)
+        for name in chosen:
+            instance, variable = _split(name, flat.components)
+            found = variables_by_name(descriptions[instance]).get(variable)
+            kind = f"{found.type} {found.unit or ''}".rstrip() if found is not None else "(not in the FMU)"
+            lines.append(f"  {name.ljust(width)}  {kind}")
+    lines += [f"warning: {warning.filename}: {warning.message}" for warning in caught]
     return "\n".join(lines)
 
 
-def run(args: argparse.Namespace) -> int:
-    from cosim.fmi.model_description import FMUDescriptionError
-
-    try:
-        print(describe(args.fmu))
-    except FMUDescriptionError as error:
-        print(f"cogmech inspect: {error}", file=sys.stderr)
-        return 2
-    return 0
+def _split(name: str, instances) -> tuple[str, str]:
+    instance = max((i for i in instances if name.startswith(i + ".")), key=len)
+    return instance, name[len(instance) + 1 :]

@@ -199,7 +199,7 @@ def _bind_sensors(experiment: Experiment, lookup: _Lookup) -> list[SensorBinding
             continue
         prefix = sensor.output[: len(sensor.output) - len(ref.name)]  # the instance part, as written
         for element in lookup.elements(ref, where):
-            label = element.name if sensor.name == sensor.output else sensor.name + element.name[len(ref.name) :]
+            label = sensor.name + element.name[len(ref.name) :]  # the name (default: the output) and the index
             sensors.append(SensorBinding(label, element, sensor.noise))
             entries.append(SensorEntry(output=prefix + element.name, name=label, noise=sensor.noise))
     experiment.sensor = entries

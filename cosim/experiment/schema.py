@@ -11,7 +11,7 @@ import tomllib
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
 
 from agent.metrics import EFFICIENCY_MAX, EFFICIENCY_MIN
 from agent.validation import problems
@@ -35,6 +35,7 @@ class FMUEntry(_Section):
     parameters: dict[str, Scalar] = Field(default_factory=dict)  # set before initialization
     # s one FMI call may take before the master gives the FMU up (FMUs in worker processes)
     timeout: float = Field(default=60.0, gt=0.0)
+    _system: str = PrivateAttr(default="")  # the SSP it comes from; "" for an [[fmu]] of the file
 
 
 class Connection(_Section):
@@ -42,6 +43,7 @@ class Connection(_Section):
 
     source: str = Field(alias="from")
     to: str
+    _system: str = PrivateAttr(default="")  # the SSP it comes from; "" for a [[connection]] of the file
 
 
 class ContextSection(_Section):
@@ -128,7 +130,8 @@ class MetricSection(_Section):
 
 
 class Experiment(_Section):
-    fmu: list[FMUEntry] = Field(min_length=1)
+    system: str | None = None  # an SSP (.ssp, .ssd or directory): its components and connections come first
+    fmu: list[FMUEntry] = Field(default_factory=list)
     connection: list[Connection] = Field(default_factory=list)
     context: ContextSection | None = None
     action: list[ActionEntry] = Field(min_length=1)
@@ -157,6 +160,8 @@ class Experiment(_Section):
 
     @model_validator(mode="after")
     def _names_are_unique(self) -> Experiment:
+        if not self.fmu and self.system is None:
+            raise ValueError("needs FMUs: [[fmu]] entries, or system = an SSP file (.ssp or .ssd)")
         for section, names in (("action", [a.name for a in self.action]), ("sensor", [s.name for s in self.sensor])):
             repeated = sorted({n for n in names if names.count(n) > 1})
             if repeated:
@@ -210,10 +215,18 @@ def load_experiment(path: str | Path) -> tuple[Experiment, Path]:
 
 
 def parse_experiment(raw: dict[str, Any], source: str) -> Experiment:
+    """Validate ``raw``; a ``system`` (relative to ``source``'s directory) adds its instances and connections."""
     try:
-        return Experiment.model_validate(raw)
+        experiment = Experiment.model_validate(raw)
     except ValidationError as error:
         raise ExperimentError(_describe(error, source)) from None
+    if experiment.system is not None:
+        from cosim.experiment.system import add_system
+
+        system = Path(experiment.system)
+        experiment.system = str(system if system.is_absolute() else (Path(source).parent / system).resolve())
+        add_system(experiment, source)
+    return experiment
 
 
 def _describe(error: ValidationError, source: str) -> str:
@@ -223,8 +236,15 @@ def _describe(error: ValidationError, source: str) -> str:
 
 
 def resolved_document(experiment: Experiment) -> str:
-    """The experiment as TOML with every default filled in and absolute FMU paths."""
+    """The experiment as TOML with every default filled in and absolute FMU paths.
+
+    What came from the ``system`` stays in it: reading the document again adds it again.
+    """
     document = experiment.model_dump(by_alias=True, exclude_none=True)
+    document["fmu"] = [dumped for entry, dumped in zip(experiment.fmu, document["fmu"]) if not entry._system]
+    document["connection"] = [
+        dumped for entry, dumped in zip(experiment.connection, document["connection"]) if not entry._system
+    ]
     import tomli_w
 
     return tomli_w.dumps(document)

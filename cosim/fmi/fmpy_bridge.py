@@ -9,7 +9,9 @@ fmpy's public functions (``read_model_description``, ``extract``, ``validate_fmu
   (FMI 2.0 and 3.0 calls alike);
 - the raw ``fmi2DoStep`` and ``fmi2GetReal`` of an ``FMU2Slave`` and the raw
   ``fmi3Get<Type>`` of an ``FMU3Slave``, with fmpy's ctypes types: its methods build
-  ctypes arrays on every call, and the master reads the same sensors every sample.
+  ctypes arrays on every call, and the master reads the same sensors every sample;
+- from ``fmpy.ssp.ssd``: the SSP 1.0 schema check of a SystemStructure.ssd and the
+  parameter-set reader, of an ``.ssv`` file or of an inline ``ssv:ParameterSet``.
 
 tests/test_fmpy_bridge.py checks each of them against the installed fmpy, so that an
 fmpy release that moves one fails there, with its name (pyproject pins fmpy < 0.4).
@@ -19,7 +21,8 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from ctypes import byref
-from typing import TYPE_CHECKING
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -128,3 +131,28 @@ def value_reader3(
         return view
 
     return read
+
+
+def validate_ssd(root: object) -> None:
+    """Check an SSD's root element against the SSP 1.0 schema fmpy ships; raise listing the problems."""
+    from fmpy.ssp.ssd import validate_tree
+
+    validate_tree(root, "SystemStructureDescription.xsd")
+
+
+def read_ssv(path: str | Path) -> Any:
+    """The parameter set of the ``.ssv`` file at ``path`` (schema-checked), with ``.parameters``.
+
+    Each parameter has ``name``, ``type`` (Real, Integer, Boolean, String, Enumeration,
+    Binary), ``value`` (as written) and ``unit`` (Real only).
+    """
+    from fmpy.ssp.ssd import read_ssv as fmpy_read_ssv
+
+    return fmpy_read_ssv(str(path))
+
+
+def parameter_set(element: object) -> Any:
+    """The parameter set of an inline ``ssv:ParameterSet`` element, as ``read_ssv`` returns it."""
+    from fmpy.ssp.ssd import _get_parameter_set
+
+    return _get_parameter_set(element)

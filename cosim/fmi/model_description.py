@@ -18,6 +18,8 @@ from pathlib import Path
 
 from fmpy.model_description import ModelDescription, ModelVariable
 
+from cosim.fmi.validation_cache import validation_problems
+
 # the variable types the master reads and sets, by FMI major version
 SUPPORTED_TYPES = {
     2: ("Real", "Integer", "Boolean", "Enumeration"),
@@ -37,6 +39,7 @@ SUPPORTED_TYPES = {
     ),
 }
 _KINDS = {"Real": "float", "Float64": "float", "Float32": "float", "Boolean": "boolean"}  # the rest are integers
+_warned: dict = {}  # the warning registry: each FMU's validation warning is shown once per process
 _ELEMENT = re.compile(r"^(?P<name>.+)\[(?P<indices>\s*\d+\s*(,\s*\d+\s*)*)\]$")
 
 
@@ -55,14 +58,15 @@ class UnknownVariableError(KeyError):
         return str(self.args[0])
 
 
-def read_model_description(path: str | Path) -> ModelDescription:
+def read_model_description(path: str | Path, use_validation_cache: bool = True) -> ModelDescription:
     """Read and check the model description of the FMU at ``path``.
 
     Raises ``FMUDescriptionError`` unless it is FMI 2.0 or 3.0 with Co-Simulation; warns
-    (``FMUValidationWarning``) with the problems fmpy's validation reports.
+    (``FMUValidationWarning``) with the problems fmpy's validation reports, once per
+    process for a given FMU, pointing at its model description rather than at Python code.
+    fmpy's validation runs once per FMU content (``validation_cache``).
     """
     import fmpy
-    from fmpy.validation import validate_fmu
 
     path = Path(path)
     if not path.exists():
@@ -83,15 +87,23 @@ def read_model_description(path: str | Path) -> ModelDescription:
             f"{path}: an FMI {version} {kinds} FMU; this master needs Co-Simulation "
             "(re-export it with a Co-Simulation interface)"
         )
-    problems = validate_fmu(str(path))
+    problems = validation_problems(path, use_cache=use_validation_cache)
     if problems:
-        listed = "\n  ".join(problems)
-        warnings.warn(
-            f"{path}: fmpy validation reports {len(problems)} problem(s):\n  {listed}",
-            FMUValidationWarning,
-            stacklevel=2,
-        )
+        _warn_once(path, problems)
     return description
+
+
+def _warn_once(path: Path, problems: list[str]) -> None:
+    """One warning per FMU and process, located in the FMU (no Python source line is shown)."""
+    listed = "\n  ".join(problems)
+    line = re.search(r"line (\d+)", problems[0])
+    warnings.warn_explicit(
+        f"fmpy validation reports {len(problems)} problem(s):\n  {listed}",
+        FMUValidationWarning,
+        filename=f"{path}!modelDescription.xml",
+        lineno=int(line.group(1)) if line else 1,
+        registry=_warned,
+    )
 
 
 def _declared_version(path: Path) -> str:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import shutil
 import subprocess
 import sys
+import tempfile
 import zipfile
 from pathlib import Path
 
@@ -27,7 +28,7 @@ def build_drain_tank(out_dir: Path, only_once_per_process: bool = False) -> Path
     fmu = Path(out_dir) / f"{name}.fmu"
     if fmu.exists():
         return fmu
-    work = Path(out_dir) / f"{name}_build"
+    work = Path(tempfile.mkdtemp(prefix=f"{name}_build_"))
     binaries = work / "binaries" / "linux64"
     binaries.mkdir(parents=True, exist_ok=True)
     flags = ["-DONLY_ONCE_PER_PROCESS"] if only_once_per_process else []
@@ -41,7 +42,7 @@ def build_pump_station(out_dir: Path) -> Path:
     fmu = Path(out_dir) / "pump_station.fmu"
     if fmu.exists():
         return fmu
-    work = Path(out_dir) / "pump_station_build"
+    work = Path(tempfile.mkdtemp(prefix="pump_station_build_"))
     binaries = work / "binaries" / "x86_64-linux"  # FMI 3.0 names platforms by architecture and system
     binaries.mkdir(parents=True, exist_ok=True)
     subprocess.run([*GCC, str(HERE / "pump_station.c"), "-lm", "-o", str(binaries / "pump_station.so")], check=True)
@@ -49,7 +50,7 @@ def build_pump_station(out_dir: Path) -> Path:
 
 
 def _package(work: Path, model_description: str, source: Path, fmu: Path) -> Path:
-    """Zip the build directory, with its model description and C source, into ``fmu``."""
+    """Zip the build directory, with its model description and C source, into ``fmu``; remove the directory."""
     (work / "modelDescription.xml").write_text(model_description)
     sources = work / "sources"
     sources.mkdir(exist_ok=True)
@@ -58,6 +59,7 @@ def _package(work: Path, model_description: str, source: Path, fmu: Path) -> Pat
         for path in sorted(work.rglob("*")):  # a concurrent reader never sees half an FMU
             if path.is_file():
                 archive.write(path, path.relative_to(work).as_posix())
+    shutil.rmtree(work)
     return fmu
 
 

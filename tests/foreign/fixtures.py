@@ -33,3 +33,18 @@ def thermal_mass_fmu(foreign_fmu_dir):
 @pytest.fixture(scope="session")
 def pump_station_fmu(foreign_fmu_dir):
     return build_pump_station(foreign_fmu_dir)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def validation_cache(tmp_path_factory):
+    """fmpy's validation results go to the session's own cache, not the user's (and reach subprocesses)."""
+    import os
+
+    directory = tmp_path_factory.getbasetemp() / "cogmech_cache"
+    previous = os.environ.get("COGMECH_CACHE")
+    os.environ["COGMECH_CACHE"] = str(directory)
+    yield directory / "validation"
+    if previous is None:
+        os.environ.pop("COGMECH_CACHE", None)
+    else:
+        os.environ["COGMECH_CACHE"] = previous
