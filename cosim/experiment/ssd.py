@@ -105,7 +105,8 @@ def read_system_structure(path: str | Path) -> SystemStructure:
     except Exception as error:  # fmpy raises a plain Exception listing the schema's complaints
         raise ExperimentError(f"{path}: {error}") from None
     reader = _Reader(path, ssd_file.parent)
-    system = reader.system(root.find(f"{SSD}System"), root.get("name", ""))
+    top = root.find(f"{SSD}System")
+    system = reader.system(top, f"system {top.get('name', '')!r}")
     if reader.unsupported:
         listed = "\n  ".join(reader.unsupported)
         raise ExperimentError(f"{path}: uses SSP features this master does not support:\n  {listed}")
@@ -136,8 +137,8 @@ class _Reader:
         self.unsupported: list[str] = []
 
     def system(self, element, where: str) -> System:
+        """The system ``element``; ``where`` names it for messages (``system 'plant' > system 'station'``)."""
         name = element.get("name", "")
-        where = f"system {name!r}" if not where or where == name else f"{where}.{name}"
         system = System(name, self.connectors(element), self.bindings(element, where))
         if element.find(f"{SSD}SignalDictionaries") is not None:
             self.unsupported.append(f"signal dictionaries ({where})")
