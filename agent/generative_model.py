@@ -67,7 +67,8 @@ class GenerativeModel:
     ) -> GenerativeModel:
         controlled = tuple(
             Factor(name, int(n), True, int(initial))
-            for name, n, initial in zip(settings.controlled_factors, action_levels, settings.initial_levels)
+            # parse_settings fills both in (names and levels per action factor)
+            for name, n, initial in zip(settings.controlled_factors or (), action_levels, settings.initial_levels or ())
         )
         factors = controlled + (Factor(CONTEXT_FACTOR, settings.context_slots, False, settings.initial_context),)
         index = {f.name: i for i, f in enumerate(factors)}
@@ -77,7 +78,7 @@ class GenerativeModel:
             return tuple(chosen.log_preferences(n)) if chosen else (0.0,) * n
 
         def dependencies(name: str) -> tuple[int, ...]:
-            names = settings.modality_dependencies.get(name)
+            names = getattr(settings.modality_dependencies, name)
             return tuple(sorted(index[n] for n in names)) if names else tuple(range(len(factors)))
 
         modalities = [
@@ -119,9 +120,6 @@ class GenerativeModel:
     @property
     def controlled_factors(self) -> list[int]:
         return [i for i, f in enumerate(self.factors) if f.controlled]
-
-    def modality_index(self, name: str) -> int:
-        return [m.name for m in self.modalities].index(name)
 
     def factor_index(self, name: str) -> int:
         return [f.name for f in self.factors].index(name)

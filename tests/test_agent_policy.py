@@ -42,35 +42,84 @@ def _with(settings, section, **values):
 @pytest.mark.parametrize(
     "section, values, message",
     [
-        ("agent", {"context_slots": 0}, "agent.context_slots: expected a positive integer, got 0"),
-        ("agent", {"learning_rate": 1.5}, "agent.learning_rate: expected a number <= 1.0, got 1.5"),
+        ("agent", {"context_slots": 0}, "agent.context_slots: Input should be greater than or equal to 1 (got 0)"),
+        ("agent", {"context_slots": 3.0}, "agent.context_slots: Input should be a valid integer (got 3.0)"),
+        ("agent", {"learning_rate": 1.5}, "agent.learning_rate: Input should be less than or equal to 1 (got 1.5)"),
+        ("agent", {"gamma": True}, "agent.gamma: Input should be a valid number (got True)"),
         (
             "agent",
             {"controlled_factors": ["a", "b"]},
-            "agent.controlled_factors: expected one name per action factor (1)",
+            "agent.controlled_factors: expected one name per action factor (1) (got ['a', 'b'])",
         ),
+        ("agent", {"controlled_factors": ["context"]}, "agent.controlled_factors: expected names other than"),
         (
             "agent",
             {"identity_observations": ["k_c"]},
-            "agent.identity_observations: expected names of controlled factors",
+            "agent.identity_observations: expected names of controlled factors ['mass_position'] (got ['k_c'])",
         ),
-        ("agent", {"initial_levels": [10]}, "agent.initial_levels[0]: expected a level index below 10"),
-        ("agent", {"contxt_slots": 3}, "agent.contxt_slots: unknown key"),
+        (
+            "agent",
+            {"identity_observations": ["mass_position", "mass_position"]},
+            "agent.identity_observations: expected distinct names, repeated: ['mass_position']",
+        ),
+        (
+            "agent",
+            {"initial_levels": [10]},
+            "agent.initial_levels: entry 0 (mass_position) is 10; expected a level index below its 10 levels",
+        ),
+        ("agent", {"initial_levels": [0, 0]}, "agent.initial_levels: expected one level index per action factor (1)"),
+        ("agent", {"initial_context": 3}, "agent.initial_context: expected a slot index below context_slots = 3"),
+        (
+            "agent",
+            {"modality_dependencies": {"signal_norm": ["mass_position", "support"]}},
+            "agent.modality_dependencies: signal_norm names ['support']; "
+            "expected names of factors ['mass_position', 'context']",
+        ),
+        (
+            "agent",
+            {"modality_dependencies": {"signal": ["context"]}},
+            "agent.modality_dependencies.signal: unknown key; expected one of: context_cluster, signal_norm",
+        ),
+        ("agent", {"contxt_slots": 3}, "agent.contxt_slots: unknown key; expected one of: context_slots, "),
         (
             "agent",
             {"preferences": {"signal_norm": {"scale": "high"}}},
-            "agent.preferences.signal_norm.scale: expected a number",
+            "agent.preferences.signal_norm.scale: Input should be a valid number (got 'high')",
         ),
-        ("encoder", {"spectral_radius": 0}, "encoder.spectral_radius: expected a number > 0.0"),
+        (
+            "agent",
+            {"preferences": {"signal_norm": {"scal": 1.0}}},
+            "agent.preferences.signal_norm.scal: unknown key; expected one of: scale, exponent",
+        ),
+        (
+            "agent",
+            {"preferences": {"k_c": {"scale": -1.0}}},
+            "agent.preferences: ['k_c'] are no modalities; expected keys among ['context_cluster', 'signal_norm']",
+        ),
+        ("agent", {"parameter_info_gain": "kl"}, "agent.parameter_info_gain: Input should be 'spm' or 'exact'"),
+        ("agent", {"action_selection": "softmax"}, "agent.action_selection: Input should be 'sample', 'argmax' or"),
+        ("agent", {"action_precision": 0}, "agent.action_precision: Input should be greater than 0 (got 0)"),
+        ("encoder", {"spectral_radius": 0}, "encoder.spectral_radius: Input should be greater than 0 (got 0)"),
+        (
+            "encoder",
+            {"lower_percentile": 95},
+            "encoder.upper_percentile: expected a percentile above lower_percentile = 95.0 (got 90.0)",
+        ),
         (
             "schedule",
             {"model_reduction": {"step": 600, "factor": "position", "remove": 4}},
-            "schedule.model_reduction.factor: expected one of the controlled factors ['mass_position']",
+            "schedule.model_reduction.factor: expected one of the controlled factors ['mass_position'] "
+            "(got 'position')",
         ),
         (
             "schedule",
             {"model_reduction": {"step": 600, "factor": "mass_position", "remove": 10}},
-            "schedule.model_reduction.remove: expected fewer than the 10 levels of mass_position",
+            "schedule.model_reduction.remove: expected fewer than the 10 levels of mass_position (got 10)",
+        ),
+        (
+            "schedule",
+            {"model_reduction": {"factor": "mass_position", "remove": 4}},
+            "schedule.model_reduction.step: missing; this key is required",
         ),
     ],
 )
@@ -78,6 +127,21 @@ def test_bad_settings_name_the_key_and_what_is_expected(section, values, message
     with pytest.raises(SettingsError) as error:
         parse_settings(_with(BEAM, section, **values), (10,))
     assert message in str(error.value)
+
+
+def test_every_problem_is_one_line_naming_its_key():
+    settings = _with(BEAM, "agent", context_slots=0, learning_rate=-1.0)
+    settings["encoder"]["density"] = 2.0
+    with pytest.raises(SettingsError) as error:
+        parse_settings(settings, (10,))
+    lines = str(error.value).splitlines()
+    assert [line.split(":")[0] for line in lines] == ["encoder.density", "agent.context_slots", "agent.learning_rate"]
+
+
+def test_settings_are_frozen():
+    parsed = parse_settings(BEAM, (10,))
+    with pytest.raises(ValueError, match="frozen"):
+        parsed.agent.gamma = 1.0
 
 
 def test_defaults_are_the_papers_common_hyperparameters():
@@ -132,6 +196,7 @@ def _drive(policy, world, steps):
     return np.stack(applied, 1), reports, action
 
 
+@pytest.mark.slow
 def test_beam_policy_reports_every_documented_key():
     policy, world = _beam_policy()
     applied, reports, last = _drive(policy, world, 3)
@@ -176,6 +241,7 @@ def test_beam_policy_reports_every_documented_key():
     assert snapshot["A_signal_norm"].shape == (2, 6, 10, 3)
 
 
+@pytest.mark.slow
 def test_frame_policy_with_two_factors_and_identity_observations():
     rng = np.random.default_rng(0)
     seeds = [3, 4]
@@ -197,6 +263,7 @@ def test_frame_policy_with_two_factors_and_identity_observations():
     assert "a_entropy_k_c" not in report  # identity observations are not learned
 
 
+@pytest.mark.slow
 def test_utility_only_does_not_learn_and_random_learning_ignores_its_posterior():
     policy, world = _beam_policy("utility_only")
     before = policy.snapshot()["A_signal_norm"]
@@ -211,6 +278,7 @@ def test_utility_only_does_not_learn_and_random_learning_ignores_its_posterior()
     assert not np.allclose(policy.snapshot()["A_signal_norm"], before)
 
 
+@pytest.mark.slow
 def test_a_batch_behaves_as_its_seeds_run_alone():
     batched, world = _beam_policy(seeds=(5, 9))
     applied_batched, reports_batched, _ = _drive(batched, world, 6)
@@ -223,6 +291,7 @@ def test_a_batch_behaves_as_its_seeds_run_alone():
             np.testing.assert_allclose(r_alone["belief_context"][0], r_batched["belief_context"][row], atol=1e-5)
 
 
+@pytest.mark.slow
 def test_model_reduction_prunes_levels_and_keeps_original_indices():
     settings = _with(BEAM, "schedule", model_reduction={"step": 30, "factor": "mass_position", "remove": 4})
     policy, world = _beam_policy("aif", seeds=(0, 1, 2), settings=settings)
@@ -248,6 +317,7 @@ def test_unknown_variant_is_refused():
     assert VARIANTS == ("aif", "utility_learning", "random_learning", "utility_only")
 
 
+@pytest.mark.slow
 def test_the_step_compiles_once_per_shape():
     from agent.aif_step import step
 

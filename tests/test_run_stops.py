@@ -13,6 +13,7 @@ import time
 import duckdb
 import pandas as pd
 import pyarrow.dataset as ds
+import pyarrow.parquet as pq
 import pytest
 
 from cosim.master.run import run_experiment
@@ -40,13 +41,13 @@ prelearning = {prelearning}
 active = {active}
 
 [results]
-flush_seconds = 0.1
+flush_seconds = {flush}
 """
 
 
-def tank_experiment(tmp_path, fmu, prelearning=5, active=10**7, fail_time=-1.0):
+def tank_experiment(tmp_path, fmu, prelearning=5, active=10**7, fail_time=-1.0, flush=0.1):
     path = tmp_path / "tank.toml"
-    path.write_text(TANK.format(fmu=fmu, prelearning=prelearning, active=active, fail_time=fail_time))
+    path.write_text(TANK.format(fmu=fmu, prelearning=prelearning, active=active, fail_time=fail_time, flush=flush))
     return path
 
 
@@ -69,11 +70,14 @@ def stopped(process, signum) -> tuple[int, str]:
     return process.returncode, stderr
 
 
-@pytest.mark.parametrize(("signum", "status"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+@pytest.mark.parametrize(
+    ("signum", "status"), [(signal.SIGTERM, 143), pytest.param(signal.SIGINT, 130, marks=pytest.mark.slow)]
+)
 def test_a_signal_stops_the_run_after_a_whole_interaction(tmp_path, drain_tank_fmu, signum, status):
     run_dir = tmp_path / "run"
-    process = start_run(tank_experiment(tmp_path, drain_tank_fmu), run_dir)
-    wait_for_parts(process, run_dir)
+    # a part per interaction or so: parts of pre-learning rows alone, then of active rows
+    process = start_run(tank_experiment(tmp_path, drain_tank_fmu, prelearning=20, flush=1e-4), run_dir)
+    wait_for_parts(process, run_dir, parts=30)
     code, stderr = stopped(process, signum)
     assert code == status
     assert "Traceback" not in stderr and len(stderr.strip().splitlines()) == 1, stderr
@@ -89,10 +93,15 @@ def test_a_signal_stops_the_run_after_a_whole_interaction(tmp_path, drain_tank_f
     assert {p.suffix for p in steps.iterdir() if not p.name.startswith(".")} == {".parquet"}
     assert not list(steps.glob(".*")), "a partial part was left behind"
     assert len(pd.read_parquet(steps)) == len(log) == ds.dataset(steps).count_rows()
+    # every part has the same columns, the policy's report included (pre-learning rows hold nulls)
+    schemas = {pq.read_schema(part) for part in steps.glob("part-*.parquet")}
+    assert len(schemas) == 1 and "signal_energy" in pd.read_parquet(steps).columns
+    assert set(log["phase"]) == {"prelearning", "active"}
     rows = duckdb.sql(f"select count(*) from read_parquet('{steps}/*.parquet', union_by_name=true)").fetchall()
     assert rows == [(len(log),)]
 
 
+@pytest.mark.slow
 def test_a_second_run_into_the_same_directory_is_refused_and_the_first_keeps_its_rows(tmp_path, drain_tank_fmu):
     path = tank_experiment(tmp_path, drain_tank_fmu)
     run_dir = tmp_path / "run"
@@ -144,6 +153,7 @@ def test_a_bug_in_a_command_is_one_line_and_a_traceback_file(tmp_path, drain_tan
     assert "Traceback" in (out / "traceback.txt").read_text() and str(out / "traceback.txt") in message
 
 
+@pytest.mark.slow
 def test_a_sweep_refuses_no_workers_and_an_unreachable_scheduler_in_one_line(tmp_path, drain_tank_fmu):
     path = tank_experiment(tmp_path, drain_tank_fmu, prelearning=2, active=2)
     sweep = [sys.executable, "-m", "cosim.cli", "sweep", str(path), "--seeds", "2", "--no-progress"]
@@ -171,3 +181,52 @@ def test_the_local_cluster_listens_on_this_machine_only():
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
         assert cluster.dashboard_link.startswith("http://127.0.0.1:")
         assert all(w.address.startswith("tcp://127.0.0.1:") for w in cluster.workers.values())
+
+
+def test_a_bad_policy_setting_or_schedule_key_is_refused_before_a_run_directory_exists(tmp_path, drain_tank_fmu):
+    path = tank_experiment(tmp_path, drain_tank_fmu, prelearning=2, active=2)
+    path.write_text(path.read_text().replace("active = 2", "activ = 2") + "\n[agent]\ncontext_slots = 0\n")
+    for command in ("run", "sweep"):
+        out = tmp_path / command
+        result = subprocess.run(
+            [sys.executable, "-m", "cosim.cli", command, str(path), "--out", str(out), "--no-progress"]
+            + (["--agents", "aif,random"] if command == "sweep" else ["--policy", "aif"]),
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert result.returncode == 2 and "Traceback" not in result.stderr
+        assert "agent.context_slots: Input should be greater than or equal to 1 (got 0)" in result.stderr
+        assert "schedule.activ: unknown key; expected one of: prelearning, active" in result.stderr
+        assert not out.exists()
+    # the random policy reads no agent section, but a misspelt schedule key is still one
+    with pytest.raises(ValueError, match="schedule.activ: unknown key"):
+        run_experiment(path, [0], policy="random", out=tmp_path / "random")
+
+
+def test_files_and_sizes_a_run_cannot_take_are_one_line_before_a_run_directory_exists(tmp_path, drain_tank_fmu):
+    good = tank_experiment(tmp_path, drain_tank_fmu, prelearning=2, active=2)
+    cases = {
+        "latin1.toml": (good.read_text() + "\n# caf\xe9\n").encode("latin-1"),
+        "unknown_policy.toml": ('policy = "clever"\n' + good.read_text()).encode(),
+        # 10^11 pre-learning windows of 4 samples: 3.2 TB for one seed, more than any machine here has
+        "huge.toml": good.read_text().replace("prelearning = 2", "prelearning = 100000000000").encode(),
+    }
+    expected = {
+        "latin1.toml": "not UTF-8 text",
+        "unknown_policy.toml": "policy = 'clever' is not a policy; expected one of aif",
+        "huge.toml": "schedule.prelearning = 100000000000 windows of 4 x 1 samples need",
+    }
+    for name, content in cases.items():
+        path = tmp_path / name
+        path.write_bytes(content)
+        out = tmp_path / f"run-{name}"
+        result = subprocess.run(
+            [sys.executable, "-m", "cosim.cli", "run", str(path), "--out", str(out), "--no-progress"],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+        assert expected[name] in result.stderr and len(result.stderr.strip().splitlines()) == 1, result.stderr
+        assert not out.exists()

@@ -24,9 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.experiment.bindings import Assignment, Bindings, bind
-from cosim.experiment.schema import Experiment, load_experiment, resolved_document
+from cosim.experiment.bindings import Assignment, Bindings
+from cosim.experiment.schema import Experiment, resolved_document
 from cosim.master.atomic_file import write_atomically
+from cosim.master.prepare import check_memory, prepare
 from cosim.master.recorder import Recorder
 from cosim.master.run_lock import RunLock
 from cosim.master.scenario import Scenario
@@ -60,14 +61,11 @@ def run_experiment(
     overrides the experiment's ``results.windows`` (sweeps leave the windows out).
     """
     experiment_path = Path(experiment_path)
-    experiment, _ = load_experiment(experiment_path)
-    bindings = bind(experiment, experiment_path)
-    experiment.window.step = bindings.step
-    if policy:
-        experiment.policy = policy
+    experiment, bindings = prepare(experiment_path, policy, check=policy_factory is make_policy)
     if store_windows is not None:
         experiment.results.windows = store_windows
     seeds = check_seeds(seeds)
+    check_memory(experiment, bindings, experiment_path, len(seeds))
     if out is None:
         stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
         out = experiment_path.parent / "runs" / f"{experiment_path.stem}-{stamp}"
@@ -132,6 +130,7 @@ class Run:
         try:
             with self.stop:
                 policy = self._timed(self.policy_factory, self.experiment.policy, self.spec, self.seeds)
+                self._declare_report(policy)
                 batch = SeedBatch(self.bindings, self.seeds, self.separate_processes)
                 if schedule.prelearning:
                     actions = self._random_actions()
@@ -228,6 +227,13 @@ class Run:
 
     def _checked(self, actions) -> np.ndarray:
         return checked_actions(actions, len(self.seeds), self.n_levels, self.experiment.policy)
+
+    def _declare_report(self, policy) -> None:
+        """Every step-log part gets the same columns when the policy says what it will report."""
+        declare = getattr(policy, "report_template", None)
+        if declare is not None:
+            template = checked_report(declare(), len(self.seeds), self.recorder.master_columns, self.experiment.policy)
+            self.recorder.declare_report(template)
 
     def _snapshot(self, policy) -> None:
         self.recorder.snapshot(self.step, self._timed(policy.snapshot))
