@@ -105,11 +105,19 @@ def test_extraction_is_private_and_a_dead_process_leaves_nothing_behind(tmp_path
     root.mkdir(mode=0o700, exist_ok=True)
     stale = root / "pid-999999999"  # beyond any pid this kernel hands out: a process that died
     stale.mkdir(exist_ok=True)
-    directory = Path(archive.unzip_directory(drain_tank_fmu))
-    assert directory.parent == root / f"pid-{os.getpid()}"
-    assert stat.S_IMODE(root.stat().st_mode) == 0o700 and stat.S_IMODE(directory.stat().st_mode) == 0o700
-    assert (directory / "binaries" / "linux64" / "drain_tank.so").exists()
-    assert not stale.exists()
+    # a new process extracts the FMU: it removes the dead one's directory first, its own at exit
+    code = (
+        "import sys; from pathlib import Path; from cosim.fmi import archive\n"
+        f"d = Path(archive.unzip_directory(Path({str(drain_tank_fmu)!r})))\n"
+        "print(d); assert (d / 'binaries' / 'linux64' / 'drain_tank.so').exists()\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    directory = Path(result.stdout.strip())
+    assert directory.parent.parent == root and directory.parent.name.startswith("pid-")
+    assert not stale.exists() and not directory.parent.exists()
+    assert stat.S_IMODE(root.stat().st_mode) == 0o700
+    own = Path(archive.unzip_directory(drain_tank_fmu))
+    assert stat.S_IMODE(own.stat().st_mode) == 0o700 and own.parent == root / f"pid-{os.getpid()}"
     # a run of a foreign FMU: its workers' copies are gone when it ends, crashed or not
     path = tmp_path / "tank.toml"
     path.write_text(EXPERIMENT.format(fmu=drain_tank_fmu))

@@ -42,7 +42,7 @@ def unzip_directory(path: Path, limit: int = DEFAULT_LIMIT) -> str:
     return _extracted[key]
 
 
-def check(path: Path, model_identifier: str, limit: int = DEFAULT_LIMIT) -> None:
+def check(path: Path, model_identifier: str, fmi_version: str = "2.0", limit: int = DEFAULT_LIMIT) -> None:
     """Refuse, before anything runs, an archive that ``extract`` would refuse or that cannot run here.
 
     The model identifier names the shared library (``binaries/<platform>/<id>.so``): it must
@@ -65,13 +65,14 @@ def check(path: Path, model_identifier: str, limit: int = DEFAULT_LIMIT) -> None
         raise FMUArchiveError(
             f"{path}: unpacks to {declared / 2**20:.0f} MiB, more than the limit of {limit / 2**20:.0f} MiB"
         )
-    library = f"binaries/{fmpy.platform}/{model_identifier}{fmpy.sharedLibraryExtension}"
+    platform = fmpy.platform_tuple if fmi_version.startswith("3") else fmpy.platform  # x86_64-linux, linux64
+    library = f"binaries/{platform}/{model_identifier}{fmpy.sharedLibraryExtension}"
     names = {entry.filename for entry in entries}
     if library not in names:
         carried = sorted({name.split("/")[1] for name in names if name.startswith("binaries/") and name.count("/") > 1})
         raise FMUArchiveError(
             f"{path}: no binary for this platform ({library} is missing; the FMU carries "
-            f"{', '.join(carried) or 'no binaries'}); rebuild or re-export it for {fmpy.platform}"
+            f"{', '.join(carried) or 'no binaries'}); rebuild or re-export it for {platform}"
         )
 
 

@@ -25,7 +25,7 @@ def prepare(experiment_path: Path, policy: str | None = None, check: bool = True
     bindings = bind(experiment, experiment_path)
     for i, fmu in enumerate(bindings.fmus):
         try:
-            archive.check(fmu.path, fmu.description.coSimulation.modelIdentifier)
+            archive.check(fmu.path, fmu.description.coSimulation.modelIdentifier, fmu.description.fmiVersion)
         except archive.FMUArchiveError as error:
             raise ExperimentError(f"{experiment_path}: fmu[{i}].path: {error}") from None
     experiment.window.step = bindings.step
