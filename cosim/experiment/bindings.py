@@ -14,6 +14,7 @@ element.
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -64,6 +65,7 @@ class VariableRef:
     size: int = 1  # values behind the value reference
     element: int | None = None  # 0-based row-major index into an array variable
     items: tuple[tuple[str, int], ...] = ()  # an Enumeration's items, name -> value
+    limits: tuple[float | None, float | None] = (None, None)  # the declared min and max, if any
 
     @property
     def qualified(self) -> str:
@@ -150,6 +152,7 @@ def bind(experiment: Experiment, source: str | Path) -> Bindings:
     actions = []
     for i, action in enumerate(experiment.action):
         ref = lookup.ref(action.input, f"action[{i}].input", SETTABLE)
+        _check_settable_during_the_run(ref, source, f"action[{i}].input")
         actions.append(ActionBinding(action.name, ref, lookup.values(ref, action.levels, f"action[{i}].levels")))
     contexts = _bind_contexts(experiment, lookup)
     sensors = _bind_sensors(experiment, lookup)
@@ -232,6 +235,7 @@ def _bind_contexts(experiment: Experiment, lookup: _Lookup) -> list[ContextBindi
         for variable, value in assignments.items():
             where = f"context.values.{name}.{variable}"
             ref = lookup.ref(variable, where, SETTABLE)
+            _check_settable_during_the_run(ref, lookup.source, where)
             bound.append((ref, lookup.value(ref, value, where)))
         contexts.append(ContextBinding(name, tuple(bound)))
     return contexts
@@ -293,6 +297,7 @@ class _Lookup:
             count,
             element,
             tuple(enumeration_items(variable).items()),
+            _declared_limits(variable),
         )
 
     def elements(self, ref: VariableRef, where: str) -> list[VariableRef]:
@@ -330,17 +335,56 @@ def _convert(ref: VariableRef, value, source: str, where: str):
             return items[value]
         expected = f"one of its items {list(items)}" if items else "a number or true/false"
         raise ExperimentError(f"{source}: {where}: {ref.qualified} is {ref.type}; got the text {value!r} ({expected})")
-    if ref.kind == "float":
+    if ref.kind == "boolean":
         if isinstance(value, bool):
-            raise ExperimentError(f"{source}: {where}: {ref.qualified} is {ref.type}; got the boolean {value}")
-        return float(value)
-    if ref.kind == "integer":
-        if isinstance(value, bool) or float(value) != int(value):
-            raise ExperimentError(f"{source}: {where}: {ref.qualified} is {ref.type}; got {value!r}")
-        return _in_range(ref, int(value), source, where)
-    if isinstance(value, bool) or value in (0, 1):
-        return bool(value)
-    raise ExperimentError(f"{source}: {where}: {ref.qualified} is Boolean; got {value!r} (use true or false)")
+            return value
+        raise ExperimentError(f"{source}: {where}: {ref.qualified} is Boolean; got {value!r} (use true or false)")
+    if isinstance(value, bool):
+        raise ExperimentError(f"{source}: {where}: {ref.qualified} is {ref.type}; got the boolean {value}")
+    if not math.isfinite(value):
+        raise ExperimentError(f"{source}: {where}: {ref.qualified} is {ref.type}; got {value!r} (a finite number)")
+    if ref.kind == "float":
+        return _within_limits(ref, float(value), source, where)
+    if float(value) != int(value):
+        raise ExperimentError(f"{source}: {where}: {ref.qualified} is {ref.type}; got {value!r} (a whole number)")
+    return _within_limits(ref, _in_range(ref, int(value), source, where), source, where)
+
+
+def _within_limits(ref: VariableRef, value, source: str, where: str):
+    low, high = ref.limits
+    if (low is not None and value < low) or (high is not None and value > high):
+        declared = f"[{'-inf' if low is None else f'{low:g}'}, {'inf' if high is None else f'{high:g}'}]"
+        raise ExperimentError(
+            f"{source}: {where}: {ref.qualified} = {value:g} is outside its declared range {declared}"
+        )
+    return value
+
+
+def _declared_limits(variable) -> tuple[float | None, float | None]:
+    """The variable's min and max, its own or else its declared type's (fmpy keeps them as text)."""
+
+    def number(owner, name: str) -> float | None:
+        try:
+            return float(getattr(owner, name))
+        except (AttributeError, TypeError, ValueError):  # not declared
+            return None
+
+    declared = variable.declaredType
+    low, high = number(variable, "min"), number(variable, "max")
+    if low is None and declared is not None:
+        low = number(declared, "min")
+    if high is None and declared is not None:
+        high = number(declared, "max")
+    return low, high
+
+
+def _check_settable_during_the_run(ref: VariableRef, source: str, where: str) -> None:
+    """Actions and contexts are set at every interaction: FMI allows that only for inputs and tunable parameters."""
+    if ref.causality == "parameter" and ref.variability in ("fixed", "constant"):
+        raise ExperimentError(
+            f"{source}: {where}: {ref.qualified} is a {ref.variability} parameter, which FMI lets a master set "
+            f"only before initialization; set it once in [[fmu]] parameters = {{...}} instead"
+        )
 
 
 def _in_range(ref: VariableRef, value: int, source: str, where: str) -> int:
