@@ -16,39 +16,27 @@ from __future__ import annotations
 
 import argparse
 import time
+import tomllib
+from pathlib import Path
 
 import numpy as np
 
 from agent import ActiveInferencePolicy
 
-CASES = {
-    "beam": {
-        "action_levels": (10,),
-        "samples": 10,
-        "settings": {
-            "agent": {
-                "controlled_factors": ["mass_position"],
-                "preferences": {"signal_norm": {"scale": 1.0, "exponent": 1.0}},
-            }
-        },
-    },
-    "frame": {
-        "action_levels": (5, 5),
-        "samples": 100,
-        "settings": {
-            "agent": {
-                "controlled_factors": ["k_c", "k_b"],
-                "initial_levels": [2, 2],
-                "identity_observations": ["k_c", "k_b"],
-                "preferences": {
-                    "signal_norm": {"scale": -1.0, "exponent": 1.3},
-                    "k_c": {"scale": -1.0, "exponent": 0.6},
-                    "k_b": {"scale": -1.0, "exponent": 0.6},
-                },
-            }
-        },
-    },
-}
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _case(name: str) -> dict:
+    """The shapes and the [agent] section of a case study's experiment file."""
+    document = tomllib.loads((EXAMPLES / name).read_text())
+    return {
+        "action_levels": tuple(len(a["levels"]) for a in document["action"]),
+        "samples": document["window"]["samples"],
+        "settings": {"agent": document["agent"]},
+    }
+
+
+CASES = {"beam": _case("pinball_beam.toml"), "frame": _case("portal_frame.toml")}
 
 
 def _median_seconds(call, repeats: int) -> float:

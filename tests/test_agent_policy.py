@@ -1,5 +1,8 @@
 """ActiveInferencePolicy through the seam the master uses: settings, shapes, report, variants, BMR."""
 
+import tomllib
+from pathlib import Path
+
 import numpy as np
 import pytest
 from agent_synthetic_environment import SyntheticContexts
@@ -8,27 +11,23 @@ from agent import VARIANTS, ActiveInferencePolicy
 from agent.generative_model import GenerativeModel
 from agent.settings import SettingsError, parse_settings
 
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _example_agent(name: str) -> dict:
+    """The case study's [agent] section, as its experiment file writes it."""
+    return tomllib.loads((EXAMPLES / name).read_text())["agent"]
+
+
+# the case studies' agents, with a small reservoir and short schedules for speed
 BEAM = {
     "encoder": {"reservoir_size": 50},
-    "agent": {
-        "controlled_factors": ["mass_position"],
-        "context_slots": 3,
-        "preferences": {"signal_norm": {"scale": 1.0, "exponent": 1.0}},
-    },
+    "agent": _example_agent("pinball_beam.toml"),
     "schedule": {"prelearning": 60, "active": 40},
 }
 FRAME = {
     "encoder": {"reservoir_size": 50},
-    "agent": {
-        "controlled_factors": ["k_c", "k_b"],
-        "initial_levels": [2, 2],
-        "identity_observations": ["k_c", "k_b"],
-        "preferences": {
-            "signal_norm": {"scale": -1.0, "exponent": 1.3},
-            "k_c": {"scale": -1.0, "exponent": 0.6},
-            "k_b": {"scale": -1.0, "exponent": 0.6},
-        },
-    },
+    "agent": _example_agent("portal_frame.toml"),
     "schedule": {"prelearning": 40, "active": 10},
 }
 

@@ -53,18 +53,8 @@ def check(path: Path, model_identifier: str, fmi_version: str = "2.0", limit: in
 
     if not model_identifier.isidentifier() or not model_identifier.isascii():
         raise FMUArchiveError(f"{path}: modelIdentifier {model_identifier!r} is not a plain C identifier; refused")
-    try:
-        with zipfile.ZipFile(path) as archive:
-            entries = archive.infolist()
-    except (zipfile.BadZipFile, OSError) as error:
-        raise FMUArchiveError(f"{path}: not a readable FMU archive ({error})") from None
-    for entry in entries:
-        _check_entry(path, entry)
-    declared = sum(entry.file_size for entry in entries)
-    if declared > limit:
-        raise FMUArchiveError(
-            f"{path}: unpacks to {declared / 2**20:.0f} MiB, more than the limit of {limit / 2**20:.0f} MiB"
-        )
+    with _opened(path) as archive:
+        entries = _checked_entries(path, archive, limit)
     platform = fmpy.platform_tuple if fmi_version.startswith("3") else fmpy.platform  # x86_64-linux, linux64
     library = f"binaries/{platform}/{model_identifier}{fmpy.sharedLibraryExtension}"
     names = {entry.filename for entry in entries}
@@ -78,19 +68,8 @@ def check(path: Path, model_identifier: str, fmi_version: str = "2.0", limit: in
 
 def extract(path: Path, target: Path, limit: int = DEFAULT_LIMIT) -> None:
     """Unpack the archive at ``path`` into ``target``, or ``FMUArchiveError`` naming what is wrong."""
-    try:
-        archive = zipfile.ZipFile(path)
-    except (zipfile.BadZipFile, OSError) as error:
-        raise FMUArchiveError(f"{path}: not a readable FMU archive ({error})") from None
-    with archive:
-        entries = archive.infolist()
-        for entry in entries:
-            _check_entry(path, entry)
-        declared = sum(entry.file_size for entry in entries)
-        if declared > limit:
-            raise FMUArchiveError(
-                f"{path}: unpacks to {declared / 2**20:.0f} MiB, more than the limit of {limit / 2**20:.0f} MiB"
-            )
+    with _opened(path) as archive:
+        entries = _checked_entries(path, archive, limit)
         written = 0
         for entry in entries:
             destination = target.joinpath(*PurePosixPath(entry.filename).parts)
@@ -104,6 +83,26 @@ def extract(path: Path, target: Path, limit: int = DEFAULT_LIMIT) -> None:
                     if written > limit:
                         raise FMUArchiveError(f"{path}: unpacks to more than the limit of {limit / 2**20:.0f} MiB")
                     sink.write(chunk)
+
+
+def _opened(path: Path) -> zipfile.ZipFile:
+    try:
+        return zipfile.ZipFile(path)
+    except (zipfile.BadZipFile, OSError) as error:
+        raise FMUArchiveError(f"{path}: not a readable FMU archive ({error})") from None
+
+
+def _checked_entries(path: Path, archive: zipfile.ZipFile, limit: int) -> list[zipfile.ZipInfo]:
+    """The archive's entries, each a plain relative file or folder, declaring ``limit`` bytes at most."""
+    entries = archive.infolist()
+    for entry in entries:
+        _check_entry(path, entry)
+    declared = sum(entry.file_size for entry in entries)
+    if declared > limit:
+        raise FMUArchiveError(
+            f"{path}: unpacks to {declared / 2**20:.0f} MiB, more than the limit of {limit / 2**20:.0f} MiB"
+        )
+    return entries
 
 
 def _check_entry(path: Path, entry: zipfile.ZipInfo) -> None:
