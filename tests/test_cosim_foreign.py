@@ -17,13 +17,14 @@ REPO = Path(__file__).resolve().parents[1]
 COGMECH = [sys.executable, "-m", "cosim.cli"]
 
 
-def test_a_pythonfmu_export_follows_its_exact_solution(tmp_path, thermal_mass_fmu):
+@pytest.mark.parametrize("heater", ["on", "off"])  # a String parameter, set before initialization
+def test_a_pythonfmu_export_follows_its_exact_solution(tmp_path, thermal_mass_fmu, heater):
     path = tmp_path / "thermal.toml"
     path.write_text(f"""
 [[fmu]]
 path = "{thermal_mass_fmu}"
 instance = "room"
-parameters = {{ heat_capacity = 800.0 }}
+parameters = {{ heat_capacity = 800.0, heater = "{heater}" }}
 
 [context]
 switching_probability = 0.2
@@ -57,7 +58,7 @@ active = 15
     for _seed, rows in log.groupby("seed"):
         temperature = 293.15
         for i, row in zip(rows.index, rows.itertuples()):
-            steady = ambient[row.context] + row.action_heater_value / 10.0
+            steady = ambient[row.context] + (row.action_heater_value / 10.0 if heater == "on" else 0.0)
             for k in range(4):
                 temperature = steady + (temperature - steady) * decay
                 assert recorded[i, k, 0] == pytest.approx(temperature, rel=1e-12)

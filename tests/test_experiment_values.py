@@ -87,3 +87,21 @@ def test_the_cli_refuses_it_in_one_line(tmp_path, drain_tank_fmu):
     )
     assert result.returncode == 2 and "outside its declared range [0, 3]" in result.stderr
     assert "Traceback" not in result.stderr and not (tmp_path / "run").exists()
+
+
+def test_a_string_parameter_takes_text_before_initialization_only(tmp_path, thermal_mass_fmu):
+    def bound_thermal(parameters: str, action_input: str = "heater_power"):
+        path = tmp_path / "thermal.toml"
+        path.write_text(
+            f'[[fmu]]\npath = "{thermal_mass_fmu}"\ninstance = "room"\nparameters = {{ {parameters} }}\n'
+            f'[[action]]\nname = "a"\ninput = "{action_input}"\nlevels = [0.0, 1.0]\n'
+            '[[sensor]]\noutput = "temperature"\n'
+        )
+        experiment, _ = load_experiment(path)
+        return bind(experiment, path)
+
+    assert [value for _, value in bound_thermal('heater = "off"').fmus[0].parameters] == ["off"]
+    with pytest.raises(ExperimentError, match="room.heater is a String; got 1"):
+        bound_thermal("heater = 1")
+    with pytest.raises(ExperimentError, match="room.heater is a String; FMI 2.0 variables of type"):
+        bound_thermal('heater = "on"', action_input="heater")

@@ -176,7 +176,7 @@ def _bind_fmus(experiment: Experiment, lookup: _Lookup) -> list[FMUBinding]:
         parameters = []
         for name, value in entry.parameters.items():
             where = f"fmu[{i}].parameters.{name}"
-            ref = lookup.ref(f"{entry.instance}.{name}", where, SETTABLE)
+            ref = lookup.ref(f"{entry.instance}.{name}", where, SETTABLE, strings=True)
             parameters.append((ref, lookup.value(ref, value, where)))
         fmus.append(
             FMUBinding(
@@ -262,8 +262,11 @@ class _Lookup:
         self.descriptions = descriptions
         self.source = source
 
-    def ref(self, text: str, where: str, causalities: set[str], whole_array: bool = False) -> VariableRef:
-        """The variable ``text`` names; a whole array only where ``whole_array`` (sensors)."""
+    def ref(
+        self, text: str, where: str, causalities: set[str], whole_array: bool = False, strings: bool = False
+    ) -> VariableRef:
+        """The variable ``text`` names; a whole array only where ``whole_array`` (sensors), a
+        String only where ``strings`` (parameters, set once before initialization)."""
         instance, name = self._split(text, where)
         description = self.descriptions[instance]
         try:
@@ -271,7 +274,7 @@ class _Lookup:
         except UnknownVariableError as error:
             raise ExperimentError(str(error)) from None
         major = fmi_major(description)
-        if variable.type not in SUPPORTED_TYPES[major]:
+        if variable.type not in SUPPORTED_TYPES[major] and not (strings and variable.type == "String"):
             raise ExperimentError(
                 f"{self.source}: {where}: {instance}.{name} is a {variable.type}; FMI {description.fmiVersion} "
                 f"variables of type {', '.join(SUPPORTED_TYPES[major])} can be used"
@@ -330,6 +333,10 @@ class _Lookup:
 def _convert(ref: VariableRef, value, source: str, where: str):
     """``value`` as the variable's kind; an Enumeration also takes an item's name."""
     items = dict(ref.items)
+    if ref.kind == "string":
+        if isinstance(value, str):
+            return value
+        raise ExperimentError(f"{source}: {where}: {ref.qualified} is a String; got {value!r} (write it in quotes)")
     if isinstance(value, str):
         if value in items:
             return items[value]

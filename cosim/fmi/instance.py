@@ -139,6 +139,7 @@ class FMUInstance(TimedCalls):
             "Real": self.setReal,
             "Integer": self.setInteger,
             "Boolean": self.setBoolean,
+            "String": self.setString,
         }
         for kind, (vrs, flat) in write_groups(slots, values, _no_arrays).items():
             setters[kind](vrs, flat)
@@ -218,6 +219,9 @@ class FMUInstance(TimedCalls):
 
     def setInteger(self, vr: list[int], values: list[int]) -> None:
         self._call("fmi2SetInteger", self._slave.setInteger, vr, [int(v) for v in values])
+
+    def setString(self, vr: list[int], values: list[str]) -> None:
+        self._call("fmi2SetString", self._slave.setString, vr, [str(v) for v in values])
 
     def setBoolean(self, vr: list[int], values: list[bool]) -> None:
         self._call("fmi2SetBoolean", self._slave.setBoolean, vr, [bool(v) for v in values])

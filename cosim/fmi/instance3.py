@@ -32,7 +32,7 @@ from cosim.fmi.value_slots import ValueSlot, slot_reader, write_groups
 if TYPE_CHECKING:
     from fmpy.model_description import ModelDescription
 
-_CONVERT = {"Float64": float, "Float32": float, "Boolean": bool}  # the integer types take int
+_CONVERT = {"Float64": float, "Float32": float, "Boolean": bool, "String": str}  # the integer types take int
 
 
 class FMU3Instance(TimedCalls):

@@ -38,7 +38,13 @@ SUPPORTED_TYPES = {
         "Enumeration",
     ),
 }
-_KINDS = {"Real": "float", "Float64": "float", "Float32": "float", "Boolean": "boolean"}  # the rest are integers
+_KINDS = {
+    "Real": "float",
+    "Float64": "float",
+    "Float32": "float",
+    "Boolean": "boolean",
+    "String": "string",
+}  # the rest: integers
 _warned: dict = {}  # the warning registry: each FMU's validation warning is shown once per process
 _ELEMENT = re.compile(r"^(?P<name>.+)\[(?P<indices>\s*\d+\s*(,\s*\d+\s*)*)\]$")
 
@@ -136,7 +142,7 @@ def call_type(variable: ModelVariable, major: int) -> str:
 
 
 def value_kind(type_name: str) -> str:
-    """``float``, ``integer`` or ``boolean``: what values of an FMI type are, whatever their width."""
+    """``float``, ``integer``, ``boolean`` or ``string``: what values of an FMI type are, whatever their width."""
     return _KINDS.get(type_name, "integer")
 
 

@@ -3,11 +3,12 @@
 C dT/dt = P - G (T - T_amb), with heat capacity C (J/K), conductance G (W/K), heater
 power P (W) and ambient temperature T_amb (K). With the inputs constant over a step h the
 solution is exact: T(t + h) = T_ss + (T(t) - T_ss) exp(-h G / C), T_ss = T_amb + P / G.
+The String parameter ``heater`` ("on" or "off") switches the heater; "off" makes P = 0.
 """
 
 import math
 
-from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
+from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
 
 
 class ThermalMass(Fmi2Slave):
@@ -22,6 +23,15 @@ class ThermalMass(Fmi2Slave):
         self.heater_power = 0.0  # W
         self.ambient_temperature = 293.15  # K
         self.temperature = 293.15  # K
+        self.heater = "on"
+        self.register_variable(
+            String(
+                "heater",
+                causality=Fmi2Causality.parameter,
+                variability=Fmi2Variability.fixed,
+                description='"on" or "off"',
+            )
+        )
         self.register_variable(
             Real(
                 "heat_capacity",
@@ -45,7 +55,8 @@ class ThermalMass(Fmi2Slave):
         self.register_variable(Real("temperature", causality=Fmi2Causality.output, description="temperature, K"))
 
     def do_step(self, current_time, step_size):
-        steady = self.ambient_temperature + self.heater_power / self.conductance
+        power = self.heater_power if self.heater == "on" else 0.0
+        steady = self.ambient_temperature + power / self.conductance
         decay = math.exp(-step_size * self.conductance / self.heat_capacity)
         self.temperature = steady + (self.temperature - steady) * decay
         return True
