@@ -124,3 +124,20 @@ def test_extraction_is_private_and_a_dead_process_leaves_nothing_behind(tmp_path
     before = {p.name for p in root.glob("pid-*")}
     run_experiment(path, [0, 1], out=tmp_path / "run")
     assert {p.name for p in root.glob("pid-*")} == before
+
+
+def test_an_fmu_whose_binary_lacks_an_fmi_function_is_refused_before_it_runs(tmp_path, drain_tank_no_step_fmu):
+    result = cogmech_run(tmp_path, drain_tank_no_step_fmu)
+    assert result.returncode == 2, result.stderr
+    assert "its binary drain_tank.so lacks fmi2DoStep; re-export the FMU" in result.stderr
+    assert "Traceback" not in result.stderr and not (tmp_path / "run").exists()
+
+
+def test_a_binary_that_does_not_load_is_refused_with_the_loaders_words(tmp_path, drain_tank_fmu):
+    # a text file where the shared library should be: the dynamic loader refuses it
+    fmu = rewritten(drain_tank_fmu, tmp_path / "broken.fmu", rename=lambda n: n.replace(".so", ".so.real"))
+    with zipfile.ZipFile(fmu, "a") as archive_file:
+        archive_file.writestr("binaries/linux64/drain_tank.so", "not an ELF file")
+    result = cogmech_run(tmp_path, fmu)
+    assert result.returncode == 2, result.stderr
+    assert "its binary drain_tank.so does not load here" in result.stderr and "Traceback" not in result.stderr

@@ -52,7 +52,7 @@ active = {active}
 flush_seconds = 0.1
 """
 
-KINDS = {"error": 0, "segfault": 1, "abort": 2, "hang": 3, "discard": 4, "fatal": 5}
+KINDS = {"error": 0, "segfault": 1, "abort": 2, "hang": 3, "discard": 4, "fatal": 5, "flood": 6}
 WHAT = {
     "error": "returned Error",
     "segfault": "the worker process died of SIGSEGV",
@@ -60,6 +60,7 @@ WHAT = {
     "hang": "no answer within its timeout of 1 s",
     "discard": "returned Discard",
     "fatal": "returned Fatal",
+    "flood": "returned Error",
 }
 
 
@@ -92,6 +93,8 @@ def test_a_fault_in_one_seeds_fmu_fails_that_seed_alone_and_says_where(tmp_path,
         assert failure["call"] == "fmi2DoStep" and failure["instance"] == f"tank.seed{seed}"
         assert failure["time"] == pytest.approx(failure["step"] * SAMPLES * STEP)  # the window's first step
         assert WHAT[kind] in failure["error"]
+        # the FMU's log in the report is bounded, however much it wrote
+        assert len(failure["fmu_log"]) <= 20 and all(len(m) < 2100 for m in failure["fmu_log"])
 
 
 @pytest.mark.slow

@@ -49,14 +49,13 @@ def check(path: Path, model_identifier: str, fmi_version: str = "2.0", limit: in
     be a plain C identifier, so that no library outside the FMU is loaded, and the archive
     must carry one for this platform.
     """
-    import fmpy
 
     if not model_identifier.isidentifier() or not model_identifier.isascii():
         raise FMUArchiveError(f"{path}: modelIdentifier {model_identifier!r} is not a plain C identifier; refused")
     with _opened(path) as archive:
         entries = _checked_entries(path, archive, limit)
-    platform = fmpy.platform_tuple if fmi_version.startswith("3") else fmpy.platform  # x86_64-linux, linux64
-    library = f"binaries/{platform}/{model_identifier}{fmpy.sharedLibraryExtension}"
+    library = library_name(model_identifier, fmi_version)
+    platform = library.split("/")[1]
     names = {entry.filename for entry in entries}
     if library not in names:
         carried = sorted({name.split("/")[1] for name in names if name.startswith("binaries/") and name.count("/") > 1})
@@ -64,6 +63,14 @@ def check(path: Path, model_identifier: str, fmi_version: str = "2.0", limit: in
             f"{path}: no binary for this platform ({library} is missing; the FMU carries "
             f"{', '.join(carried) or 'no binaries'}); rebuild or re-export it for {platform}"
         )
+
+
+def library_name(model_identifier: str, fmi_version: str) -> str:
+    """The archive path of the FMU's shared library for this platform."""
+    import fmpy
+
+    platform = fmpy.platform_tuple if fmi_version.startswith("3") else fmpy.platform  # x86_64-linux, linux64
+    return f"binaries/{platform}/{model_identifier}{fmpy.sharedLibraryExtension}"
 
 
 def extract(path: Path, target: Path, limit: int = DEFAULT_LIMIT) -> None:

@@ -20,6 +20,7 @@ if TYPE_CHECKING:
 
 STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 LOG_LENGTH = 20  # messages kept per instance for error reports
+MESSAGE_LENGTH = 2000  # characters kept of each: an FMU may log megabytes
 
 _logs: dict[str, list[deque[str]]] = {}  # live instance name -> their logs
 _callback_struct = None
@@ -56,16 +57,23 @@ def message_callback(log: deque[str]) -> Callable[[object, int, bytes, bytes], N
     """An FMI 3.0 ``logMessage(instanceEnvironment, status, category, message)`` that appends to ``log``."""
 
     def log_message(environment: object, status: int, category: bytes, message: bytes) -> None:
-        text = message.decode("utf-8", "replace") if message else ""
-        log.append(f"[{status_name(status)}] {text}")
+        log.append(f"[{status_name(status)}] {_text(message)}")
 
     return log_message
+
+
+def _text(message: bytes | None) -> str:
+    """The message as text, cut at ``MESSAGE_LENGTH`` characters (saying how long it was)."""
+    if not message:
+        return ""
+    text = message[: MESSAGE_LENGTH + 1].decode("utf-8", "replace")
+    return text[:MESSAGE_LENGTH] + f"... ({len(message)} bytes)" if len(text) > MESSAGE_LENGTH else text
 
 
 def _dispatch(environment: object, instance_name: bytes, status: int, category: bytes, message: bytes) -> None:
     name = instance_name.decode("utf-8", "replace") if instance_name else ""
     label = status_name(status)
-    text = message.decode("utf-8", "replace") if message else ""
+    text = _text(message)
     entry = f"[{label}] {text}"
     if name in _logs:
         targets = _logs[name]

@@ -12,6 +12,7 @@ from pathlib import Path
 from cosim.experiment.bindings import Bindings, bind
 from cosim.experiment.schema import Experiment, ExperimentError, load_experiment
 from cosim.fmi import archive
+from cosim.fmi.loadable import FMULoadError, check_loadable
 from cosim.policy.registry import POLICY_NAMES, PolicySettingsError, check_settings
 
 
@@ -24,9 +25,13 @@ def prepare(experiment_path: Path, policy: str | None = None, check: bool = True
     experiment, _ = load_experiment(experiment_path)
     bindings = bind(experiment, experiment_path)
     for i, fmu in enumerate(bindings.fmus):
+        identifier, version = fmu.description.coSimulation.modelIdentifier, fmu.description.fmiVersion
         try:
-            archive.check(fmu.path, fmu.description.coSimulation.modelIdentifier, fmu.description.fmiVersion)
-        except archive.FMUArchiveError as error:
+            archive.check(fmu.path, identifier, version)
+            if not fmu.made_by_cogmech:  # a foreign binary is loaded once, in a throwaway process
+                library = Path(archive.unzip_directory(fmu.path)) / archive.library_name(identifier, version)
+                check_loadable(fmu.path, library, int(version.split(".")[0]))
+        except (archive.FMUArchiveError, FMULoadError) as error:
             raise ExperimentError(f"{experiment_path}: fmu[{i}].path: {error}") from None
     experiment.window.step = bindings.step
     if policy:

@@ -22,9 +22,12 @@ FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"  # the standard's FMI 2.0 an
 GCC = ["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-fPIC", "-shared", f"-I{FMI_HEADERS}"]
 
 
-def build_drain_tank(out_dir: Path, only_once_per_process: bool = False) -> Path:
-    """Compile drain_tank.c into a Co-Simulation FMU in ``out_dir``; return its path."""
-    name = "drain_tank_once" if only_once_per_process else "drain_tank"
+def build_drain_tank(out_dir: Path, only_once_per_process: bool = False, leave_out_do_step: bool = False) -> Path:
+    """Compile drain_tank.c into a Co-Simulation FMU in ``out_dir``; return its path.
+
+    ``leave_out_do_step`` makes a library without fmi2DoStep (an FMU that fails to load).
+    """
+    name = "drain_tank_once" if only_once_per_process else "drain_tank_no_step" if leave_out_do_step else "drain_tank"
     fmu = Path(out_dir) / f"{name}.fmu"
     if fmu.exists():
         return fmu
@@ -32,6 +35,7 @@ def build_drain_tank(out_dir: Path, only_once_per_process: bool = False) -> Path
     binaries = work / "binaries" / "linux64"
     binaries.mkdir(parents=True, exist_ok=True)
     flags = ["-DONLY_ONCE_PER_PROCESS"] if only_once_per_process else []
+    flags += ["-DLEAVE_OUT_DO_STEP"] if leave_out_do_step else []
     subprocess.run([*GCC, *flags, str(HERE / "drain_tank.c"), "-lm", "-o", str(binaries / "drain_tank.so")], check=True)
     xml = (HERE / "drain_tank.xml").read_text().replace("@ONLY_ONCE@", str(only_once_per_process).lower())
     return _package(work, xml, HERE / "drain_tank.c", fmu)

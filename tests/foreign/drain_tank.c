@@ -12,10 +12,12 @@
  * Failure injection for the master's tests, through inputs (so that a hidden context can
  * switch a fault on): a step that would end after fail_time (s, if >= 0) fails in the way
  * fault_kind says: 0 returns fmi2Error with a log message, 1 crashes with a segmentation
- * fault, 2 aborts, 3 never returns, 4 returns fmi2Discard, 5 returns fmi2Fatal; from
+ * fault, 2 aborts, 3 never returns, 4 returns fmi2Discard, 5 returns fmi2Fatal, 6 floods
+ * the log (1000 messages of 64 KiB) and returns fmi2Error; from
  * nan_time (s, if >= 0) on, the level is NaN. Compiled with -DONLY_ONCE_PER_PROCESS, a
  * second live instance in the same process is refused, matching
- * canBeInstantiatedOnlyOncePerProcess="true".
+ * canBeInstantiatedOnlyOncePerProcess="true". Compiled with -DLEAVE_OUT_DO_STEP, the library
+ * lacks fmi2DoStep, as a broken export would.
  */
 
 #define _POSIX_C_SOURCE 200809L /* sleep() */
@@ -32,7 +34,7 @@
 enum { VR_INFLOW, VR_LEVEL, VR_OUTFLOW, VR_AREA, VR_VALVE_COEFFICIENT, VR_INITIAL_LEVEL,
        VR_OVERFLOW_LEVEL, VR_FAIL_TIME, VR_NAN_TIME, N_REALS };
 enum { VR_VALVE_SETTING, VR_STEPS_TAKEN, VR_FAULT_KIND, N_INTEGERS };
-enum { FAULT_ERROR, FAULT_SEGFAULT, FAULT_ABORT, FAULT_HANG, FAULT_DISCARD, FAULT_FATAL, N_FAULTS };
+enum { FAULT_ERROR, FAULT_SEGFAULT, FAULT_ABORT, FAULT_HANG, FAULT_DISCARD, FAULT_FATAL, FAULT_FLOOD, N_FAULTS };
 enum { VR_PUMP_ON, VR_OVERFLOWING, N_BOOLEANS };
 
 typedef struct {
@@ -268,6 +270,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
     return fmi2Error;
 }
 
+#ifndef LEAVE_OUT_DO_STEP /* a library without fmi2DoStep, for the master's load check */
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real dt, fmi2Boolean no_set_prior) {
     (void)no_set_prior;
     Tank *tank = (Tank *)c;
@@ -283,6 +286,12 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real dt, fmi2Boolean no_s
         case FAULT_HANG: for (;;) sleep(1);
         case FAULT_DISCARD: return fmi2Discard;
         case FAULT_FATAL: return fmi2Fatal;
+        case FAULT_FLOOD: {
+            static char flood[65536];
+            memset(flood, 'x', sizeof(flood) - 1);
+            for (int k = 0; k < 1000; k++) log_message(tank, fmi2Warning, "logStatusWarning", flood);
+            break;
+        }
         default: break;
         }
         log_message(tank, fmi2Error, "logStatusError", message);
@@ -305,6 +314,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real dt, fmi2Boolean no_s
     update_outputs(s);
     return fmi2OK;
 }
+#endif
 
 fmi2Status fmi2CancelStep(fmi2Component c) { (void)c; return fmi2Error; }
 

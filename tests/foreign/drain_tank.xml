@@ -61,8 +61,8 @@
     <ScalarVariable name="overflowing" valueReference="1" causality="output" variability="discrete" initial="calculated" description="level above overflow_level">
       <Boolean/>
     </ScalarVariable>
-    <ScalarVariable name="fault_kind" valueReference="2" causality="input" variability="discrete" description="how a step after fail_time fails: 0 Error, 1 segfault, 2 abort, 3 hang, 4 Discard, 5 Fatal">
-      <Integer start="0" min="0" max="5"/>
+    <ScalarVariable name="fault_kind" valueReference="2" causality="input" variability="discrete" description="how a step after fail_time fails: 0 Error, 1 segfault, 2 abort, 3 hang, 4 Discard, 5 Fatal, 6 a flood of log messages, then Error">
+      <Integer start="0" min="0" max="6"/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>

@@ -26,6 +26,11 @@ def drain_tank_once_fmu(foreign_fmu_dir):
 
 
 @pytest.fixture(scope="session")
+def drain_tank_no_step_fmu(foreign_fmu_dir):
+    return build_drain_tank(foreign_fmu_dir, leave_out_do_step=True)
+
+
+@pytest.fixture(scope="session")
 def thermal_mass_fmu(foreign_fmu_dir):
     return build_thermal_mass(foreign_fmu_dir)
 
