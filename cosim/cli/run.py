@@ -34,7 +34,13 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("experiment", help="experiment file (TOML), see docs/experiment.md")
+    parser.add_argument("experiment", nargs="?", help="experiment file (TOML), see docs/experiment.md")
+    parser.add_argument(
+        "--resume",
+        metavar="RUN_DIR",
+        default=None,
+        help="continue a run that was interrupted, killed or died, to the end of its schedule",
+    )
     parser.add_argument("--seeds", type=parse_seeds, default=[0], help="seeds of the batch: 0,1,2 or 0-7 (default 0)")
     parser.add_argument(
         "--policy",
@@ -56,22 +62,33 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from cosim.experiment.schema import ExperimentError
     from cosim.fmi.model_description import FMUDescriptionError
+    from cosim.master.recorder import ReplayDiverged
+    from cosim.master.resume import NothingToResume, resume_run
     from cosim.master.run import run_experiment
     from cosim.master.run_lock import RunDirectoryBusy
     from cosim.master.stop_signals import RunInterrupted
     from cosim.study.results import read_summary
 
+    if (args.experiment is None) == (args.resume is None):
+        print("cogmech run: give an experiment file, or --resume RUN_DIR (not both)", file=sys.stderr)
+        return 2
     separate = {"auto": None, "always": True}[args.processes]
     try:
-        run_dir = run_experiment(
-            args.experiment,
-            args.seeds,
-            args.policy,
-            args.out,
-            progress=not args.no_progress,
-            separate_processes=separate,
-        )
-    except (ExperimentError, FMUDescriptionError, FileExistsError, RunDirectoryBusy) as error:
+        if args.resume:
+            run_dir = resume_run(args.resume, progress=not args.no_progress, separate_processes=separate)
+        else:
+            run_dir = run_experiment(
+                args.experiment,
+                args.seeds,
+                args.policy,
+                args.out,
+                progress=not args.no_progress,
+                separate_processes=separate,
+            )
+    except ReplayDiverged as error:
+        print(f"cogmech run: cannot resume {args.resume}: {error}; the log is left as it was", file=sys.stderr)
+        return 2
+    except (ExperimentError, FMUDescriptionError, FileExistsError, RunDirectoryBusy, NothingToResume) as error:
         print(f"cogmech run: {error}", file=sys.stderr)
         return 2
     except RunInterrupted as interrupted:

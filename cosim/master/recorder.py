@@ -36,6 +36,16 @@ class Recorder:
         self.master_columns = set(MASTER_COLUMNS) | {
             column for a in bindings.actions for column in (f"action_{a.name}", f"action_{a.name}_value")
         }
+        self._logged: dict[tuple[int, int], dict] = {}
+        self.replayed = 0  # interactions already in the log, checked and not written again
+
+    def replay(self, logged: dict[tuple[int, int], dict]) -> int:
+        """Check rows against ``logged`` ({(seed, step): row}) instead of writing them, up to the
+        last logged interaction; returns how many interactions are replayed (``resume``)."""
+        self._logged = logged
+        self.log.continue_after_existing_parts()
+        self.replayed = 1 + max((step for _, step in logged), default=-1)
+        return self.replayed
 
     def declare_report(self, template: dict[str, np.ndarray] | None) -> None:
         """The columns of every part, from the policy's report template (see ``Policy``).
@@ -74,8 +84,28 @@ class Recorder:
                 row["window"] = windows[b].ravel()
             for key, value in report.items():
                 row[key] = value[b]
-            self.log.append(row)
+            if step < self.replayed:
+                self._check_replayed(row)
+            else:
+                self.log.append(row)
         self.log.maybe_flush()
+
+    def _check_replayed(self, row: dict) -> None:
+        """A replayed row must be the logged one, value for value: the run is deterministic."""
+        logged = self._logged.pop((row["seed"], row["step"]), None)
+        if logged is None:
+            raise ReplayDiverged(f"seed {row['seed']}, step {row['step']}: the replay made a row the log does not hold")
+        for key, value in row.items():
+            if not _same(value, logged.get(key)):
+                raise ReplayDiverged(
+                    f"seed {row['seed']}, step {row['step']}: {key} replays as {value!r}, the log holds "
+                    f"{logged.get(key)!r}"
+                )
+
+    def check_replay_done(self) -> None:
+        if self._logged:
+            (seed, step), _ = next(iter(self._logged.items()))
+            raise ReplayDiverged(f"seed {seed}, step {step}: the log holds a row the replay did not make")
 
     @staticmethod
     def failures(failures: list[SeedFailure], step: int, phase: str) -> None:
@@ -126,6 +156,18 @@ class Recorder:
             **(ending or {}),
         }
         write_atomically(self.run_dir / "summary.json", json.dumps(summary, indent=2) + "\n")
+
+
+class ReplayDiverged(RuntimeError):
+    """A resumed run's replay did not reproduce the logged rows; the log is left as it was."""
+
+
+def _same(value, logged) -> bool:
+    if isinstance(value, np.ndarray | list | tuple):
+        return logged is not None and np.array_equal(np.asarray(value, dtype=float), np.asarray(logged, dtype=float))
+    if isinstance(value, float | np.floating) and logged is not None:
+        return float(value) == float(logged) or (np.isnan(value) and np.isnan(logged))
+    return value == logged or (hasattr(value, "item") and value.item() == logged)
 
 
 def step_log_schema(bindings: Bindings, windows: bool, template: dict[str, np.ndarray]):

@@ -120,7 +120,7 @@ class Run:
         started = time.perf_counter()
         self.recorder.summary("running", 0, 0.0, 0.0, None)
         batch = None
-        status, ending = "error", {}
+        status, ending = "error", dict[str, object]()
         bar = tqdm(
             total=schedule.prelearning + schedule.active,
             disable=not self.progress,
@@ -140,7 +140,8 @@ class Run:
                 first = self._prelearning(batch, policy, actions, bar) if schedule.prelearning else actions
                 if first is not None:  # None: every seed failed in pre-learning
                     self._active(batch, policy, first, bar)
-                status = "complete" if batch.alive.any() else "failed"
+                self.recorder.check_replay_done()
+            status = "complete" if batch.alive.any() else "failed"
         except RunInterrupted as interrupted:
             status, ending = "interrupted", {"signal": interrupted.signal_name}
             interrupted.run_dir = self.recorder.run_dir
@@ -154,6 +155,8 @@ class Run:
                 batch.close()
             self.recorder.close()
             wall = time.perf_counter() - started
+            if self.recorder.replayed:
+                ending = {**ending, "resumed_after": self.recorder.replayed}
             self.recorder.summary(status, self.completed, wall, self.policy_seconds, batch, ending)
         return self.recorder.run_dir
 

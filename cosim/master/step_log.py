@@ -20,7 +20,9 @@ PART_PATTERN = "part-{:06d}.parquet"
 
 
 class StepLog:
-    """``schema`` (pyarrow), once set, is every part's: rows without a column get nulls."""
+    """``schema`` (pyarrow), once set, is every part's: rows without a column get nulls. Rows
+    with a column it lacks, or values of another type, are written with their own columns
+    rather than lose anything."""
 
     def __init__(self, directory: Path, flush_seconds: float = 2.0):
         self.directory = Path(directory)
@@ -32,6 +34,13 @@ class StepLog:
         self.rows_written = 0
         self.seconds = 0.0  # wall time spent writing, s
         self._last_flush = time.monotonic()
+
+    def continue_after_existing_parts(self) -> int:
+        """Number the next part after those already here; returns their count."""
+        for partial in self.directory.glob(".*.partial"):  # left by a process killed while writing
+            partial.unlink()
+        self.parts = len(list(self.directory.glob(PART_PATTERN.replace("{:06d}", "*"))))
+        return self.parts
 
     def append(self, row: dict[str, Any]) -> None:
         self.rows.append({key: _plain(value) for key, value in row.items()})
@@ -49,11 +58,11 @@ class StepLog:
 
         start = time.perf_counter()
         table = None
-        if self.schema is not None:
+        if self.schema is not None and {key for row in self.rows for key in row} <= set(self.schema.names):
             try:
                 table = pa.Table.from_pylist(self.rows, schema=self.schema)
             except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError):
-                table = None  # a report that does not match what its policy declared: keep the rows anyway
+                table = None  # a report of other types than its policy declared: keep the rows anyway
         if table is None:
             columns = list(dict.fromkeys(key for row in self.rows for key in row))  # the union of the rows' keys
             table = pa.table({key: [row.get(key) for row in self.rows] for key in columns})

@@ -88,20 +88,38 @@ def run_batch(task: BatchTask) -> dict:
 
     if is_published(task):
         return {"batch": task.name, "skipped": True, **read_summary(task.run_dir)}
-    if task.run_dir.exists():  # left by a worker that died: start the batch again
-        shutil.rmtree(task.run_dir)
-    task.run_dir.mkdir(parents=True)
-    (task.run_dir / "worker.json").write_text(
-        json.dumps({"host": socket.gethostname(), "pid": os.getpid(), "started": time.time()})
-    )
-    run_experiment(
-        task.experiment, list(task.seeds), policy=task.agent, out=task.run_dir, store_windows=task.store_windows
-    )
+    if not _resumed(task):
+        if task.run_dir.exists():  # left by a worker that died before it logged anything: start again
+            shutil.rmtree(task.run_dir)
+        task.run_dir.mkdir(parents=True)
+        (task.run_dir / "worker.json").write_text(
+            json.dumps({"host": socket.gethostname(), "pid": os.getpid(), "started": time.time()})
+        )
+        run_experiment(
+            task.experiment, list(task.seeds), policy=task.agent, out=task.run_dir, store_windows=task.store_windows
+        )
     summary = read_summary(task.run_dir)
     if summary["status"] not in ("complete", "failed"):
         raise RuntimeError(f"{task.name}: run ended with status {summary['status']!r}; see {task.run_dir}")
     _publish(task)
     return {"batch": task.name, "skipped": False, **summary}
+
+
+def _resumed(task: BatchTask) -> bool:
+    """Continue a half-done batch that a dead worker left (``cogmech run --resume``); False if none."""
+    from cosim.master.recorder import ReplayDiverged
+    from cosim.master.resume import NothingToResume, resume_run
+
+    if not any((task.run_dir / "steps").glob("part-*.parquet")):
+        return False
+    summary = task.run_dir / "summary.json"
+    if summary.exists() and json.loads(summary.read_text())["status"] in ("complete", "failed"):
+        return True  # it ended, but its worker died before publishing it
+    try:
+        resume_run(task.run_dir)
+    except (NothingToResume, ReplayDiverged):
+        return False  # not resumable: the batch starts again
+    return True
 
 
 def _publish(task: BatchTask) -> None:
