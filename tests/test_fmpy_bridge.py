@@ -101,3 +101,15 @@ def test_fmi3_raw_reader_reads_arrays_and_other_types_into_reused_views(pump_sta
     assert again is first and np.array_equal(again, slave.getFloat64([10, 11], 4))
     slave.terminate()
     slave.freeInstance()
+
+
+def test_a_library_that_fails_to_load_leaves_the_working_directory_as_it_was(tmp_path, drain_tank_fmu):
+    import os
+
+    directory = tmp_path / "unpacked"
+    extract(str(drain_tank_fmu), unzipdir=str(directory))
+    (directory / "binaries" / "linux64" / "drain_tank.so").write_text("not a shared library")
+    before = os.getcwd()
+    with pytest.raises(Exception, match="Failed to load shared library"):
+        fmpy_bridge.new_slave(str(directory), "{guid}", "drain_tank", "broken")
+    assert os.getcwd() == before

@@ -19,7 +19,9 @@ fmpy release that moves one fails there, with its name (pyproject pins fmpy < 0.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
+from contextlib import contextmanager
 from ctypes import byref
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -72,9 +74,20 @@ def call_exception() -> type[Exception]:
 def new_slave(unzip_directory: str, guid: str, model_identifier: str, instance_name: str) -> FMU2Slave:
     from fmpy.fmi2 import FMU2Slave
 
-    return FMU2Slave(
-        guid=guid, unzipDirectory=unzip_directory, modelIdentifier=model_identifier, instanceName=instance_name
-    )
+    with _working_directory_kept():
+        return FMU2Slave(
+            guid=guid, unzipDirectory=unzip_directory, modelIdentifier=model_identifier, instanceName=instance_name
+        )
+
+
+@contextmanager
+def _working_directory_kept():
+    """fmpy changes into the library's folder to load it, and stays there if loading fails."""
+    kept = os.getcwd()
+    try:
+        yield
+    finally:
+        os.chdir(kept)
 
 
 def do_step(slave: FMU2Slave, current_communication_point: float, communication_step_size: float) -> None:
@@ -103,12 +116,13 @@ def real_reader(slave: FMU2Slave, value_references: list[int]) -> Callable[[], n
 def new_slave3(unzip_directory: str, instantiation_token: str, model_identifier: str, instance_name: str) -> FMU3Slave:
     from fmpy.fmi3 import FMU3Slave
 
-    return FMU3Slave(
-        guid=instantiation_token,
-        unzipDirectory=unzip_directory,
-        modelIdentifier=model_identifier,
-        instanceName=instance_name,
-    )
+    with _working_directory_kept():
+        return FMU3Slave(
+            guid=instantiation_token,
+            unzipDirectory=unzip_directory,
+            modelIdentifier=model_identifier,
+            instanceName=instance_name,
+        )
 
 
 def value_reader3(
