@@ -141,3 +141,20 @@ def test_a_binary_that_does_not_load_is_refused_with_the_loaders_words(tmp_path,
     result = cogmech_run(tmp_path, fmu)
     assert result.returncode == 2, result.stderr
     assert "its binary drain_tank.so does not load here" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_the_unpacked_size_limit_is_set_per_fmu_in_the_experiment_file(tmp_path, drain_tank_fmu):
+    path = tmp_path / "tank.toml"
+    path.write_text(
+        EXPERIMENT.format(fmu=drain_tank_fmu).replace(
+            'instance = "tank"', 'instance = "tank"\nmax_unpacked_mib = 0.001'
+        )
+    )
+    result = subprocess.run(
+        [sys.executable, "-m", "cosim.cli", "run", str(path), "--out", str(tmp_path / "run"), "--no-progress"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 2 and "more than the limit of 0 MiB" in result.stderr, result.stderr
+    assert not (tmp_path / "run").exists()

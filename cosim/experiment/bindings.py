@@ -91,6 +91,7 @@ class FMUBinding:
     description: ModelDescription
     parameters: tuple[Assignment, ...]
     timeout: float = 60.0  # s one FMI call may take, in a worker process
+    unpack_limit: int = 4 * 2**30  # bytes the archive may unpack to
 
     @property
     def made_by_cogmech(self) -> bool:
@@ -185,6 +186,7 @@ def _bind_fmus(experiment: Experiment, lookup: _Lookup) -> list[FMUBinding]:
                 lookup.descriptions[entry.instance],
                 tuple(parameters),
                 entry.timeout,
+                int(entry.max_unpacked_mib * 2**20),
             )
         )
     return fmus

@@ -35,6 +35,8 @@ class FMUEntry(_Section):
     parameters: dict[str, Scalar] = Field(default_factory=dict)  # set before initialization
     # s one FMI call may take before the master gives the FMU up (FMUs in worker processes)
     timeout: float = Field(default=60.0, gt=0.0)
+    # MiB the FMU archive may unpack to: refused above it, before anything is written
+    max_unpacked_mib: float = Field(default=4096.0, gt=0.0)
     _system: str = PrivateAttr(default="")  # the SSP it comes from; "" for an [[fmu]] of the file
 
 

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 
 from cosim.fmi import fmpy_bridge, fmu_log
-from cosim.fmi.archive import unzip_directory
+from cosim.fmi.archive import DEFAULT_LIMIT, unzip_directory
 from cosim.fmi.value_slots import ValueSlot, slot_reader, write_groups
 
 if TYPE_CHECKING:
@@ -117,11 +117,19 @@ class FMUInstance(TimedCalls):
     fmi_version = "2.0"
 
     def __init__(
-        self, path: str | Path, instance_name: str, description: ModelDescription, watch: CallWatch | None = None
+        self,
+        path: str | Path,
+        instance_name: str,
+        description: ModelDescription,
+        watch: CallWatch | None = None,
+        unpack_limit: int = DEFAULT_LIMIT,
     ):
         super().__init__(path, instance_name, description, watch)
         self._slave = fmpy_bridge.new_slave(
-            unzip_directory(self.path), description.guid, description.coSimulation.modelIdentifier, instance_name
+            unzip_directory(self.path, unpack_limit),
+            description.guid,
+            description.coSimulation.modelIdentifier,
+            instance_name,
         )
 
     # what the master calls (cosim/fmi/slave.py)

@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from cosim.fmi import fmpy_bridge, fmu_log
-from cosim.fmi.archive import unzip_directory
+from cosim.fmi.archive import DEFAULT_LIMIT, unzip_directory
 from cosim.fmi.instance import CallWatch, TimedCalls
 from cosim.fmi.model_description import start_values
 from cosim.fmi.value_slots import ValueSlot, slot_reader, write_groups
@@ -41,11 +41,19 @@ class FMU3Instance(TimedCalls):
     fmi_version = "3.0"
 
     def __init__(
-        self, path: str | Path, instance_name: str, description: ModelDescription, watch: CallWatch | None = None
+        self,
+        path: str | Path,
+        instance_name: str,
+        description: ModelDescription,
+        watch: CallWatch | None = None,
+        unpack_limit: int = DEFAULT_LIMIT,
     ):
         super().__init__(path, instance_name, description, watch)
         self._slave = fmpy_bridge.new_slave3(
-            unzip_directory(self.path), description.guid, description.coSimulation.modelIdentifier, instance_name
+            unzip_directory(self.path, unpack_limit),
+            description.guid,
+            description.coSimulation.modelIdentifier,
+            instance_name,
         )
         self._arrays: dict[int, list] = {}  # value reference -> the array's values as last written
         self._variables = {v.valueReference: v for v in description.modelVariables if v.alias is None}

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
+from cosim.fmi.archive import DEFAULT_LIMIT
 from cosim.fmi.instance import CallWatch, FMUCallError, FMUInstance
 from cosim.fmi.instance3 import FMU3Instance
 from cosim.fmi.model_description import fmi_major
@@ -43,10 +44,14 @@ class Slave(Protocol):
 
 
 def new_instance(
-    path: str | Path, instance_name: str, description: ModelDescription, watch: CallWatch | None = None
+    path: str | Path,
+    instance_name: str,
+    description: ModelDescription,
+    watch: CallWatch | None = None,
+    unpack_limit: int = DEFAULT_LIMIT,
 ) -> Slave:
     """The FMI 2.0 or 3.0 instance for the FMU at ``path`` (its checked ``description``);
-    ``watch`` is told of every call it makes."""
+    ``watch`` is told of every call it makes; its archive may unpack to ``unpack_limit`` bytes."""
     if fmi_major(description) == 3:
-        return FMU3Instance(path, instance_name, description, watch)
-    return FMUInstance(path, instance_name, description, watch)
+        return FMU3Instance(path, instance_name, description, watch, unpack_limit)
+    return FMUInstance(path, instance_name, description, watch, unpack_limit)

@@ -29,7 +29,7 @@ class ConnectedSystem:
         self.label = label
         self.instances: dict[str, Slave] = {
             fmu.instance: new_instance(
-                fmu.path, f"{fmu.instance}.{label}", fmu.description, watches[i] if watches else None
+                fmu.path, f"{fmu.instance}.{label}", fmu.description, watches[i] if watches else None, fmu.unpack_limit
             )
             for i, fmu in enumerate(bindings.fmus)
         }

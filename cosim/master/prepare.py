@@ -27,9 +27,10 @@ def prepare(experiment_path: Path, policy: str | None = None, check: bool = True
     for i, fmu in enumerate(bindings.fmus):
         identifier, version = fmu.description.coSimulation.modelIdentifier, fmu.description.fmiVersion
         try:
-            archive.check(fmu.path, identifier, version)
+            archive.check(fmu.path, identifier, version, fmu.unpack_limit)
             if not fmu.made_by_cogmech:  # a foreign binary is loaded once, in a throwaway process
-                library = Path(archive.unzip_directory(fmu.path)) / archive.library_name(identifier, version)
+                directory = archive.unzip_directory(fmu.path, fmu.unpack_limit)
+                library = Path(directory) / archive.library_name(identifier, version)
                 check_loadable(fmu.path, library, int(version.split(".")[0]))
         except (archive.FMUArchiveError, FMULoadError) as error:
             raise ExperimentError(f"{experiment_path}: fmu[{i}].path: {error}") from None
