@@ -9,8 +9,10 @@ import subprocess
 import sys
 import time
 
+import duckdb
 import numpy as np
 import pandas as pd
+import pyarrow.dataset as ds
 import pytest
 from foreign.tank_reference import level_after
 
@@ -156,6 +158,12 @@ def test_a_run_killed_midway_leaves_the_log_readable_up_to_the_last_flush(tmp_pa
             process.kill()
     assert process.returncode == -signal.SIGKILL
     killed = read_step_log(run_dir)
+    # plain readers see the same rows: the dataset holds whole parts only
+    steps_dir = run_dir / "steps"
+    assert not [p for p in steps_dir.iterdir() if p.suffix != ".parquet"], "a temporary file was left in the log"
+    assert len(pd.read_parquet(steps_dir)) == len(killed) == ds.dataset(steps_dir).count_rows()
+    sql = f"select count(*) from read_parquet('{steps_dir}/*.parquet', union_by_name=true)"
+    assert duckdb.sql(sql).fetchall() == [(len(killed),)]
     steps = killed.groupby("seed")["step"].agg(list)
     written = len(steps[0])
     assert written > 5 and steps[0] == list(range(written)) and steps[1] == list(range(written))

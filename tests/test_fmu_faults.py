@@ -123,3 +123,13 @@ def test_ctrl_c_stops_a_run_whose_fmu_hangs(tmp_path, drain_tank_fmu):
     assert process.returncode == 130 and time.monotonic() - started < 30
     assert "Traceback" not in stderr
     assert read_summary(run_dir)["status"] == "interrupted"
+
+
+def test_the_cli_says_which_seeds_failed_and_how_and_exits_with_1(tmp_path, drain_tank_fmu):
+    path = faulty_experiment(tmp_path, drain_tank_fmu, "segfault")
+    command = [sys.executable, "-m", "cosim.cli", "run", str(path), "--seeds", "0-5", "--out", str(tmp_path / "run")]
+    result = subprocess.run([*command, "--no-progress"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 1 and "Traceback" not in result.stderr
+    failed = [line for line in result.stderr.splitlines() if line.strip().startswith("seed ")]
+    assert failed and all("the worker process died of SIGSEGV" in line for line in failed)
+    assert len(failed) == len(read_summary(tmp_path / "run")["failures"])
