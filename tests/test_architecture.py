@@ -1,4 +1,4 @@
-"""The layers import one way: cli -> study -> master -> experiment -> {policy, fmi}; agent and
+"""The layers import one way: cli -> {study, gym} -> master -> experiment -> {policy, fmi}; agent and
 fmu_build stand alone (docs/architecture.md).
 
 Every import statement of the project's packages is read from the source (also the ones
@@ -16,7 +16,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 
 # cosim's sub-packages by rank: a layer may import layers of lower rank, never its peers or above
-COSIM_LAYERS = {"fmi": 0, "policy": 0, "experiment": 1, "master": 2, "study": 3, "cli": 4}
+COSIM_LAYERS = {"fmi": 0, "policy": 0, "experiment": 1, "master": 2, "study": 3, "gym": 3, "cli": 4}
 # which of the project's packages each package may import
 PACKAGES = {"cosim": {"cosim", "agent"}, "agent": {"agent"}, "fmu_build": {"fmu_build"}}
 

@@ -114,10 +114,13 @@ class MetricSection(_Section):
 
     ``performance``: J_E, the time mean of the signal-norm level (beam). ``efficiency``:
     J_eta with o_k the sum of the ``effort`` factors' values (default: every action
-    factor) and eta min-max scaled by ``bounds`` (frame).
+    factor) and eta min-max scaled by ``bounds`` (frame). ``reward``: what the Gymnasium
+    environment (``cosim.gym``) returns per step, ``signal_level`` (the case's score on
+    signal levels fitted to pre-learning) or ``signal_energy`` (E(U), or (E(U) o_k)^-1).
     """
 
     kind: Literal["performance", "efficiency"] = "performance"
+    reward: Literal["signal_level", "signal_energy"] = "signal_level"
     effort: list[str] | None = None
     bounds: tuple[float, float] = (EFFICIENCY_MIN, EFFICIENCY_MAX)
 
