@@ -2,7 +2,10 @@
 
 The step log holds what happened; this module turns its active phase into arrays
 ``(seeds, T)`` per agent and into the per-seed scores J_E or J_eta and J_H, with the
-formulas of ``agent.metrics``. Which score a case uses is the experiment's ``[metric]``:
+formulas of ``agent.metrics``, and the mechanical objective of the paper's figures (E(U)
+or (E(U) o_k)^-1), which needs no agent. A policy logs what it logs: what is missing
+(beliefs, signal levels of a random or custom policy) is left out and named. Which score
+a case uses is the experiment's ``[metric]``:
 
 ```toml
 [metric]
@@ -17,7 +20,7 @@ bounds = [0.07, 0.625]            # eta_min, eta_max
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -45,64 +48,110 @@ class MetricSpec:
     def score_name(self) -> str:
         return "J_E" if self.kind == "performance" else "J_eta"
 
+    @property
+    def objective_name(self) -> str:
+        """The paper's mechanical objective (Fig. 3e, 5e), from the windows alone: no agent's encoder in it."""
+        return "E(U)" if self.kind == "performance" else "1/(E(U) o_k)"
+
 
 @dataclass
 class AgentTrajectories:
-    """The active phase of one agent: every array ``(seeds, T)`` or ``(seeds, T, k)``."""
+    """The active phase of one agent: every array ``(seeds, T)`` or ``(seeds, T, k)``.
+
+    What the agent's step log does not hold is None (a policy that logs no beliefs has
+    no cross-entropy), and ``skipped`` says what is missing and why.
+    """
 
     agent: str
     seeds: np.ndarray
     context: np.ndarray  # true context index
-    context_beliefs: np.ndarray  # (seeds, T, slots)
-    signal_level: np.ndarray  # o_E, 1..6
-    score: np.ndarray  # o_E (performance) or eta_t (efficiency)
-    cross_entropy: np.ndarray  # -ln Q_ctx(true context)
+    context_beliefs: np.ndarray | None  # (seeds, T, slots)
+    signal_level: np.ndarray | None  # o_E, 1..6
+    score: np.ndarray | None  # o_E (performance) or eta_t (efficiency)
+    cross_entropy: np.ndarray | None  # -ln Q_ctx(true context)
     actions: dict[str, np.ndarray]  # level index per action factor
     action_values: dict[str, np.ndarray]
     a_entropy: dict[str, np.ndarray]  # normalised A entropy per learned modality
     cluster: np.ndarray | None = None  # the reservoir-cluster observation, 0-based
+    signal_energy: np.ndarray | None = None  # E(U) of the noisy window, units^2
+    objective: np.ndarray | None = None  # E(U) (performance) or (E(U) o_k)^-1 (efficiency)
+    skipped: list[str] = field(default_factory=list)
+
+
+class _ActiveRows:
+    """One agent's active-phase rows, seed-major, cut to the span every seed has."""
+
+    def __init__(self, log: pd.DataFrame, agent: str):
+        rows = log[(log["agent"] == agent) & (log["phase"] == "active")].sort_values(["seed", "step"])
+        self.seeds = np.sort(rows["seed"].unique())
+        if not len(self.seeds):
+            raise ValueError(f"{agent}: no active-phase rows in the step log (did every seed fail in pre-learning?)")
+        counts = rows.groupby("seed").size()
+        self.T = int(counts.min())
+        if int(counts.max()) != self.T:  # a seed that failed early: compare the common span
+            rows = rows.groupby("seed", group_keys=False).head(self.T)
+        self.rows = rows
+
+    def logged(self, column: str) -> bool:
+        """In the log and set on every row: in a sweep, another agent's columns are null for this one."""
+        return column in self.rows.columns and bool(self.rows[column].notna().all())
+
+    def grid(self, column: str) -> np.ndarray:
+        values = self.rows[column].to_numpy()
+        if values.dtype == object:
+            values = np.stack([np.asarray(v, dtype=float) for v in values])
+        return values.reshape((len(self.seeds), self.T) + values.shape[1:])
 
 
 def trajectories(
     log: pd.DataFrame, agent: str, spec: MetricSpec, n_contexts: int, action_names: list[str]
 ) -> AgentTrajectories:
-    """Arrays of the active phase of ``agent`` from a step log with the agent's report columns."""
-    rows = log[(log["agent"] == agent) & (log["phase"] == "active")].sort_values(["seed", "step"])
-    seeds = np.sort(rows["seed"].unique())
-    counts = rows.groupby("seed").size()
-    T = int(counts.min())
-    if int(counts.max()) != T:  # a seed that failed early: compare the common span
-        rows = rows.groupby("seed", group_keys=False).head(T)
+    """Arrays of the active phase of ``agent`` from a step log; columns it lacks leave their metrics out.
 
-    def grid(column: str) -> np.ndarray:
-        values = rows[column].to_numpy()
-        if values.dtype == object:
-            values = np.stack([np.asarray(v, dtype=float) for v in values])
-        return values.reshape((len(seeds), T) + values.shape[1:])
-
-    context = grid("context_index").astype(int)
-    beliefs = grid("belief_context")
-    level = grid("obs_signal_norm").astype(float)
-    actions = {name: grid(f"action_{name}").astype(int) for name in action_names}
-    values = {name: grid(f"action_{name}_value").astype(float) for name in action_names}
-    if spec.kind == "efficiency":
-        effort = np.sum([values[name] for name in spec.effort], axis=0)
-        score = metrics.efficiency(level, effort, *spec.bounds)
+    The master's columns (context, actions, and the window if stored) are always there; the
+    signal level and the beliefs only if the policy reported them (``obs_signal_norm``,
+    ``belief_context``); E(U) comes from the window, else from the policy's ``signal_energy``.
+    """
+    active = _ActiveRows(log, agent)
+    skipped = []
+    context = active.grid("context_index").astype(int)
+    values = {name: active.grid(f"action_{name}_value").astype(float) for name in action_names}
+    effort = np.sum([values[name] for name in spec.effort], axis=0) if spec.effort else None
+    beliefs = active.grid("belief_context") if active.logged("belief_context") else None
+    if beliefs is None:
+        skipped.append(f"{agent}: no belief_context in its step log, so no contextual cross-entropy J_H")
+    level = active.grid("obs_signal_norm").astype(float) if active.logged("obs_signal_norm") else None
+    score = None
+    if level is None:
+        skipped.append(f"{agent}: no obs_signal_norm (signal-norm level) in its step log, so no {spec.score_name}")
     else:
-        score = level
-    entropy = {c.removeprefix("a_entropy_"): grid(c) for c in rows.columns if c.startswith("a_entropy_")}
+        score = metrics.efficiency(level, effort, *spec.bounds) if spec.kind == "efficiency" else level
+    energy = None
+    if active.logged("window"):
+        energy = np.mean(np.square(active.grid("window")), axis=-1)  # over the flattened N_l x N_s samples
+    elif active.logged("signal_energy"):
+        energy = active.grid("signal_energy").astype(float)
+    else:
+        skipped.append(f"{agent}: neither windows nor signal_energy in its step log, so no {spec.objective_name}")
+    objective = None
+    if energy is not None:
+        objective = energy if spec.kind == "performance" else 1.0 / (energy * effort)
+    entropy_columns = [c for c in active.rows.columns if c.startswith("a_entropy_") and active.logged(c)]
     return AgentTrajectories(
         agent=agent,
-        seeds=seeds,
+        seeds=active.seeds,
         context=context,
         context_beliefs=beliefs,
         signal_level=level,
         score=score,
-        cross_entropy=metrics.contextual_cross_entropy(beliefs, context, n_contexts),
-        actions=actions,
+        cross_entropy=None if beliefs is None else metrics.contextual_cross_entropy(beliefs, context, n_contexts),
+        actions={name: active.grid(f"action_{name}").astype(int) for name in action_names},
         action_values=values,
-        a_entropy=entropy,
-        cluster=grid("obs_context_cluster").astype(int) if "obs_context_cluster" in rows.columns else None,
+        a_entropy={c.removeprefix("a_entropy_"): active.grid(c) for c in entropy_columns},
+        cluster=active.grid("obs_context_cluster").astype(int) if active.logged("obs_context_cluster") else None,
+        signal_energy=energy,
+        objective=objective,
+        skipped=skipped,
     )
 
 
@@ -133,13 +182,17 @@ def confidence_interval(per_seed: np.ndarray, level: float = 0.95) -> tuple[floa
 
 
 def scores(run: AgentTrajectories, final_steps: int = 100) -> dict[str, np.ndarray]:
-    """Per-seed scores: the case's J (whole active phase and its last ``final_steps``) and J_H."""
-    return {
-        "score": run.score.mean(axis=1),
-        "score_final": run.score[:, -final_steps:].mean(axis=1),
-        "J_H": run.cross_entropy.mean(axis=1),
-        "J_H_final": run.cross_entropy[:, -final_steps:].mean(axis=1),
-    }
+    """Per-seed time means, over the active phase and its last ``final_steps``, of what the run has.
+
+    ``score`` (the case's J), ``J_H`` and ``objective`` (the mechanical objective), each with
+    its ``_final``; a metric whose trajectory is None is left out.
+    """
+    out = {}
+    for name, values in (("score", run.score), ("J_H", run.cross_entropy), ("objective", run.objective)):
+        if values is not None:
+            out[name] = values.mean(axis=1)
+            out[f"{name}_final"] = values[:, -final_steps:].mean(axis=1)
+    return out
 
 
 def strategies(run: AgentTrajectories, context_names: list[str], last_fraction: float = 0.25) -> dict:

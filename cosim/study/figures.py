@@ -78,6 +78,52 @@ def perception_action(
     return _save(fig, path)
 
 
+def run_trace(
+    path: Path,
+    context: np.ndarray,
+    context_names: list[str],
+    actions: dict[str, np.ndarray],
+    action_levels: dict[str, list],
+    sensor_means: dict[str, np.ndarray] | None = None,
+    signal_energy: np.ndarray | None = None,
+    title: str = "",
+) -> Path:
+    """Any run, whatever its policy logs: from bottom to top, the true context, E(U), the sensors, the actions.
+
+    ``sensor_means[name]`` is each window's mean ``(T,)`` (runs that keep their windows);
+    ``signal_energy`` the window's E(U) ``(T,)``, drawn on a log scale. Either may be None.
+    """
+    plt = _pyplot()
+    rows = [("action", name) for name in actions]
+    rows += [("sensors", None)] if sensor_means else []
+    rows += [("energy", None)] if signal_energy is not None else []
+    rows += [("context", None)]
+    fig, axes = plt.subplots(len(rows), 1, figsize=(11, 1.4 * len(rows) + 0.6), sharex=True, squeeze=False)
+    steps = np.arange(len(context))
+    for ax, (kind, name) in zip(axes[:, 0], rows):
+        if kind == "action":
+            levels = action_levels[name]
+            ax.step(steps, actions[name], where="mid", lw=0.8, color="tab:blue")
+            ax.set_yticks(range(len(levels)), [f"{v:g}" if not isinstance(v, str) else v for v in levels], fontsize=6)
+            ax.set_ylim(-0.5, len(levels) - 0.5)
+            ax.set_ylabel(name, fontsize=8)
+        elif kind == "sensors":
+            for sensor, values in sensor_means.items():  # type: ignore[union-attr]
+                ax.plot(steps, values, lw=0.7, label=sensor)
+            ax.set_ylabel("window mean", fontsize=8)
+            ax.legend(fontsize=6, frameon=False, loc="upper left", bbox_to_anchor=(1.0, 1.0))  # beside, not over
+        elif kind == "energy":
+            ax.semilogy(steps, signal_energy, lw=0.7, color="k")
+            ax.set_ylabel("E(U)", fontsize=8)
+        else:
+            ax.step(steps, context, where="mid", lw=1.0, color="tab:purple")
+            ax.set_yticks(range(len(context_names)), context_names, fontsize=7)
+            ax.set_ylabel("true context", fontsize=8)
+    axes[-1, 0].set_xlabel("active interaction")
+    fig.suptitle(title, fontsize=10)
+    return _save(fig, path)
+
+
 def _probabilities_over_time(ax, probabilities: np.ndarray, cmap: str) -> None:
     """A belief (T, states) as an image: one column per step, one row per state, 0..1."""
     T, n_states = probabilities.shape
@@ -132,7 +178,8 @@ def violins(path: Path, per_seed: dict[str, np.ndarray], ylabel: str, title: str
 def observation_model(path: Path, slices: dict[str, np.ndarray], xlabel: str, ylabel: str, title: str = "") -> Path:
     """Heatmaps of A slices side by side (e.g. before / after learning); each slice (outcomes, states)."""
     plt = _pyplot()
-    fig, axes = plt.subplots(1, len(slices), figsize=(3.2 * len(slices), 3.0), squeeze=False)
+    # constrained layout gives each colour bar its own room, beside its panel and clear of the next one
+    fig, axes = plt.subplots(1, len(slices), figsize=(3.4 * len(slices), 3.0), squeeze=False, layout="constrained")
     for ax, (name, matrix) in zip(axes[0], slices.items()):
         image = ax.imshow(
             np.ma.masked_invalid(matrix),
@@ -145,7 +192,7 @@ def observation_model(path: Path, slices: dict[str, np.ndarray], xlabel: str, yl
         ax.set_title(name, fontsize=8)
         ax.set_xlabel(xlabel, fontsize=8)
         ax.set_ylabel(ylabel, fontsize=8)
-        fig.colorbar(image, ax=ax, fraction=0.046)
+        fig.colorbar(image, ax=ax, shrink=0.9)
     fig.suptitle(title, fontsize=10)
     return _save(fig, path)
 

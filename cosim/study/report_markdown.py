@@ -8,18 +8,32 @@ from pathlib import Path
 def markdown(report: dict) -> str:
     lines = _score_table(report) + _comparison_table(report) + _learning_lines(report) + _strategy_table(report)
     lines += ["", "Figures:", ""] + [f"- `{name}`: {path}" for name, path in report["figures"].items()]
+    if report.get("skipped"):
+        lines += ["", "Not in this report (the step logs do not hold what it needs):", ""]
+        lines += [f"- {line}" for line in report["skipped"]]
     return "\n".join(lines) + "\n"
 
 
-def _cell(entry: dict) -> str:
-    return f"{entry['mean']:.3f} [{entry['ci95'][0]:.3f}, {entry['ci95'][1]:.3f}]"
+def _cell(entry: dict | None) -> str:
+    if entry is None:
+        return "n/a"
+    # three decimals for the scores; E(U) is in the sensors' units squared, often far below 1e-3
+    spec = ".3f" if 1e-2 <= abs(entry["mean"]) < 1e4 else ".3g"
+    return f"{entry['mean']:{spec}} [{entry['ci95'][0]:{spec}}, {entry['ci95'][1]:{spec}}]"
+
+
+def _columns(report: dict) -> list[str]:
+    """The metrics some agent has, in the order score, J_H, objective, each then its ``_final``."""
+    present = {name for table in report["agents"].values() for name in table}
+    names = [report["score"], "J_H", report.get("objective", "")]
+    return [column for name in names for column in (name, f"{name}_final") if column in present]
 
 
 def _score_table(report: dict) -> list[str]:
-    score = report["score"]
     unfinished = {
         agent: [s for s in statuses if s != "complete"] for agent, statuses in report.get("run_status", {}).items()
     }
+    columns = _columns(report)
     lines = [
         f"# Results: {Path(report['results']).name}",
         "",
@@ -29,35 +43,37 @@ def _score_table(report: dict) -> list[str]:
             if bad
         ),
         f"Active phase only; CIs are 95 % t-intervals over seeds; `_final` = last {report['final_steps']} "
-        f"active steps.",
+        f"active steps; n/a: the agent's step log does not hold what the metric needs.",
         "",
-        f"| agent | seeds | {score} | {score} final | J_H (nats) | J_H final | wall s |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        "| agent | seeds | " + " | ".join(columns) + " | wall s |",
+        "| --- | --- | " + " | ".join("---" for _ in columns) + " | --- |",
     ]
     for agent, table in report["agents"].items():
-        lines.append(
-            f"| {agent} | {report['seeds'][agent]} | {_cell(table[score])} | {_cell(table[score + '_final'])} "
-            f"| {_cell(table['J_H'])} | {_cell(table['J_H_final'])} | {report['wall_seconds'][agent]:.0f} |"
-        )
+        cells = " | ".join(_cell(table.get(column)) for column in columns)
+        lines.append(f"| {agent} | {report['seeds'][agent]} | {cells} | {report['wall_seconds'][agent]:.0f} |")
     return lines
 
 
 def _comparison_table(report: dict) -> list[str]:
     if not report["comparisons"]:
         return []
-    score = report["score"]
-    test = next(iter(next(iter(report["comparisons"].values())).values()))["test"]
+    every = ("score", "score_final", "J_H", "J_H_final", "objective", "objective_final")
+    keys = [k for k in every if any(k in values for values in report["comparisons"].values())]
+    if not keys:
+        return []
+    test = next(v for values in report["comparisons"].values() for v in values.values())["test"]
+    header = [k.replace("score", report["score"]).replace("objective", report.get("objective", "")) for k in keys]
     lines = [
         "",
         f"AIF against the others (mean of AIF / mean of the other - 1; {test}-test p-value):",
         "",
-        f"| other | {score} | {score} final | J_H | J_H final |",
-        "| --- | --- | --- | --- | --- |",
+        "| other | " + " | ".join(header) + " |",
+        "| --- | " + " | ".join("---" for _ in keys) + " |",
     ]
     for other, values in report["comparisons"].items():
         row = [
-            f"{values[k]['aif_over_other_minus_1']:+.1%} (p={values[k]['p']:.2g})"
-            for k in ("score", "score_final", "J_H", "J_H_final")
+            f"{values[k]['aif_over_other_minus_1']:+.1%} (p={values[k]['p']:.2g})" if k in values else "n/a"
+            for k in keys
         ]
         lines.append(f"| {other} | " + " | ".join(row) + " |")
     return lines
