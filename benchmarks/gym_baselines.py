@@ -204,9 +204,14 @@ def main() -> int:
             "E(U)": np.mean(record["windows"] ** 2, axis=(1, 2, 3)),
         }
         print(row(agent, scores[agent]))
-    for other in ("random", "thompson_sampling"):
-        difference = {k: scores["aif"][k].mean() / scores[other][k].mean() - 1 for k in ("J_E", "level", "E(U)")}
-        print(f"aif / {other} - 1: " + ", ".join(f"{k} {v:+.1%}" for k, v in difference.items()))
+    from scipy import stats
+
+    for other in ("random", "thompson_sampling"):  # paired: the same seeds, hence contexts and noise
+        cells = []
+        for key in ("J_E", "level", "E(U)"):
+            a, b = scores["aif"][key], scores[other][key]
+            cells.append(f"{key} {a.mean() / b.mean() - 1:+.1%} (p={stats.ttest_rel(a, b).pvalue:.2g})")
+        print(f"aif / {other} - 1 (paired t-test): " + ", ".join(cells))
     return 0
 
 
