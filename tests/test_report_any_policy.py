@@ -137,3 +137,26 @@ def test_report_on_a_sweep_with_the_agent_and_the_random_policy(tmp_path, beam_f
     assert report["agents"]["random"]["E(U)"]["mean"] == pytest.approx(expected, rel=1e-12)
     assert set(report["comparisons"]["random"]) == {"objective", "objective_final"}
     assert {"perception_action", "trace_random"} <= set(report["figures"])
+
+
+@pytest.mark.parametrize("panels", [2, 3, 6])
+def test_observation_model_colour_bars_stay_clear_of_the_neighbouring_panels(monkeypatch, tmp_path, panels):
+    from cosim.study import figures
+
+    drawn = []
+    monkeypatch.setattr(figures, "_save", lambda fig, path: drawn.append(fig) or path)
+    rng = np.random.default_rng(0)
+    slices = {f"last snapshot (step 1000), slot {c}": rng.dirichlet(np.ones(6), 10).T for c in range(panels)}
+    figures.observation_model(tmp_path / "a.png", slices, "mass_position", "o_E level - 1", "A(signal_norm)")
+    (fig,) = drawn
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    bars = [a for a in fig.axes if hasattr(a, "_colorbar")]
+    images = [a for a in fig.axes if a not in bars]
+    assert len(bars) == len(images) == panels
+    for i, (image, bar) in enumerate(zip(images, bars)):
+        bar_box, image_box = bar.get_tightbbox(renderer), image.get_tightbbox(renderer)
+        assert bar_box.x0 >= image.get_window_extent(renderer).x1  # beside its own panel
+        if i + 1 < panels:  # its labels end before the next panel's tick labels and y label begin
+            assert bar_box.x1 < images[i + 1].get_tightbbox(renderer).x0, f"colour bar {i} overlaps panel {i + 1}"
+        assert image_box.x1 <= bar_box.x1
