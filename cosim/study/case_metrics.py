@@ -116,7 +116,7 @@ def trajectories(
     skipped = []
     context = active.grid("context_index").astype(int)
     values = {name: active.grid(f"action_{name}_value").astype(float) for name in action_names}
-    effort = np.sum([values[name] for name in spec.effort], axis=0) if spec.effort else None
+    effort = np.sum([values[name] for name in spec.effort], axis=0) if spec.effort else np.zeros(context.shape)
     beliefs = active.grid("belief_context") if active.logged("belief_context") else None
     if beliefs is None:
         skipped.append(f"{agent}: no belief_context in its step log, so no contextual cross-entropy J_H")

@@ -94,10 +94,10 @@ def run_trace(
     ``signal_energy`` the window's E(U) ``(T,)``, drawn on a log scale. Either may be None.
     """
     plt = _pyplot()
-    rows = [("action", name) for name in actions]
-    rows += [("sensors", None)] if sensor_means else []
-    rows += [("energy", None)] if signal_energy is not None else []
-    rows += [("context", None)]
+    rows: list[tuple[str, str]] = [("action", name) for name in actions]
+    rows += [("sensors", "")] if sensor_means else []
+    rows += [("energy", "")] if signal_energy is not None else []
+    rows += [("context", "")]
     fig, axes = plt.subplots(len(rows), 1, figsize=(11, 1.4 * len(rows) + 0.6), sharex=True, squeeze=False)
     steps = np.arange(len(context))
     for ax, (kind, name) in zip(axes[:, 0], rows):
