@@ -34,16 +34,14 @@ from pathlib import Path
 import numpy as np
 import tomli_w
 
+from agent import ActiveInferencePolicy
+from cosim.gym import ExperimentVectorEnv
+from cosim.policy.protocol import ActionFactor, PolicySpec
+from cosim.policy.random_policy import RandomPolicy
+from cosim.study.case_metrics import confidence_interval
+from cosim.study.results import read_step_log, windows
+
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
-
-from agent import ActiveInferencePolicy  # noqa: E402
-from cosim.gym import ExperimentVectorEnv  # noqa: E402
-from cosim.policy.protocol import ActionFactor, PolicySpec  # noqa: E402
-from cosim.policy.random_policy import RandomPolicy  # noqa: E402
-from cosim.study.case_metrics import confidence_interval  # noqa: E402
-from cosim.study.results import read_step_log, windows  # noqa: E402
-
 BANDIT_KEY = 0x7473  # "ts": the bandit's own branch of each seed's SeedSequence
 
 
