@@ -22,11 +22,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cosim.experiment.bindings import Assignment, Bindings
+from cosim.experiment.bindings import Bindings
 from cosim.experiment.schema import Experiment
 from cosim.master.scenario import Scenario
 from cosim.master.seed_batch import SeedBatch, SeedFailure
-from cosim.master.seeding import SeedStreams, check_seeds
+from cosim.master.seeding import SeedStreams, check_seeds, random_levels
 
 
 class EpisodeFailure(RuntimeError):
@@ -77,7 +77,7 @@ class LockstepEpisode:
         actions = np.empty(shape + (len(self.n_levels),), dtype=np.int64)
         contexts = np.empty(shape, dtype=np.int64)
         for t in range(count):
-            actions[:, t] = np.stack([s.prelearning_actions.integers(0, self.n_levels) for s in self.streams])
+            actions[:, t] = random_levels(self.streams, self.n_levels)
             windows[:, t] = self.interact(actions[:, t])
             contexts[:, t] = self.scenario.current
         return Prelearning(windows, actions, contexts)
@@ -86,7 +86,7 @@ class LockstepEpisode:
         """Apply ``actions`` ``(B, F)`` (level indices), advance one window; the noisy windows ``(B, N_l, N_s)``."""
         if self.step > 0:
             self.scenario.advance()
-        assignments = self._assignments(actions)
+        assignments = self.scenario.inputs(self.bindings, actions)
         if not self._started:
             self._raise(self.batch.start(assignments))
             self._started = True
@@ -95,14 +95,6 @@ class LockstepEpisode:
         noisy = np.stack([self.scenario.observe(b, clean[b]) for b in range(len(self.seeds))])
         self.step += 1
         return noisy
-
-    def _assignments(self, actions: np.ndarray) -> list[list[Assignment]]:
-        """Per seed, each action factor's input at its level's value, then the context's inputs."""
-        return [
-            [(a.input, a.levels[int(actions[b, f])]) for f, a in enumerate(self.bindings.actions)]
-            + list(self.scenario.context_assignments(b))
-            for b in range(len(self.seeds))
-        ]
 
     def _raise(self, failures: list[SeedFailure]) -> None:
         if failures:

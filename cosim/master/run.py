@@ -32,7 +32,7 @@ from cosim.master.recorder import Recorder
 from cosim.master.run_lock import RunLock
 from cosim.master.scenario import Scenario
 from cosim.master.seed_batch import SeedBatch
-from cosim.master.seeding import SeedStreams, check_seeds
+from cosim.master.seeding import SeedStreams, check_seeds, random_levels
 from cosim.master.stop_signals import RunInterrupted, StopSignals
 from cosim.policy.protocol import ActionFactor, Policy, PolicySpec, checked_actions, checked_report
 from cosim.policy.registry import make_policy
@@ -219,14 +219,10 @@ class Run:
     # inputs
 
     def _assignments(self, actions: np.ndarray) -> list[list[Assignment]]:
-        per_seed = []
-        for b in range(len(self.seeds)):
-            chosen = [(a.input, a.levels[int(actions[b, f])]) for f, a in enumerate(self.bindings.actions)]
-            per_seed.append(chosen + list(self.scenario.context_assignments(b)))
-        return per_seed
+        return self.scenario.inputs(self.bindings, actions)
 
     def _random_actions(self) -> np.ndarray:
-        return np.stack([s.prelearning_actions.integers(0, self.n_levels) for s in self.streams]).astype(np.int64)
+        return random_levels(self.streams, self.n_levels)
 
     def _checked(self, actions) -> np.ndarray:
         return checked_actions(actions, len(self.seeds), self.n_levels, self.experiment.policy)

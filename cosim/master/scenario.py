@@ -46,6 +46,15 @@ class Scenario:
         """The FMU inputs that put seed ``b``'s system in its current context."""
         return self.contexts[self.chain.current[b]].assignments
 
+    def inputs(self, bindings: Bindings, actions: np.ndarray) -> list[list[Assignment]]:
+        """Per seed, each action factor's input at its level's value ``actions`` ``(B, F)``,
+        then the inputs of the seed's current context."""
+        return [
+            [(a.input, a.levels[int(actions[b, f])]) for f, a in enumerate(bindings.actions)]
+            + list(self.context_assignments(b))
+            for b in range(len(actions))
+        ]
+
     def observe(self, b: int, clean: np.ndarray) -> np.ndarray:
         """Seed ``b``'s clean window ``(N_l, N_s)`` as its sensors report it, with noise."""
         return add_sensor_noise(clean, self.noise_levels, self._noise_streams[b])

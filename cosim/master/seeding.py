@@ -30,6 +30,11 @@ def check_seeds(seeds: Iterable[int]) -> list[int]:
     return [int(s) for s in seeds]
 
 
+def random_levels(streams: list[SeedStreams], n_levels: np.ndarray) -> np.ndarray:
+    """The master's pre-learning actions: a uniform level per factor and seed, ``(B, F)``."""
+    return np.stack([s.prelearning_actions.integers(0, n_levels) for s in streams]).astype(np.int64)
+
+
 @dataclass(frozen=True)
 class SeedStreams:
     seed: int
