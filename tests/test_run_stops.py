@@ -11,6 +11,7 @@ import sys
 import time
 
 import duckdb
+import numpy as np
 import pandas as pd
 import pyarrow.dataset as ds
 import pyarrow.parquet as pq
@@ -230,3 +231,36 @@ def test_files_and_sizes_a_run_cannot_take_are_one_line_before_a_run_directory_e
         assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
         assert expected[name] in result.stderr and len(result.stderr.strip().splitlines()) == 1, result.stderr
         assert not out.exists()
+
+
+class _Reporting:
+    """A policy that reports a vector and a count but declares nothing up front (no report_template)."""
+
+    def __init__(self, spec, seeds):
+        self.seeds = seeds
+
+    def initial_actions(self):
+        return np.zeros((len(self.seeds), 1), dtype=np.int64)
+
+    def prelearn(self, windows, actions):
+        pass
+
+    def act(self, windows, actions):
+        report = {"mean_window": windows.mean(axis=1), "count": np.arange(len(self.seeds))}
+        return np.zeros((len(self.seeds), 1), dtype=np.int64), report
+
+    def snapshot(self):
+        return {}
+
+
+def test_a_policy_that_declares_no_report_still_gets_one_schema_in_every_part(tmp_path, drain_tank_fmu):
+    # many pre-learning parts are written before the policy's first report names its columns
+    path = tank_experiment(tmp_path, drain_tank_fmu, prelearning=30, active=10, flush=1e-4)
+    run_dir = run_experiment(path, [0, 1], out=tmp_path / "run", policy_factory=lambda n, spec, s: _Reporting(spec, s))
+    steps = run_dir / "steps"
+    schemas = {pq.read_schema(part) for part in steps.glob("part-*.parquet")}
+    assert len(list(steps.glob("part-*.parquet"))) > 10 and len(schemas) == 1
+    log = pd.read_parquet(steps)
+    assert {"mean_window", "count"} <= set(log.columns) and len(log) == 2 * 40
+    active = log[log["phase"] == "active"]
+    assert active["count"].notna().all() and log[log["phase"] == "prelearning"]["count"].isna().all()

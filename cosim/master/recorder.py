@@ -50,11 +50,11 @@ class Recorder:
     def declare_report(self, template: dict[str, np.ndarray] | None) -> None:
         """The columns of every part, from the policy's report template (see ``Policy``).
 
-        Without a template (a policy that does not declare its report), parts carry the
-        columns their rows have, and a reader must unify their schemas.
+        Without a template, the first report sets them: the parts written before it (the
+        pre-learning rows) are rewritten then with the report's columns, empty.
         """
         if template is not None:
-            self.log.schema = step_log_schema(self.bindings, self.experiment.results.windows, template)
+            self.log.adopt_schema(step_log_schema(self.bindings, self.experiment.results.windows, template))
 
     def rows(
         self,
@@ -68,6 +68,8 @@ class Recorder:
     ) -> None:
         """One row per live seed for interaction ``step``: context, actions, window, report."""
         time_s = (step + 1) * self.bindings.samples * self.bindings.step
+        if report and self.log.schema is None:
+            self.declare_report(report)
         for b in np.flatnonzero(alive):
             row = {
                 "seed": self.seeds[b],

@@ -35,6 +35,32 @@ class StepLog:
         self.seconds = 0.0  # wall time spent writing, s
         self._last_flush = time.monotonic()
 
+    def adopt_schema(self, schema) -> None:
+        """Every part from now on has ``schema``; the parts already written are rewritten to it
+        (one at a time, atomically), their missing columns empty."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        self.schema = schema
+        for part in sorted(self.directory.glob(PART_PATTERN.replace("{:06d}", "*"))):
+            table = pq.read_table(part)
+            if table.schema.equals(schema):
+                continue
+            if set(table.schema.names) - set(schema.names):
+                continue  # a part with columns the schema lacks is kept as it is, not cut down
+            columns = [
+                table.column(field.name).cast(field.type)
+                if field.name in table.schema.names
+                else pa.nulls(len(table), field.type)
+                for field in schema
+            ]
+            widened = pa.Table.from_arrays(columns, schema=schema)
+
+            def write(path: Path, table: pa.Table = widened) -> None:
+                pq.write_table(table, path)
+
+            write_atomically(part, write)
+
     def continue_after_existing_parts(self) -> int:
         """Number the next part after those already here; returns their count."""
         for partial in self.directory.glob(".*.partial"):  # left by a process killed while writing
