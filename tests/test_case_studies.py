@@ -188,3 +188,10 @@ def test_demo_runs_the_beam_case_and_says_where_the_results_are(tmp_path, beam_f
     assert figure.exists() and str(figure) in printed
     summary = pd.read_json(tmp_path / "demo" / "run" / "summary.json", typ="series")
     assert summary["status"] == "complete" and summary["steps"] == 50
+
+
+def test_the_demos_defaults_are_the_repositorys_example_and_fmu_folder():
+    from cosim.cli import demo
+
+    assert demo.DEFAULT_EXPERIMENT == EXAMPLES / "pinball_beam.toml" and demo.DEFAULT_EXPERIMENT.exists()
+    assert EXAMPLES.parent == demo.REPO and (demo.REPO / "fmu_build").is_dir()

@@ -13,7 +13,7 @@ import json
 import sys
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]  # cosim/cli/demo.py -> the repository
 DEFAULT_EXPERIMENT = REPO / "examples" / "pinball_beam.toml"
 
 

@@ -38,6 +38,7 @@ class Recorder:
         }
         self._logged: dict[tuple[int, int], dict] = {}
         self.replayed = 0  # interactions already in the log, checked and not written again
+        self._rewrite_pending = False
 
     def replay(self, logged: dict[tuple[int, int], dict]) -> int:
         """Check rows against ``logged`` ({(seed, step): row}) instead of writing them, up to the
@@ -54,7 +55,11 @@ class Recorder:
         pre-learning rows) are rewritten then with the report's columns, empty.
         """
         if template is not None:
-            self.log.adopt_schema(step_log_schema(self.bindings, self.experiment.results.windows, template))
+            schema = step_log_schema(self.bindings, self.experiment.results.windows, template)
+            if self.replayed:  # a resumed log is rewritten only once the replay has matched it
+                self.log.schema, self._rewrite_pending = schema, True
+            else:
+                self.log.adopt_schema(schema)
 
     def rows(
         self,
@@ -88,8 +93,11 @@ class Recorder:
                 row[key] = value[b]
             if step < self.replayed:
                 self._check_replayed(row)
-            else:
-                self.log.append(row)
+                continue
+            if self._rewrite_pending:  # the replay matched the log: its parts may now take the schema
+                self._rewrite_pending = False
+                self.log.adopt_schema(self.log.schema)
+            self.log.append(row)
         self.log.maybe_flush()
 
     def _check_replayed(self, row: dict) -> None:
