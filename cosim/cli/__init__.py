@@ -19,7 +19,7 @@ from pathlib import Path
 
 SUBCOMMANDS = {
     "build": ("fmu_build.command", "build a structure's FMU (DOLFINx -> modal ROM -> FMI 2.0 CS)"),
-    "inspect": ("cosim.cli.inspect", "list a foreign FMU's variables and capabilities"),
+    "inspect": ("cosim.cli.inspect", "list the variables and capabilities of an FMU (FMI 2.0 or 3.0) or an SSP system"),
     "run": ("cosim.cli.run", "run an experiment file"),
     "sweep": ("cosim.cli.sweep", "run an experiment over seeds and agent variants on Dask"),
     "report": ("cosim.cli.report", "figures and tables from a results directory"),
@@ -28,7 +28,7 @@ SUBCOMMANDS = {
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="cogmech", description="cognitive mechanical systems on FMI 2.0")
+    parser = argparse.ArgumentParser(prog="cogmech", description="cognitive mechanical systems on FMI")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     modules = {}
     for name, (module_name, summary) in SUBCOMMANDS.items():
