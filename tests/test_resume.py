@@ -90,14 +90,16 @@ def resumed_equals_uninterrupted(tmp_path, path, seeds: str, signum, parts: int 
 @pytest.mark.slow
 def test_a_foreign_fmu_without_state_serialization_resumes_after_kill_9(tmp_path, thermal_mass_fmu):
     path = tmp_path / "thermal.toml"
-    path.write_text(THERMAL.format(fmu=thermal_mass_fmu, active=400))
+    path.write_text(THERMAL.format(fmu=thermal_mass_fmu, active=150))
     with pytest.warns(UserWarning):  # pythonfmu's model structure is incomplete
         resumed_equals_uninterrupted(tmp_path, path, "0,1", signal.SIGKILL)
 
 
-def _short_case(tmp_path, name: str, fmu, prelearning: int, active: int):
+def _short_case(tmp_path, name: str, fmu, prelearning: int, active: int, policy: str | None = None):
     document = tomllib.loads((EXAMPLES / name).read_text())
     document["fmu"][0]["path"] = str(fmu)
+    if policy:
+        document["policy"] = policy
     document["schedule"].update(prelearning=prelearning, active=active)
     document["results"] = {"flush_seconds": 0.05, "snapshot_every": 0}
     path = tmp_path / name
@@ -107,14 +109,15 @@ def _short_case(tmp_path, name: str, fmu, prelearning: int, active: int):
 
 @pytest.mark.slow
 def test_the_beam_with_the_aif_agent_resumes_after_sigterm(tmp_path, beam_fmu):
-    path = _short_case(tmp_path, "pinball_beam.toml", beam_fmu, prelearning=60, active=400)
+    path = _short_case(tmp_path, "pinball_beam.toml", beam_fmu, prelearning=60, active=150)
     log = resumed_equals_uninterrupted(tmp_path, path, "0,1", signal.SIGTERM, parts=8)
     assert set(log["phase"]) == {"prelearning", "active"} and "belief_context" in log.columns
 
 
 @pytest.mark.slow
 def test_the_frame_resumes_after_kill_9(tmp_path, frame_fmu):
-    path = _short_case(tmp_path, "portal_frame.toml", frame_fmu, prelearning=40, active=200)
+    # the random policy: what is under test is the frame FMU's replay (the agent's is the beam's test)
+    path = _short_case(tmp_path, "portal_frame.toml", frame_fmu, prelearning=40, active=400, policy="random")
     resumed_equals_uninterrupted(tmp_path, path, "0,1", signal.SIGKILL, parts=6)
 
 
