@@ -66,7 +66,7 @@ def cogmech_run(tmp_path: Path, fmu: Path) -> subprocess.CompletedProcess:
 
 
 CASES = {
-    "absolute": ({"extra": [("/tmp/cogmech-planted", b"x", stat.S_IFREG | 0o644)]}, "has an absolute path"),
+    "absolute": ({"extra": [("/cogmech-planted", b"x", stat.S_IFREG | 0o644)]}, "has an absolute path"),
     "dotdot": ({"extra": [("resources/../../planted", b"x", stat.S_IFREG | 0o644)]}, "leads outside the FMU"),
     "symlink": ({"extra": [("resources/link", b"/etc/passwd", stat.S_IFLNK | 0o777)]}, "is a symbolic link"),
     "platform": ({"rename": lambda n: n.replace("binaries/linux64", "binaries/win64")}, "no binary for this"),
@@ -85,7 +85,7 @@ def test_an_archive_that_cannot_run_safely_is_refused_in_one_line(tmp_path, drai
     assert result.returncode == 2, result.stderr
     assert message in result.stderr and "Traceback" not in result.stderr, result.stderr
     assert not (tmp_path / "run").exists()
-    assert not Path("/tmp/cogmech-planted").exists() and not (tmp_path.parent / "planted").exists()
+    assert not Path("/cogmech-planted").exists() and not (tmp_path.parent / "planted").exists()
 
 
 def test_an_archive_larger_than_the_limit_is_refused_before_it_is_written(tmp_path, drain_tank_fmu):
