@@ -1,5 +1,8 @@
 """ActiveInferencePolicy through the seam the master uses: settings, shapes, report, variants, BMR."""
 
+import tomllib
+from pathlib import Path
+
 import numpy as np
 import pytest
 from agent_synthetic_environment import SyntheticContexts
@@ -8,27 +11,23 @@ from agent import VARIANTS, ActiveInferencePolicy
 from agent.generative_model import GenerativeModel
 from agent.settings import SettingsError, parse_settings
 
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _example_agent(name: str) -> dict:
+    """The case study's [agent] section, as its experiment file writes it."""
+    return tomllib.loads((EXAMPLES / name).read_text())["agent"]
+
+
+# the case studies' agents, with a small reservoir and short schedules for speed
 BEAM = {
     "encoder": {"reservoir_size": 50},
-    "agent": {
-        "controlled_factors": ["mass_position"],
-        "context_slots": 3,
-        "preferences": {"signal_norm": {"scale": 1.0, "exponent": 1.0}},
-    },
+    "agent": _example_agent("pinball_beam.toml"),
     "schedule": {"prelearning": 60, "active": 40},
 }
 FRAME = {
     "encoder": {"reservoir_size": 50},
-    "agent": {
-        "controlled_factors": ["k_c", "k_b"],
-        "initial_levels": [2, 2],
-        "identity_observations": ["k_c", "k_b"],
-        "preferences": {
-            "signal_norm": {"scale": -1.0, "exponent": 1.3},
-            "k_c": {"scale": -1.0, "exponent": 0.6},
-            "k_b": {"scale": -1.0, "exponent": 0.6},
-        },
-    },
+    "agent": _example_agent("portal_frame.toml"),
     "schedule": {"prelearning": 40, "active": 10},
 }
 
@@ -196,6 +195,7 @@ def _drive(policy, world, steps):
     return np.stack(applied, 1), reports, action
 
 
+@pytest.mark.slow
 def test_beam_policy_reports_every_documented_key():
     policy, world = _beam_policy()
     applied, reports, last = _drive(policy, world, 3)
@@ -240,6 +240,7 @@ def test_beam_policy_reports_every_documented_key():
     assert snapshot["A_signal_norm"].shape == (2, 6, 10, 3)
 
 
+@pytest.mark.slow
 def test_frame_policy_with_two_factors_and_identity_observations():
     rng = np.random.default_rng(0)
     seeds = [3, 4]
@@ -261,6 +262,7 @@ def test_frame_policy_with_two_factors_and_identity_observations():
     assert "a_entropy_k_c" not in report  # identity observations are not learned
 
 
+@pytest.mark.slow
 def test_utility_only_does_not_learn_and_random_learning_ignores_its_posterior():
     policy, world = _beam_policy("utility_only")
     before = policy.snapshot()["A_signal_norm"]
@@ -275,6 +277,7 @@ def test_utility_only_does_not_learn_and_random_learning_ignores_its_posterior()
     assert not np.allclose(policy.snapshot()["A_signal_norm"], before)
 
 
+@pytest.mark.slow
 def test_a_batch_behaves_as_its_seeds_run_alone():
     batched, world = _beam_policy(seeds=(5, 9))
     applied_batched, reports_batched, _ = _drive(batched, world, 6)
@@ -287,6 +290,7 @@ def test_a_batch_behaves_as_its_seeds_run_alone():
             np.testing.assert_allclose(r_alone["belief_context"][0], r_batched["belief_context"][row], atol=1e-5)
 
 
+@pytest.mark.slow
 def test_model_reduction_prunes_levels_and_keeps_original_indices():
     settings = _with(BEAM, "schedule", model_reduction={"step": 30, "factor": "mass_position", "remove": 4})
     policy, world = _beam_policy("aif", seeds=(0, 1, 2), settings=settings)
@@ -312,6 +316,7 @@ def test_unknown_variant_is_refused():
     assert VARIANTS == ("aif", "utility_learning", "random_learning", "utility_only")
 
 
+@pytest.mark.slow
 def test_the_window_pipeline_compiles_once_per_shape():
     from agent.window_pipeline import window_step
 

@@ -17,13 +17,14 @@ REPO = Path(__file__).resolve().parents[1]
 COGMECH = [sys.executable, "-m", "cosim.cli"]
 
 
-def test_a_pythonfmu_export_follows_its_exact_solution(tmp_path, thermal_mass_fmu):
+@pytest.mark.parametrize("heater", ["on", "off"])  # a String parameter, set before initialization
+def test_a_pythonfmu_export_follows_its_exact_solution(tmp_path, thermal_mass_fmu, heater):
     path = tmp_path / "thermal.toml"
     path.write_text(f"""
 [[fmu]]
 path = "{thermal_mass_fmu}"
 instance = "room"
-parameters = {{ heat_capacity = 800.0 }}
+parameters = {{ heat_capacity = 800.0, heater = "{heater}" }}
 
 [context]
 switching_probability = 0.2
@@ -57,13 +58,14 @@ active = 15
     for _seed, rows in log.groupby("seed"):
         temperature = 293.15
         for i, row in zip(rows.index, rows.itertuples()):
-            steady = ambient[row.context] + row.action_heater_value / 10.0
+            steady = ambient[row.context] + (row.action_heater_value / 10.0 if heater == "on" else 0.0)
             for k in range(4):
                 temperature = steady + (temperature - steady) * decay
                 assert recorded[i, k, 0] == pytest.approx(temperature, rel=1e-12)
     assert read_summary(run_dir)["failures"] == []
 
 
+@pytest.mark.slow
 def test_the_example_experiment_runs_through_the_cli_as_written(tmp_path, drain_tank_fmu):
     shutil.copy(REPO / "examples" / "foreign" / "drain_tank.toml", tmp_path)
     shutil.copy(drain_tank_fmu, tmp_path / "drain_tank.fmu")

@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
 import sys
 import time
 
+import duckdb
 import numpy as np
 import pandas as pd
+import pyarrow.dataset as ds
 import pytest
 from foreign.tank_reference import level_after
 
@@ -125,6 +128,7 @@ def test_the_run_directory_holds_the_resolved_experiment_and_a_summary(tmp_path,
     np.testing.assert_allclose(active["signal_energy"].to_numpy(), energy, rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_a_run_killed_midway_leaves_the_log_readable_up_to_the_last_flush(tmp_path, drain_tank_fmu):
     path = experiment(tmp_path, drain_tank_fmu, prelearning=5, active=10**7, flush=0.2, samples=20)
     run_dir = tmp_path / "killed"
@@ -154,10 +158,18 @@ def test_a_run_killed_midway_leaves_the_log_readable_up_to_the_last_flush(tmp_pa
             process.kill()
     assert process.returncode == -signal.SIGKILL
     killed = read_step_log(run_dir)
+    # plain readers see the same rows: the dataset holds whole parts only
+    steps_dir = run_dir / "steps"
+    assert not [p for p in steps_dir.iterdir() if p.suffix != ".parquet"], "a temporary file was left in the log"
+    assert len(pd.read_parquet(steps_dir)) == len(killed) == ds.dataset(steps_dir).count_rows()
+    sql = f"select count(*) from read_parquet('{steps_dir}/*.parquet', union_by_name=true)"
+    assert duckdb.sql(sql).fetchall() == [(len(killed),)]
     steps = killed.groupby("seed")["step"].agg(list)
     written = len(steps[0])
     assert written > 5 and steps[0] == list(range(written)) and steps[1] == list(range(written))
-    assert read_summary(run_dir)["status"] == "running"  # it never got to write its final summary
+    # it never got to write its final summary, which still says "running": the reader sees it died
+    assert read_summary(run_dir)["status"] == "died"
+    assert json.loads((run_dir / "summary.json").read_text())["status"] == "running"
     # the rows up to the last flush are those of an uninterrupted run of the same length
     complete = read_step_log(
         run_experiment(

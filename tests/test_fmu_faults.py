@@ -52,7 +52,7 @@ active = {active}
 flush_seconds = 0.1
 """
 
-KINDS = {"error": 0, "segfault": 1, "abort": 2, "hang": 3, "discard": 4, "fatal": 5}
+KINDS = {"error": 0, "segfault": 1, "abort": 2, "hang": 3, "discard": 4, "fatal": 5, "flood": 6}
 WHAT = {
     "error": "returned Error",
     "segfault": "the worker process died of SIGSEGV",
@@ -60,6 +60,7 @@ WHAT = {
     "hang": "no answer within its timeout of 1 s",
     "discard": "returned Discard",
     "fatal": "returned Fatal",
+    "flood": "returned Error",
 }
 
 
@@ -70,7 +71,9 @@ def faulty_experiment(tmp_path, fmu, kind, active=15, timeout=1.0):
     return path
 
 
-@pytest.mark.parametrize("kind", list(KINDS))
+@pytest.mark.parametrize(
+    "kind", [pytest.param(kind, marks=pytest.mark.slow) if kind == "hang" else kind for kind in KINDS]
+)
 def test_a_fault_in_one_seeds_fmu_fails_that_seed_alone_and_says_where(tmp_path, drain_tank_fmu, kind):
     run_dir = run_experiment(faulty_experiment(tmp_path, drain_tank_fmu, kind), SEEDS, out=tmp_path / "run")
     summary, log = read_summary(run_dir), read_step_log(run_dir)
@@ -90,8 +93,11 @@ def test_a_fault_in_one_seeds_fmu_fails_that_seed_alone_and_says_where(tmp_path,
         assert failure["call"] == "fmi2DoStep" and failure["instance"] == f"tank.seed{seed}"
         assert failure["time"] == pytest.approx(failure["step"] * SAMPLES * STEP)  # the window's first step
         assert WHAT[kind] in failure["error"]
+        # the FMU's log in the report is bounded, however much it wrote
+        assert len(failure["fmu_log"]) <= 20 and all(len(m) < 2100 for m in failure["fmu_log"])
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_a_run_whose_fmu_hangs(tmp_path, drain_tank_fmu):
     path = faulty_experiment(tmp_path, drain_tank_fmu, "hang", active=10**6, timeout=600.0)
     run_dir = tmp_path / "run"
@@ -117,3 +123,13 @@ def test_ctrl_c_stops_a_run_whose_fmu_hangs(tmp_path, drain_tank_fmu):
     assert process.returncode == 130 and time.monotonic() - started < 30
     assert "Traceback" not in stderr
     assert read_summary(run_dir)["status"] == "interrupted"
+
+
+def test_the_cli_says_which_seeds_failed_and_how_and_exits_with_1(tmp_path, drain_tank_fmu):
+    path = faulty_experiment(tmp_path, drain_tank_fmu, "segfault")
+    command = [sys.executable, "-m", "cosim.cli", "run", str(path), "--seeds", "0-5", "--out", str(tmp_path / "run")]
+    result = subprocess.run([*command, "--no-progress"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 1 and "Traceback" not in result.stderr
+    failed = [line for line in result.stderr.splitlines() if line.strip().startswith("seed ")]
+    assert failed and all("the worker process died of SIGSEGV" in line for line in failed)
+    assert len(failed) == len(read_summary(tmp_path / "run")["failures"])

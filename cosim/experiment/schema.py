@@ -11,12 +11,12 @@ import tomllib
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
 
 from agent.metrics import EFFICIENCY_MAX, EFFICIENCY_MIN
 from agent.validation import problems
 
-Scalar = bool | int | float  # bool first: TOML true must stay a bool
+Scalar = bool | int | float | str  # bool first: TOML true must stay a bool; str: an Enumeration item
 
 
 class ExperimentError(ValueError):
@@ -35,6 +35,9 @@ class FMUEntry(_Section):
     parameters: dict[str, Scalar] = Field(default_factory=dict)  # set before initialization
     # s one FMI call may take before the master gives the FMU up (FMUs in worker processes)
     timeout: float = Field(default=60.0, gt=0.0)
+    # MiB the FMU archive may unpack to: refused above it, before anything is written
+    max_unpacked_mib: float = Field(default=4096.0, gt=0.0)
+    _system: str = PrivateAttr(default="")  # the SSP it comes from; "" for an [[fmu]] of the file
 
 
 class Connection(_Section):
@@ -42,6 +45,7 @@ class Connection(_Section):
 
     source: str = Field(alias="from")
     to: str
+    _system: str = PrivateAttr(default="")  # the SSP it comes from; "" for a [[connection]] of the file
 
 
 class ContextSection(_Section):
@@ -112,10 +116,13 @@ class MetricSection(_Section):
 
     ``performance``: J_E, the time mean of the signal-norm level (beam). ``efficiency``:
     J_eta with o_k the sum of the ``effort`` factors' values (default: every action
-    factor) and eta min-max scaled by ``bounds`` (frame).
+    factor) and eta min-max scaled by ``bounds`` (frame). ``reward``: what the Gymnasium
+    environment (``cosim.gym``) returns per step, ``signal_level`` (the case's score on
+    signal levels fitted to pre-learning) or ``signal_energy`` (E(U), or (E(U) o_k)^-1).
     """
 
     kind: Literal["performance", "efficiency"] = "performance"
+    reward: Literal["signal_level", "signal_energy"] = "signal_level"
     effort: list[str] | None = None
     bounds: tuple[float, float] = (EFFICIENCY_MIN, EFFICIENCY_MAX)
 
@@ -128,7 +135,8 @@ class MetricSection(_Section):
 
 
 class Experiment(_Section):
-    fmu: list[FMUEntry] = Field(min_length=1)
+    system: str | None = None  # an SSP (.ssp, .ssd or directory): its components and connections come first
+    fmu: list[FMUEntry] = Field(default_factory=list)
     connection: list[Connection] = Field(default_factory=list)
     context: ContextSection | None = None
     action: list[ActionEntry] = Field(min_length=1)
@@ -157,6 +165,8 @@ class Experiment(_Section):
 
     @model_validator(mode="after")
     def _names_are_unique(self) -> Experiment:
+        if not self.fmu and self.system is None:
+            raise ValueError("needs FMUs: [[fmu]] entries, or system = an SSP file (.ssp or .ssd)")
         for section, names in (("action", [a.name for a in self.action]), ("sensor", [s.name for s in self.sensor])):
             repeated = sorted({n for n in names if names.count(n) > 1})
             if repeated:
@@ -195,9 +205,13 @@ def load_experiment(path: str | Path) -> tuple[Experiment, Path]:
     """
     path = Path(path)
     try:
-        raw = tomllib.loads(path.read_text())
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ExperimentError(f"{path}: no such experiment file") from None
+    except IsADirectoryError:
+        raise ExperimentError(f"{path}: a directory, not an experiment file") from None
+    except UnicodeDecodeError as error:
+        raise ExperimentError(f"{path}: not UTF-8 text (byte {error.start}); TOML files are UTF-8") from None
     except tomllib.TOMLDecodeError as error:
         raise ExperimentError(f"{path}: not valid TOML ({error})") from None
     experiment = parse_experiment(raw, str(path))
@@ -210,10 +224,18 @@ def load_experiment(path: str | Path) -> tuple[Experiment, Path]:
 
 
 def parse_experiment(raw: dict[str, Any], source: str) -> Experiment:
+    """Validate ``raw``; a ``system`` (relative to ``source``'s directory) adds its instances and connections."""
     try:
-        return Experiment.model_validate(raw)
+        experiment = Experiment.model_validate(raw)
     except ValidationError as error:
         raise ExperimentError(_describe(error, source)) from None
+    if experiment.system is not None:
+        from cosim.experiment.system import add_system
+
+        system = Path(experiment.system)
+        experiment.system = str(system if system.is_absolute() else (Path(source).parent / system).resolve())
+        add_system(experiment, source)
+    return experiment
 
 
 def _describe(error: ValidationError, source: str) -> str:
@@ -223,8 +245,15 @@ def _describe(error: ValidationError, source: str) -> str:
 
 
 def resolved_document(experiment: Experiment) -> str:
-    """The experiment as TOML with every default filled in and absolute FMU paths."""
+    """The experiment as TOML with every default filled in and absolute FMU paths.
+
+    What came from the ``system`` stays in it: reading the document again adds it again.
+    """
     document = experiment.model_dump(by_alias=True, exclude_none=True)
+    document["fmu"] = [dumped for entry, dumped in zip(experiment.fmu, document["fmu"]) if not entry._system]
+    document["connection"] = [
+        dumped for entry, dumped in zip(experiment.connection, document["connection"]) if not entry._system
+    ]
     import tomli_w
 
     return tomli_w.dumps(document)

@@ -36,6 +36,30 @@ class Recorder:
         self.master_columns = set(MASTER_COLUMNS) | {
             column for a in bindings.actions for column in (f"action_{a.name}", f"action_{a.name}_value")
         }
+        self._logged: dict[tuple[int, int], dict] = {}
+        self.replayed = 0  # interactions already in the log, checked and not written again
+        self._rewrite_pending = False
+
+    def replay(self, logged: dict[tuple[int, int], dict]) -> int:
+        """Check rows against ``logged`` ({(seed, step): row}) instead of writing them, up to the
+        last logged interaction; returns how many interactions are replayed (``resume``)."""
+        self._logged = logged
+        self.log.continue_after_existing_parts()
+        self.replayed = 1 + max((step for _, step in logged), default=-1)
+        return self.replayed
+
+    def declare_report(self, template: dict[str, np.ndarray] | None) -> None:
+        """The columns of every part, from the policy's report template (see ``Policy``).
+
+        Without a template, the first report sets them: the parts written before it (the
+        pre-learning rows) are rewritten then with the report's columns, empty.
+        """
+        if template is not None:
+            schema = step_log_schema(self.bindings, self.experiment.results.windows, template)
+            if self.replayed:  # a resumed log is rewritten only once the replay has matched it
+                self.log.schema, self._rewrite_pending = schema, True
+            else:
+                self.log.adopt_schema(schema)
 
     def rows(
         self,
@@ -49,6 +73,8 @@ class Recorder:
     ) -> None:
         """One row per live seed for interaction ``step``: context, actions, window, report."""
         time_s = (step + 1) * self.bindings.samples * self.bindings.step
+        if report and self.log.schema is None:
+            self.declare_report(report)
         for b in np.flatnonzero(alive):
             row = {
                 "seed": self.seeds[b],
@@ -65,8 +91,31 @@ class Recorder:
                 row["window"] = windows[b].ravel()
             for key, value in report.items():
                 row[key] = value[b]
+            if step < self.replayed:
+                self._check_replayed(row)
+                continue
+            if self._rewrite_pending:  # the replay matched the log: its parts may now take the schema
+                self._rewrite_pending = False
+                self.log.adopt_schema(self.log.schema)
             self.log.append(row)
         self.log.maybe_flush()
+
+    def _check_replayed(self, row: dict) -> None:
+        """A replayed row must be the logged one, value for value: the run is deterministic."""
+        logged = self._logged.pop((row["seed"], row["step"]), None)
+        if logged is None:
+            raise ReplayDiverged(f"seed {row['seed']}, step {row['step']}: the replay made a row the log does not hold")
+        for key, value in row.items():
+            if not _same(value, logged.get(key)):
+                raise ReplayDiverged(
+                    f"seed {row['seed']}, step {row['step']}: {key} replays as {value!r}, the log holds "
+                    f"{logged.get(key)!r}"
+                )
+
+    def check_replay_done(self) -> None:
+        if self._logged:
+            (seed, step), _ = next(iter(self._logged.items()))
+            raise ReplayDiverged(f"seed {seed}, step {step}: the log holds a row the replay did not make")
 
     @staticmethod
     def failures(failures: list[SeedFailure], step: int, phase: str) -> None:
@@ -117,6 +166,43 @@ class Recorder:
             **(ending or {}),
         }
         write_atomically(self.run_dir / "summary.json", json.dumps(summary, indent=2) + "\n")
+
+
+class ReplayDiverged(RuntimeError):
+    """A resumed run's replay did not reproduce the logged rows; the log is left as it was."""
+
+
+def _same(value, logged) -> bool:
+    if isinstance(value, np.ndarray | list | tuple):
+        return logged is not None and np.array_equal(np.asarray(value, dtype=float), np.asarray(logged, dtype=float))
+    if isinstance(value, float | np.floating) and logged is not None:
+        return float(value) == float(logged) or (np.isnan(value) and np.isnan(logged))
+    return value == logged or (hasattr(value, "item") and value.item() == logged)
+
+
+def step_log_schema(bindings: Bindings, windows: bool, template: dict[str, np.ndarray]):
+    """The step log's columns in the order rows hold them: the master's, then the report's."""
+    import pyarrow as pa
+
+    fields = [
+        ("seed", pa.int64()),
+        ("step", pa.int64()),
+        ("phase", pa.string()),
+        ("time", pa.float64()),
+        ("context", pa.string()),
+        ("context_index", pa.int64()),
+    ]
+    for action in bindings.actions:
+        fields += [(f"action_{action.name}", pa.int64()), (f"action_{action.name}_value", pa.float64())]
+    if windows:
+        fields.append(("window", pa.list_(pa.float64())))
+    for key, value in template.items():
+        value = np.asarray(value)
+        kind = {"b": pa.bool_(), "i": pa.int64(), "u": pa.int64()}.get(value.dtype.kind, pa.float64())
+        for _ in value.shape[1:]:  # one list level per axis after the batch axis
+            kind = pa.list_(kind)
+        fields.append((key, kind))
+    return pa.schema(fields)
 
 
 def _failure_record(failure: SeedFailure) -> dict:

@@ -24,17 +24,18 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.experiment.bindings import Assignment, Bindings, bind
-from cosim.experiment.schema import Experiment, ExperimentError, load_experiment, resolved_document
+from cosim.experiment.bindings import Assignment, Bindings
+from cosim.experiment.schema import Experiment, resolved_document
 from cosim.master.atomic_file import write_atomically
+from cosim.master.prepare import check_memory, prepare
 from cosim.master.recorder import Recorder
 from cosim.master.run_lock import RunLock
 from cosim.master.scenario import Scenario
 from cosim.master.seed_batch import SeedBatch
-from cosim.master.seeding import SeedStreams, check_seeds
+from cosim.master.seeding import SeedStreams, check_seeds, random_levels
 from cosim.master.stop_signals import RunInterrupted, StopSignals
 from cosim.policy.protocol import ActionFactor, Policy, PolicySpec, checked_actions, checked_report
-from cosim.policy.registry import PolicySettingsError, check_settings, make_policy
+from cosim.policy.registry import make_policy
 
 PolicyFactory = Callable[[str, PolicySpec, list[int]], Policy]
 
@@ -64,6 +65,7 @@ def run_experiment(
     if store_windows is not None:
         experiment.results.windows = store_windows
     seeds = check_seeds(seeds)
+    check_memory(experiment, bindings, experiment_path, len(seeds))
     if out is None:
         stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
         out = experiment_path.parent / "runs" / f"{experiment_path.stem}-{stamp}"
@@ -74,29 +76,6 @@ def run_experiment(
             raise FileExistsError(f"{run_dir} already holds a step log; choose another --out")
         write_atomically(run_dir / "experiment.toml", resolved_document(experiment))
         return Run(experiment, bindings, seeds, run_dir, progress, separate_processes, policy_factory).execute()
-
-
-def prepare(experiment_path: Path, policy: str | None = None, check: bool = True) -> tuple[Experiment, Bindings]:
-    """The experiment file parsed and bound to its FMUs, for ``policy`` (default: the file's).
-
-    With ``check``, the registered policy's settings are validated too: every mistake in the
-    file is an ``ExperimentError`` here, before a run directory exists.
-    """
-    experiment, _ = load_experiment(experiment_path)
-    bindings = bind(experiment, experiment_path)
-    experiment.window.step = bindings.step
-    if policy:
-        experiment.policy = policy
-    if check:
-        levels = tuple(len(a.levels) for a in bindings.actions)
-        try:
-            check_settings(experiment.policy, experiment.policy_settings(), levels)
-        except PolicySettingsError as error:
-            listed = str(error).replace("\n", "\n  ")
-            raise ExperimentError(
-                f"{experiment_path}: the settings of policy {experiment.policy!r}:\n  {listed}"
-            ) from None
-    return experiment, bindings
 
 
 class Run:
@@ -141,7 +120,7 @@ class Run:
         started = time.perf_counter()
         self.recorder.summary("running", 0, 0.0, 0.0, None)
         batch = None
-        status, ending = "error", {}
+        status, ending = "error", dict[str, object]()
         bar = tqdm(
             total=schedule.prelearning + schedule.active,
             disable=not self.progress,
@@ -151,6 +130,7 @@ class Run:
         try:
             with self.stop:
                 policy = self._timed(self.policy_factory, self.experiment.policy, self.spec, self.seeds)
+                self._declare_report(policy)
                 batch = SeedBatch(self.bindings, self.seeds, self.separate_processes)
                 if schedule.prelearning:
                     actions = self._random_actions()
@@ -160,7 +140,8 @@ class Run:
                 first = self._prelearning(batch, policy, actions, bar) if schedule.prelearning else actions
                 if first is not None:  # None: every seed failed in pre-learning
                     self._active(batch, policy, first, bar)
-                status = "complete" if batch.alive.any() else "failed"
+                self.recorder.check_replay_done()
+            status = "complete" if batch.alive.any() else "failed"
         except RunInterrupted as interrupted:
             status, ending = "interrupted", {"signal": interrupted.signal_name}
             interrupted.run_dir = self.recorder.run_dir
@@ -174,6 +155,8 @@ class Run:
                 batch.close()
             self.recorder.close()
             wall = time.perf_counter() - started
+            if self.recorder.replayed:
+                ending = {**ending, "resumed_after": self.recorder.replayed}
             self.recorder.summary(status, self.completed, wall, self.policy_seconds, batch, ending)
         return self.recorder.run_dir
 
@@ -236,17 +219,20 @@ class Run:
     # inputs
 
     def _assignments(self, actions: np.ndarray) -> list[list[Assignment]]:
-        per_seed = []
-        for b in range(len(self.seeds)):
-            chosen = [(a.input, a.levels[int(actions[b, f])]) for f, a in enumerate(self.bindings.actions)]
-            per_seed.append(chosen + list(self.scenario.context_assignments(b)))
-        return per_seed
+        return self.scenario.inputs(self.bindings, actions)
 
     def _random_actions(self) -> np.ndarray:
-        return np.stack([s.prelearning_actions.integers(0, self.n_levels) for s in self.streams]).astype(np.int64)
+        return random_levels(self.streams, self.n_levels)
 
     def _checked(self, actions) -> np.ndarray:
         return checked_actions(actions, len(self.seeds), self.n_levels, self.experiment.policy)
+
+    def _declare_report(self, policy) -> None:
+        """Every step-log part gets the same columns when the policy says what it will report."""
+        declare = getattr(policy, "report_template", None)
+        if declare is not None:
+            template = checked_report(declare(), len(self.seeds), self.recorder.master_columns, self.experiment.policy)
+            self.recorder.declare_report(template)
 
     def _snapshot(self, policy) -> None:
         self.recorder.snapshot(self.step, self._timed(policy.snapshot))
