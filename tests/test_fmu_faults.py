@@ -75,7 +75,11 @@ def faulty_experiment(tmp_path, fmu, kind, active=15, timeout=1.0):
     "kind", [pytest.param(kind, marks=pytest.mark.slow) if kind == "hang" else kind for kind in KINDS]
 )
 def test_a_fault_in_one_seeds_fmu_fails_that_seed_alone_and_says_where(tmp_path, drain_tank_fmu, kind):
-    run_dir = run_experiment(faulty_experiment(tmp_path, drain_tank_fmu, kind), SEEDS, out=tmp_path / "run")
+    # only the hang needs a short timeout: a flood's logging can take seconds on a loaded machine
+    timeout = 1.0 if kind == "hang" else 60.0
+    run_dir = run_experiment(
+        faulty_experiment(tmp_path, drain_tank_fmu, kind, timeout=timeout), SEEDS, out=tmp_path / "run"
+    )
     summary, log = read_summary(run_dir), read_step_log(run_dir)
     assert summary["fmu_in_worker_processes"]  # a foreign FMU, isolated by default
     assert summary["status"] == "complete" and summary["steps"] == 20
