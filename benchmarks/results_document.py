@@ -72,12 +72,38 @@ def main() -> None:
                     shutil.copy2(source, figures_dir / source.name)
                     links.append(f"![{name} (single run, seed 0)](figures/{case}/{source.name})")
         block = f"<!-- generated: {case} -->\n{table}\n\n" + "\n".join(links) + f"\n<!-- end: {case} -->"
-        pattern = re.compile(rf"<!-- generated: {case} -->.*?<!-- end: {case} -->", re.S)
-        if not pattern.search(document):
-            raise SystemExit(f"{args.document}: no <!-- generated: {case} --> ... <!-- end: {case} --> block")
-        document = pattern.sub(lambda _, block=block: block, document)
+        document = _replace_block(document, case, block, args.document)
         print(f"{case}: {report['seeds']} seeds, report in {out}")
+    document = _studies(document, args.results, args.document)
     args.document.write_text(document)
+
+
+def _replace_block(document: str, name: str, block: str, path: Path) -> str:
+    pattern = re.compile(rf"<!-- generated: {name} -->.*?<!-- end: {name} -->", re.S)
+    if not pattern.search(document):
+        raise SystemExit(f"{path}: no <!-- generated: {name} --> ... <!-- end: {name} --> block")
+    return pattern.sub(lambda _: block, document)
+
+
+def _studies(document: str, results: Path, path: Path) -> str:
+    """The ablation tables (benchmarks/ablation.py) and the degree-2 case studies, where they were run."""
+    from ablation import tabulate  # benchmarks/ablation.py, beside this script
+
+    for case in ("pinball_beam", "portal_frame"):
+        ablation = results / "ablation" / case
+        if ablation.is_dir():
+            block = f"<!-- generated: ablation_{case} -->\n{tabulate(ablation)}<!-- end: ablation_{case} -->"
+            document = _replace_block(document, f"ablation_{case}", block, path)
+            print(f"ablation of {case}: from {ablation}")
+        degree2 = results / "degree2" / case / "all" / "sweep"
+        if (degree2 / "sweep.json").exists():
+            out = build_report(degree2, degree2.parent / "report")
+            lines = (out / "report.md").read_text().split("\n")
+            table = "\n".join(line for line in lines[1:] if not line.startswith("- `") and line != "Figures:").strip()
+            block = f"<!-- generated: degree2_{case} -->\n{table}\n<!-- end: degree2_{case} -->"
+            document = _replace_block(document, f"degree2_{case}", block, path)
+            print(f"degree 2 {case}: from {degree2}")
+    return document
 
 
 if __name__ == "__main__":
