@@ -212,6 +212,12 @@ class ActiveInferencePolicy:
         out.update(self._before_reduction)
         return out
 
+    def controller_state(self) -> dict[int, dict[str, np.ndarray]]:
+        """Each seed's fitted encoder, generative model and settings as named arrays (agent/controller_state.py)."""
+        from agent.controller_state import controller_state
+
+        return controller_state(self)
+
     # ---- encoding ---------------------------------------------------------------------
 
     def encode(self, windows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -27,7 +27,8 @@ class SignalNormLevels:
 
     ``fit(energy, clusters, n_clusters)`` learns ``lower_`` and ``upper_`` ``(B, n_clusters)``,
     the percentiles of each cluster's energies (units^2). A cluster that received no
-    pre-learning window takes the percentiles of all of that seed's windows.
+    pre-learning window takes the percentiles of all of that seed's windows, which are kept
+    as ``overall_lower_`` and ``overall_upper_`` ``(B,)``.
     """
 
     def __init__(self, n_levels: int = 6, lower_percentile: float = 10.0, upper_percentile: float = 90.0):
@@ -45,12 +46,14 @@ class SignalNormLevels:
             )
         percentiles = [self.lower_percentile, self.upper_percentile]
         bounds = np.empty((energy.shape[0], n_clusters, 2))
+        overall = np.empty((energy.shape[0], 2))
         for b in range(energy.shape[0]):
-            seed_wide = np.percentile(energy[b], percentiles)
+            seed_wide = overall[b] = np.percentile(energy[b], percentiles)
             for c in range(n_clusters):
                 members = energy[b, clusters[b] == c]
                 bounds[b, c] = np.percentile(members, percentiles) if members.size else seed_wide
         self.lower_, self.upper_ = bounds[..., 0], bounds[..., 1]
+        self.overall_lower_, self.overall_upper_ = overall[:, 0], overall[:, 1]
         return self
 
     def transform(self, energy: np.ndarray, clusters: np.ndarray) -> np.ndarray:

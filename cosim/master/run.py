@@ -20,6 +20,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from datetime import UTC, datetime
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -180,6 +181,7 @@ class Run:
             self.completed = self.step
             bar.update()
         self._timed(policy.prelearn, windows, taken)
+        self._store_controller_state(policy)
         self._snapshot(policy)  # the observation model before any active learning
         return self._checked(self._timed(policy.initial_actions))
 
@@ -234,6 +236,16 @@ class Run:
             template = checked_report(declare(), len(self.seeds), self.recorder.master_columns, self.experiment.policy)
             self.recorder.declare_report(template)
 
+    def _store_controller_state(self, policy) -> None:
+        """Each seed's fitted controller, ``controller/seed_<seed>.npz``, for ``cogmech export-controller``."""
+        state = getattr(policy, "controller_state", None)  # policies other than the agent have none
+        if state is None:
+            return
+        directory = self.recorder.run_dir / "controller"
+        directory.mkdir(exist_ok=True)
+        for seed, arrays in self._timed(state).items():
+            write_atomically(directory / f"seed_{seed}.npz", partial(_save_npz, arrays=arrays))
+
     def _snapshot(self, policy) -> None:
         self.recorder.snapshot(self.step, self._timed(policy.snapshot))
 
@@ -243,3 +255,8 @@ class Run:
             return function(*args)
         finally:
             self.policy_seconds += time.perf_counter() - start
+
+
+def _save_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    with open(path, "wb") as file:  # a file object: savez would append ".npz" to a name
+        np.savez(file, **arrays)
