@@ -23,6 +23,10 @@ SUBCOMMANDS = {
     "run": ("cosim.cli.run", "run an experiment file"),
     "sweep": ("cosim.cli.sweep", "run an experiment over seeds and agent variants on Dask"),
     "report": ("cosim.cli.report", "figures and tables from a results directory"),
+    "export-controller": (
+        "cosim.cli.export_controller",
+        "export a pre-learned seed's encoder and agent as a native FMI 2.0 Co-Simulation FMU",
+    ),
     "demo": ("cosim.cli.demo", "the main job: build the FMUs and run the Pinball-beam case"),
 }
 

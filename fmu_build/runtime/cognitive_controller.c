@@ -1,0 +1,233 @@
+/* Cognitive controller kernel: the reservoir encoder and the active-inference agent of a
+ * pre-learned cogmech run, stepping one sensor sample per communication step.
+ *
+ * fmi2DoStep takes the sensor inputs as they are at its communication point into the
+ * window buffer, whatever the step size (canHandleVariableCommunicationStepSize: a sample
+ * is a step). When window_length samples are buffered, the window is encoded as
+ * agent/window_pipeline.py does, in float64:
+ *   standardise  z = (u - mean) / std per channel;
+ *   reservoir    h_l = tanh(W_i z_l + W_r h_{l-1}), h_0 = 0, feature s = mean_l h_l^2;
+ *   cluster      o_ctx = the nearest centroid (the argmax of the normalised inverse distances);
+ *   signal norm  E = ||U||_F^2 / (N_l N_s), o_E = max(1, ceil(N_g clip((E - q10_c) / (q90_c - q10_c), 0, 1)));
+ * then one step of the agent (active_inference.c) chooses the next action, whose level
+ * values the action outputs hold until the next window ends.
+ *
+ * State (all in the FMU state block): the Dirichlet counts pA and the beliefs are variables
+ * (locals and outputs); A, the samples buffered so far, the first-window flag, the random
+ * generator and the levels applied are the kernel's state. */
+#include <float.h>
+#include <math.h>
+#include <string.h>
+
+#include "cognitive_controller.h"
+
+static const cm_controller *data_of(const cm_instance *instance) {
+    return (const cm_controller *)instance->model->kernel_data;
+}
+
+static size_t a_length(const cm_controller *model) { return (size_t)model->agent.a_offset[model->agent.n_modalities]; }
+
+/* kernel state: A | buffer (capacity, N_s) | samples buffered | first | rng | applied levels */
+typedef struct {
+    double *A, *buffer, *samples, *first, *rng, *applied;
+} controller_state;
+
+static controller_state state_of(const cm_instance *instance) {
+    const cm_controller *model = data_of(instance);
+    controller_state s;
+    s.A = instance->kernel_state;
+    s.buffer = s.A + a_length(model);
+    s.samples = s.buffer + (size_t)model->window_capacity * model->n_sensors;
+    s.first = s.samples + 1;
+    s.rng = s.first + 1;
+    s.applied = s.rng + 1;
+    return s;
+}
+
+static size_t state_length(const void *data) {
+    const cm_controller *model = (const cm_controller *)data;
+    return a_length(model) + (size_t)model->window_capacity * model->n_sensors + 3 + model->agent.n_controlled;
+}
+
+/* the encoder's vectors (z, h, h_next, feature), then the agent's workspace */
+static size_t workspace_length(const void *data) {
+    const cm_controller *model = (const cm_controller *)data;
+    return (size_t)model->n_sensors + 3 * (size_t)model->n_neurons + cm_aif_workspace_length(&model->agent);
+}
+
+static size_t pivot_length(const void *data) {
+    (void)data;
+    return 0;
+}
+
+static void prepare(cm_instance *instance) { (void)instance; }
+
+/* The random generator's 64 bits live in a double slot of the state block (bit for bit). */
+static uint64_t load_rng(const controller_state *s) {
+    uint64_t bits;
+    memcpy(&bits, s->rng, sizeof bits);
+    return bits;
+}
+
+static void store_rng(controller_state *s, uint64_t bits) { memcpy(s->rng, &bits, sizeof bits); }
+
+static void seed_rng(cm_instance *instance) {
+    controller_state s = state_of(instance);
+    /* two's complement of the seed, then one draw: seeds 0, 1, 2 start far apart */
+    uint64_t bits = (uint64_t)(int64_t)instance->integers[data_of(instance)->slot_rng_seed];
+    cm_random_bits(&bits);
+    store_rng(&s, bits);
+}
+
+static void show_action(cm_instance *instance, const int *levels) {
+    const cm_controller *model = data_of(instance);
+    int f;
+    for (f = 0; f < model->agent.n_controlled; f++) {
+        instance->integers[model->slot_first_action_level + f] = levels[f];
+        instance->reals[model->slot_first_action_value + f] = model->level_values[model->level_offset[f] + levels[f]];
+    }
+}
+
+/* As after pre-learning: A and pA, beliefs D, no sample buffered, the initial levels applied. */
+static void reset(cm_instance *instance) {
+    const cm_controller *model = data_of(instance);
+    controller_state s = state_of(instance);
+    const int P = model->agent.n_policies;
+    int f;
+    memcpy(s.A, model->A, a_length(model) * sizeof(double));
+    memcpy(instance->reals + model->slot_first_count, model->pA, a_length(model) * sizeof(double));
+    memcpy(instance->reals + model->slot_first_belief, model->agent.D,
+           (size_t)model->agent.state_offset[model->agent.n_factors] * sizeof(double));
+    memset(instance->reals + model->slot_first_utility, 0, 5 * (size_t)P * sizeof(double));
+    memset(instance->reals + model->slot_first_chosen, 0, 4 * sizeof(double));
+    instance->reals[model->slot_signal_energy] = 0.0;
+    instance->integers[model->slot_context_cluster] = -1; /* no window yet */
+    instance->integers[model->slot_signal_norm] = 0;
+    instance->integers[model->slot_windows] = 0;
+    *s.samples = 0.0;
+    *s.first = 1.0;
+    for (f = 0; f < model->agent.n_controlled; f++) s.applied[f] = model->initial_levels[f];
+    show_action(instance, model->initial_levels);
+    seed_rng(instance);
+}
+
+/* Parameters only change what the next window does; the generator restarts from rng_seed
+ * whenever that is set (it is fixed: in initialization mode only). */
+static fmi2Status refresh(cm_instance *instance) {
+    if (instance->header->mode == CM_INITIALIZATION_MODE) seed_rng(instance);
+    return fmi2OK;
+}
+
+/* The window's feature s = mean_l h_l^2 (n_neurons) into `feature`. */
+static void encode(const cm_controller *model, const double *window, int length, double *work, double *feature) {
+    const int N = model->n_neurons, N_s = model->n_sensors;
+    double *z = work, *h = z + N_s, *next = h + N, *swap;
+    int l, n, i, k;
+    memset(h, 0, (size_t)N * sizeof(double));
+    memset(feature, 0, (size_t)N * sizeof(double));
+    for (l = 0; l < length; l++) {
+        for (i = 0; i < N_s; i++) z[i] = (window[l * N_s + i] - model->standardizer_mean[i]) / model->standardizer_scale[i];
+        for (n = 0; n < N; n++) {
+            double drive = 0.0;
+            for (i = 0; i < N_s; i++) drive += model->input_weights[n * N_s + i] * z[i];
+            for (k = model->recurrent_row_start[n]; k < model->recurrent_row_start[n + 1]; k++)
+                drive += model->recurrent_value[k] * h[model->recurrent_column[k]];
+            next[n] = tanh(drive);
+        }
+        swap = h, h = next, next = swap;
+        for (n = 0; n < N; n++) feature[n] += h[n] * h[n];
+    }
+    for (n = 0; n < N; n++) feature[n] /= length;
+}
+
+static int nearest_centroid(const cm_controller *model, const double *feature) {
+    int c, n, best = 0;
+    double best_distance = INFINITY;
+    for (c = 0; c < model->n_clusters; c++) {
+        double distance = 0.0;
+        for (n = 0; n < model->n_neurons; n++) {
+            const double d = feature[n] - model->centroids[c * model->n_neurons + n];
+            distance += d * d;
+        }
+        if (distance < best_distance) best_distance = distance, best = c;
+    }
+    return best;
+}
+
+static int signal_level(const cm_controller *model, double energy, int cluster) {
+    const double lower = model->signal_lower[cluster], upper = model->signal_upper[cluster];
+    const double span = upper - lower > DBL_MIN ? upper - lower : DBL_MIN;
+    double fraction = (energy - lower) / span;
+    int level;
+    fraction = fraction < 0.0 ? 0.0 : (fraction > 1.0 ? 1.0 : fraction);
+    level = (int)ceil(model->n_levels * fraction);
+    return level > 1 ? level : 1;
+}
+
+/* A full window: encode, one agent step, the outputs. */
+static fmi2Status act(cm_instance *instance, int length) {
+    const cm_controller *model = data_of(instance);
+    const cm_generative_model *agent = &model->agent;
+    controller_state s = state_of(instance);
+    double *work = instance->workspace, *feature = work + model->n_sensors + 2 * (size_t)model->n_neurons;
+    double energy = 0.0;
+    int observations[16], applied[CM_MAX_FACTORS], m, f, k, cluster, selection;
+    cm_agent_state agent_state;
+    cm_step_report report;
+    uint64_t rng = load_rng(&s);
+    for (k = 0; k < length * model->n_sensors; k++) energy += s.buffer[k] * s.buffer[k];
+    energy /= (double)length * model->n_sensors;
+    encode(model, s.buffer, length, work, feature);
+    cluster = nearest_centroid(model, feature);
+    for (f = 0; f < agent->n_controlled; f++) applied[f] = (int)s.applied[f];
+    observations[0] = cluster;
+    observations[1] = signal_level(model, energy, cluster) - 1;
+    for (m = 2; m < agent->n_modalities; m++) observations[m] = applied[model->identity_factor[m]];
+    agent_state.A = s.A;
+    agent_state.pA = instance->reals + model->slot_first_count;
+    agent_state.qs = instance->reals + model->slot_first_belief;
+    report.utility = instance->reals + model->slot_first_utility;
+    report.state_info_gain = instance->reals + model->slot_first_state_info_gain;
+    report.parameter_info_gain = instance->reals + model->slot_first_parameter_info_gain;
+    report.efe = instance->reals + model->slot_first_efe;
+    report.q_pi = instance->reals + model->slot_first_policy_posterior;
+    selection = instance->integers[model->slot_action_selection];
+    cm_aif_step(agent, &agent_state, observations, applied, *s.first != 0.0, instance->integers[model->slot_learning],
+                (cm_selection)selection, instance->reals[model->slot_action_precision], &rng,
+                work + model->n_sensors + 3 * (size_t)model->n_neurons, &report);
+    store_rng(&s, rng);
+    *s.first = 0.0;
+    for (f = 0; f < agent->n_controlled; f++) s.applied[f] = report.action[f];
+    show_action(instance, report.action);
+    instance->reals[model->slot_first_chosen + 0] = report.utility[report.chosen_policy];
+    instance->reals[model->slot_first_chosen + 1] = report.state_info_gain[report.chosen_policy];
+    instance->reals[model->slot_first_chosen + 2] = report.parameter_info_gain[report.chosen_policy];
+    instance->reals[model->slot_first_chosen + 3] = report.efe[report.chosen_policy];
+    instance->reals[model->slot_signal_energy] = energy;
+    instance->integers[model->slot_context_cluster] = cluster;
+    instance->integers[model->slot_signal_norm] = observations[1] + 1;
+    instance->integers[model->slot_windows] += 1;
+    return fmi2OK;
+}
+
+static fmi2Status do_step(cm_instance *instance, double step) {
+    const cm_controller *model = data_of(instance);
+    controller_state s = state_of(instance);
+    const int length = instance->integers[model->slot_window_length];
+    int buffered = (int)*s.samples, i;
+    /* the variable table's range guarantees these; a corrupted FMU state would not */
+    if (length < 1 || length > model->window_capacity || buffered < 0 || buffered >= length)
+        return cm_fail(instance, "window_length %d (buffer of %d samples, %d buffered) is not in 1..%d", length,
+                       model->window_capacity, buffered, model->window_capacity);
+    for (i = 0; i < model->n_sensors; i++)
+        s.buffer[(size_t)buffered * model->n_sensors + i] = instance->reals[model->slot_first_sensor + i];
+    instance->header->time += step;
+    *s.samples = (double)(++buffered);
+    if (buffered < length) return fmi2OK;
+    *s.samples = 0.0;
+    return act(instance, length);
+}
+
+const cm_kernel cm_cognitive_controller_kernel = {.state_length = state_length, .workspace_length = workspace_length,
+                                                  .pivot_length = pivot_length, .prepare = prepare, .reset = reset,
+                                                  .refresh = refresh, .do_step = do_step};
