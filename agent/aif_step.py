@@ -64,15 +64,17 @@ def build_agent(
     batch_size: int,
     *,
     action_precision: float,
+    dtype=jnp.float32,
 ) -> Agent:
     """The pymdp agent from batched arrays (every array leads with the batch axis).
 
     The agent carries ``action_precision`` as pymdp's ``alpha``, but its action is chosen
-    by ``choose_action`` below, not by pymdp's ``Agent.sample_action``.
+    by ``choose_action`` below, not by pymdp's ``Agent.sample_action``. ``dtype`` is the
+    agent's float32; float64 (under ``jax.enable_x64``) is the same math for references.
     """
 
     def as_jax(xs):
-        return [jnp.asarray(x, dtype=jnp.float32) for x in xs]
+        return [jnp.asarray(x, dtype=dtype) for x in xs]
 
     return Agent(
         A=as_jax(A),

@@ -1,0 +1,151 @@
+"""Recorded windows through the controller FMU (fmpy) and through agent/'s own code in float64.
+
+``fmu_replay`` feeds a run's windows to an exported controller FMU one sample per
+``fmi2DoStep`` and reads, after each window, its action, observations, beliefs, EFE terms
+and Dirichlet counts. ``float64_reference`` does the same windows with the agent's code
+(``agent.reservoir.dense_features``, ``agent.signal_norm.SignalNormLevels``,
+``agent.aif_step.build_agent`` and ``step``) on the same stored controller state, under
+``jax.enable_x64``: the agent's math in float64, independent of the C code. Both return
+``{name: (T, ...)}`` with the same names.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+TERMS = ("efe_utility", "efe_state_info_gain", "efe_parameter_info_gain")
+
+
+def _names(state, key):
+    return [str(x) for x in np.asarray(state[key]).ravel()]
+
+
+def fmu_replay(fmu: Path, windows: np.ndarray, step: float, parameters: dict[str, int | float]) -> dict:
+    """The FMU's outputs and counts after each of ``windows`` ``(T, N_l, N_s)``."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    description = read_model_description(str(fmu))
+    variables = {v.name: v for v in description.modelVariables}
+    vr = {name: v.valueReference for name, v in variables.items()}
+    sensors = [v.valueReference for v in description.modelVariables if v.causality == "input"]
+    levels = [vr[name] for name in vr if name.endswith("_level") and variables[name].causality == "output"]
+    groups: dict[str, list[int]] = {}
+    for name in vr:  # "belief_context[2]" -> group "belief_context"; order of the description = index order
+        match = re.fullmatch(r"(.+)\[[0-9,]+\]", name)
+        if match:
+            groups.setdefault(match.group(1), []).append(vr[name])
+    folder = extract(str(fmu), tempfile.mkdtemp(prefix="controller-replay-"))
+    slave = FMU2Slave(
+        guid=description.guid,
+        unzipDirectory=folder,
+        modelIdentifier=description.coSimulation.modelIdentifier,
+        instanceName="controller",
+    )
+    out: dict[str, list] = {}
+    try:
+        slave.instantiate()
+        slave.setupExperiment(startTime=0.0)
+        slave.enterInitializationMode()
+        for name, value in parameters.items():
+            setter = slave.setInteger if variables[name].type == "Integer" else slave.setReal
+            setter([vr[name]], [value])
+        slave.exitInitializationMode()
+        time = 0.0
+        for window in windows:
+            for sample in window:
+                slave.setReal(sensors, [float(x) for x in sample])
+                slave.doStep(time, step)
+                time += step
+            row = {
+                "action": slave.getInteger(levels),
+                "cluster": slave.getInteger([vr["context_cluster"]])[0],
+                "signal_norm": slave.getInteger([vr["signal_norm"]])[0],
+                "signal_energy": slave.getReal([vr["signal_energy"]])[0],
+                **{f"chosen_{t}": slave.getReal([vr[f"chosen_{t}"]])[0] for t in (*TERMS, "efe")},
+                **{group: slave.getReal(refs) for group, refs in groups.items()},
+            }
+            for key, value in row.items():
+                out.setdefault(key, []).append(np.asarray(value))
+        slave.terminate()
+    finally:
+        slave.freeInstance()
+        shutil.rmtree(folder, ignore_errors=True)
+    return {key: np.stack(values) for key, values in out.items()}
+
+
+def float64_reference(state: dict, windows: np.ndarray) -> dict:
+    """agent/'s window pipeline, piece by piece, in float64, from the stored state: argmax selection, learning on."""
+    import jax
+    import jax.numpy as jnp
+
+    from agent.aif_step import build_agent, step
+    from agent.compilation_cache import enable_compilation_cache
+    from agent.reservoir import dense_features
+    from agent.signal_norm import SignalNormLevels, signal_energy
+    from agent.variants import variant
+
+    factors, modalities = _names(state, "factor_names"), _names(state, "modality_names")
+    n_controlled = len(np.asarray(state["action_levels"]))
+    identity = [factors.index(m) for m, learned in zip(modalities, state["modality_learned"]) if not learned]
+    levels = SignalNormLevels(int(state["signal_levels"]))
+    levels.lower_, levels.upper_ = state["signal_lower"][None], state["signal_upper"][None]
+    the_variant = variant(str(state["variant"]))
+    out: dict[str, list] = {}
+    enable_compilation_cache()  # the float64 compilation, once per machine
+    features = jax.jit(dense_features)
+    with jax.enable_x64(True):
+        agent = build_agent(
+            [state[f"A_{m}"][None] for m in modalities],
+            [state[f"pA_{m}"][None] for m in modalities],
+            [state[f"B_{f}"][None] for f in factors],
+            [state[f"C_{m}"][None] for m in modalities],
+            [state[f"D_{f}"][None] for f in factors],
+            [[int(f) for f in state[f"dependencies_{m}"]] for m in modalities],
+            the_variant,
+            float(state["gamma"]),
+            int(state["inference_iterations"]),
+            1,
+            action_precision=float(state["action_precision"]),
+            dtype=jnp.float64,
+        )
+        qs = [jnp.asarray(state[f"D_{f}"][None], jnp.float64) for f in factors]
+        pD = [jnp.asarray(state[f"pD_{f}"][None], jnp.float64) for f in factors]
+        w_in = jnp.asarray(state["reservoir_input_weights"][None], jnp.float64)
+        w_rec = jnp.asarray(state["reservoir_recurrent_weights"][None], jnp.float64)
+        applied = np.asarray(state["initial_levels"], np.int64)
+        key = jax.random.PRNGKey(int(state["seed"]))[None]
+        for t, window in enumerate(windows):
+            standardized = (window - state["standardizer_mean"]) / state["standardizer_scale"]
+            feature = np.asarray(features(jnp.asarray(standardized[None, None]), w_in, w_rec))[0, 0]
+            cluster = int(np.argmin(((feature - state["cluster_centroids"]) ** 2).sum(axis=1)))
+            level = int(levels.levels_by_cluster(signal_energy(window[None]))[0, cluster])
+            observations = [cluster, level - 1] + [int(applied[f]) for f in identity]
+            result = step(
+                agent,
+                qs,
+                jnp.asarray(np.append(applied, 0)[None]),
+                jnp.asarray(t == 0),
+                [jnp.asarray([o]) for o in observations],
+                pD,
+                key,
+                jnp.asarray(float(state["learning_rate"]), jnp.float64),
+                jnp.asarray(1.0, jnp.float64),
+                variant=the_variant,
+                exact_novelty=str(state["parameter_info_gain"]) == "exact",
+                action_selection="argmax",
+            )
+            agent, qs, pD = result.agent, result.qs, result.pD
+            applied = np.asarray(result.action)[0, :n_controlled]
+            row = {"action": applied, "cluster": cluster, "signal_norm": level, "signal_energy": signal_energy(window)}
+            row.update({f"belief_{f}": np.asarray(q[0]) for f, q in zip(factors, qs)})
+            row.update({term: np.asarray(getattr(result, term.removeprefix("efe_"))[0]) for term in TERMS})
+            row.update({f"pA_{m}": np.asarray(p[0]).ravel() for m, p in zip(modalities, agent.pA)})
+            for key_, value in row.items():
+                out.setdefault(key_, []).append(np.asarray(value))
+    return {key_: np.stack(values) for key_, values in out.items()}

@@ -1,0 +1,250 @@
+"""The cognitive controller FMU (`cogmech export-controller`, docs/controller_fmu.md).
+
+A short recorded run of the beam (and of the frame), its windows kept, is exported seed by
+seed. Replaying the run's active windows through the FMU (argmax selection, learning on)
+gives the actions, observations, beliefs, EFE terms and Dirichlet counts of agent/'s own
+code run in float64 on the same stored state (tests/controller_replay.py), to 1e-6, and
+the actions the float32 agent took in the run. The FMU passes `fmpy validate`, restores
+serialized states bit for bit, and closes the loop with the beam FMU in a plain C host.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import zipfile
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+from controller_replay import TERMS, float64_reference, fmu_replay
+
+from fmu_build.controller_codegen import ControllerSpec, check_spec
+from fmu_build.package import fmi2_headers_dir
+
+TESTS = Path(__file__).parent
+EXPERIMENTS = TESTS / "experiments"
+BEAM_SEEDS = (0, 1, 2)
+POSITIONS = (0.05, 0.15, 0.25, 0.35, 0.45, 0.55, 0.65, 0.75, 0.85, 0.95)  # m, the levels of the experiment
+ARGMAX_LEARNING = {"action_selection": 1, "learning": 1}
+
+pytestmark = pytest.mark.slow  # a recorded run, exports (gcc) and a float64 compilation of the agent
+
+
+def _record_and_export(experiment: str, seeds: tuple[int, ...], out: Path) -> tuple[Path, dict[int, Path]]:
+    from cosim.cli import main
+    from cosim.master.run import run_experiment
+
+    run_dir = run_experiment(EXPERIMENTS / experiment, list(seeds), out=out / "run")
+
+    def export(seed: int) -> Path:
+        fmu = out / f"controller_{seed}.fmu"
+        assert main(["export-controller", str(run_dir), "--seed", str(seed), "--out", str(fmu)]) == 0
+        return fmu
+
+    with ThreadPoolExecutor(len(seeds)) as pool:  # gcc runs in parallel
+        return run_dir, dict(zip(seeds, pool.map(export, seeds)))
+
+
+@pytest.fixture(scope="module")
+def beam_controllers(beam_fmu, tmp_path_factory):
+    return _record_and_export("controller_beam.toml", BEAM_SEEDS, tmp_path_factory.mktemp("beam_controller"))
+
+
+@pytest.fixture(scope="module")
+def frame_controllers(frame_fmu, tmp_path_factory):
+    return _record_and_export("controller_frame.toml", (0,), tmp_path_factory.mktemp("frame_controller"))
+
+
+def _active_rows(run_dir: Path, seed: int):
+    from cosim.study.results import read_step_log, windows
+
+    log = read_step_log(run_dir)
+    log = log[(log.seed == seed) & (log.phase == "active")].sort_values("step")
+    return log, windows(log, run_dir)
+
+
+def _state(run_dir: Path, seed: int) -> dict[str, np.ndarray]:
+    with np.load(run_dir / "controller" / f"seed_{seed}.npz") as stored:
+        return {key: stored[key] for key in stored.files}
+
+
+def _check_replay(run_dir: Path, fmu: Path, seed: int, step: float) -> None:
+    log, windows = _active_rows(run_dir, seed)
+    state = _state(run_dir, seed)
+    replayed = fmu_replay(fmu, windows, step, ARGMAX_LEARNING)
+    reference = float64_reference(state, windows)
+    for key in ("action", "cluster", "signal_norm"):
+        np.testing.assert_array_equal(replayed[key], reference[key], err_msg=key)
+    for key, expected in reference.items():
+        if key not in ("action", "cluster", "signal_norm"):
+            np.testing.assert_allclose(replayed[key].reshape(expected.shape), expected, rtol=0, atol=1e-6, err_msg=key)
+    # the run itself: the float32 agent saw the same windows and took the same actions
+    factors = [str(f) for f in state["factor_names"]][: len(state["action_levels"])]
+    applied = np.stack([np.stack(log[f"action_{f}"].to_numpy()) for f in factors], axis=1)
+    np.testing.assert_array_equal(replayed["action"][:-1], applied[1:])
+    np.testing.assert_array_equal(replayed["cluster"], log["obs_context_cluster"].to_numpy())
+    np.testing.assert_array_equal(replayed["signal_norm"], log["obs_signal_norm"].to_numpy())
+    for term in TERMS:  # float32 against float64: rounding of terms up to ~10 nats
+        np.testing.assert_allclose(replayed[term], np.stack(log[term].to_numpy()), rtol=0, atol=1e-5, err_msg=term)
+
+
+def test_beam_controller_replays_the_recorded_run_as_the_agent_does(beam_controllers):
+    run_dir, fmus = beam_controllers
+    _check_replay(run_dir, fmus[0], 0, 0.1)
+
+
+def test_frame_controller_replays_the_recorded_run_as_the_agent_does(frame_controllers):
+    run_dir, fmus = frame_controllers
+    _check_replay(run_dir, fmus[0], 0, 0.01)
+
+
+def test_fmpy_validate_finds_no_problems(beam_controllers, frame_controllers):
+    from fmpy.validation import validate_fmu
+
+    for fmu in (beam_controllers[1][0], frame_controllers[1][0]):
+        assert validate_fmu(str(fmu)) == [], fmu
+
+
+def test_a_serialized_state_continues_bit_for_bit(beam_controllers):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    run_dir, fmus = beam_controllers
+    _, windows = _active_rows(run_dir, 0)
+    samples = windows.reshape(-1, windows.shape[2])
+    description = read_model_description(str(fmus[0]))
+    sensors = [v.valueReference for v in description.modelVariables if v.causality == "input"]
+    reals = [v for v in description.modelVariables if v.type == "Real"]
+    watched = [v.valueReference for v in reals if v.name.startswith(("belief_", "pA_", "efe_", "mass_position"))]
+    folder = extract(str(fmus[0]))
+
+    def instance(name: str) -> FMU2Slave:
+        slave = FMU2Slave(
+            guid=description.guid, unzipDirectory=folder, modelIdentifier="controller_0", instanceName=name
+        )
+        slave.instantiate()
+        slave.setupExperiment(startTime=0.0)
+        slave.enterInitializationMode()
+        slave.exitInitializationMode()  # sampling selection: the random generator is part of the state
+        return slave
+
+    def run(slave: FMU2Slave, first: int, last: int) -> np.ndarray:
+        for k in range(first, last):
+            slave.setReal(sensors, list(samples[k]))
+            slave.doStep(0.1 * k, 0.1)
+        return np.array(slave.getReal(watched))
+
+    a, b = instance("a"), instance("b")
+    run(a, 0, 105)  # ten windows and half of the next one
+    serialized = a.serializeFMUstate(a.getFMUstate())
+    expected = run(a, 105, 300)
+    b.setFMUstate(b.deSerializeFMUstate(serialized))
+    np.testing.assert_array_equal(run(b, 105, 300), expected)
+    for slave in (a, b):
+        slave.terminate()
+        slave.freeInstance()
+
+
+def test_export_refuses_a_run_that_needs_model_reduction(beam_controllers):
+    run_dir, _ = beam_controllers
+    state = {**_state(run_dir, 0), "model_reduction": np.array(True)}
+    spec = ControllerSpec("controller", state, ("a", "b", "c"), ("mass_position",), (tuple(range(10)),), 40)
+    with pytest.raises(ValueError, match="model reduction"):
+        check_spec(spec)
+
+
+@pytest.fixture(scope="module")
+def closed_loop_host(tmp_path_factory):
+    """tests/c/closed_loop_host.c, compiled against the standard's FMI 2.0 headers."""
+    program = tmp_path_factory.mktemp("host") / "closed_loop_host"
+    command = ["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-I", str(fmi2_headers_dir())]
+    command += [str(TESTS / "c" / "closed_loop_host.c"), "-o", str(program), "-ldl", "-lm"]
+    subprocess.run(command, check=True, capture_output=True, text=True)
+    return program
+
+
+def _library(fmu: Path, into: Path):
+    from fmpy import read_model_description
+
+    description = read_model_description(str(fmu))
+    identifier = description.coSimulation.modelIdentifier
+    with zipfile.ZipFile(fmu) as archive:
+        archive.extract(f"binaries/linux64/{identifier}.so", into)
+    return into / "binaries" / "linux64" / f"{identifier}.so", description
+
+
+def _closed_loop_positions(host, beam, controller, support: int, windows: int, into: Path) -> np.ndarray:
+    """The mass position (m) the controller chose after each window, with the support fixed."""
+    beam_library, beam_md = _library(beam, into / "beam")
+    controller_library, controller_md = _library(controller, into / "controller")
+    beam_vr = {v.name: v.valueReference for v in beam_md.modelVariables}
+    controller_vr = {v.name: v.valueReference for v in controller_md.modelVariables}
+    args = [str(host), str(beam_library), beam_md.guid, str(controller_library), controller_md.guid]
+    args += ["0.1", str(10 * windows), "0.05", str(support), "si", str(beam_vr["support"]), str(support), "--"]
+    for v in controller_md.modelVariables:  # connected by equal names
+        if v.causality == "input":
+            args += ["y", str(beam_vr[v.name]), str(v.valueReference)]
+        elif v.causality == "output" and v.name in beam_vr:
+            args += ["u", str(v.valueReference), str(beam_vr[v.name])]
+    args += ["--", str(controller_vr["mass_position"])]
+    result = subprocess.run(args, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    return np.loadtxt(result.stdout.splitlines())[9::10, 1]  # after every 10th sample: the window's action
+
+
+def _deformation_energy(beam: Path, support: int) -> np.ndarray:
+    """E = mean squared displacement at the three sensors (m^2) of the noise-free beam, per mass position."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    description = read_model_description(str(beam))
+    vr = {v.name: v.valueReference for v in description.modelVariables}
+    sensors = [vr[f"displacement_x{x}"] for x in ("025", "050", "075")]
+    slave = FMU2Slave(
+        guid=description.guid,
+        unzipDirectory=extract(str(beam)),
+        modelIdentifier=description.coSimulation.modelIdentifier,
+        instanceName="beam",
+    )
+    slave.instantiate()
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.setInteger([vr["support"]], [support])
+    slave.exitInitializationMode()
+    energy = []
+    for position in POSITIONS:
+        slave.setReal([vr["mass_position"]], [position])
+        energy.append(np.mean(np.square(slave.getReal(sensors))))
+    slave.terminate()
+    slave.freeInstance()
+    return np.array(energy)
+
+
+def test_plain_c_host_closes_the_loop_and_the_mass_moves_to_the_free_end(
+    beam_fmu, beam_controllers, closed_loop_host, tmp_path
+):
+    """Beam and controller FMUs in tests/c/closed_loop_host.c: cantilevers, 400 windows, 5 % sensor noise.
+
+    The free end is where the beam deflects most (x = 0.95 m left-clamped, 0.05 m
+    right-clamped; the beam FMU says so here). Over the last 200 windows of each of the
+    3 seeds x 2 supports, the chosen positions give at least 1.3 times the mean squared
+    deflection of uniformly random positions, and, pooled over the six, the free end is
+    the position chosen most often, ahead of its neighbour. Not every seed settles on the
+    free end alone: a cluster's signal-norm levels saturate at the top level for several
+    positions, among which the agent keeps moving (as in cogmech's master: the replay
+    tests show that the FMU acts as the agent does).
+    """
+    _, fmus = beam_controllers
+    pooled = np.zeros(10, int)  # counts by distance from the free end, in positions
+    for support, free_end in ((0, 9), (2, 0)):
+        energy = _deformation_energy(beam_fmu, support)
+        assert energy.argmax() == free_end
+        for seed, fmu in fmus.items():
+            positions = _closed_loop_positions(
+                closed_loop_host, beam_fmu, fmu, support, 400, tmp_path / f"{seed}{support}"
+            )
+            chosen = np.rint((positions[-200:] - 0.05) / 0.1).astype(int)
+            assert energy[chosen].mean() >= 1.3 * energy.mean(), (seed, support, np.bincount(chosen, minlength=10))
+            pooled += np.bincount(np.abs(chosen - free_end), minlength=10)
+    assert pooled.argmax() == 0 and pooled[0] > pooled[1], pooled
