@@ -1,0 +1,111 @@
+"""The controller FMU: its build time, and the C agent's CPU time per window beside the JAX agent's act().
+
+Run by hand (not a test):
+
+    PYTHONPATH=. .venv/bin/python benchmarks/controller_fmu.py [--windows 200] [--repeats 15]
+
+For the beam- and frame-shaped agents of benchmarks/agent_step.py (aif, 400 neurons, 3
+sensors; beam 10 levels and 10 samples per window, frame 5 x 5 levels and 100 samples),
+pre-learned on synthetic windows at batch 1:
+
+- ``build``: wall seconds of ``fmu_build.controller_fmu.build_controller_fmu`` (code
+  generation, gcc, zip), what ``cogmech export-controller`` spends after reading the run;
+- ``fmu``: CPU microseconds per window of the exported FMU in a plain C host
+  (benchmarks/controller_window_cost.c: N_l fmi2SetReal + fmi2DoStep per window, the agent
+  step at the window's last one), median over repeats of ``--windows`` windows;
+- ``act``: CPU microseconds of ``policy.act(window, actions)`` at batch 1 (the jitted window
+  pipeline, float32, and the host's float64 part), median over ``--windows`` calls after
+  the compiling one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import tempfile
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+from agent_step import CASES, SENSORS, prelearned_policy
+from threadpoolctl import threadpool_limits
+
+from fmu_build.controller_codegen import ControllerSpec
+from fmu_build.controller_fmu import build_controller_fmu
+from fmu_build.package import fmi2_headers_dir
+
+HERE = Path(__file__).resolve().parent
+
+
+def host_program(folder: Path) -> Path:
+    program = folder / "controller_window_cost"
+    command = ["gcc", "-std=c99", "-O2", "-I", str(fmi2_headers_dir()), str(HERE / "controller_window_cost.c")]
+    subprocess.run([*command, "-o", str(program), "-ldl"], check=True)
+    return program
+
+
+def export(case: str, policy, folder: Path) -> tuple[Path, float, dict]:
+    state = policy.controller_state()[0]
+    levels = CASES[case]["action_levels"]
+    spec = ControllerSpec(
+        model_identifier=f"{case}_controller",
+        state=state,
+        sensor_inputs=tuple(f"sensor_{i}" for i in range(SENSORS)),
+        action_outputs=tuple(f"action_{f}" for f in range(len(levels))),
+        level_values=tuple(tuple(float(k) for k in range(n)) for n in levels),
+        window_capacity=4 * CASES[case]["samples"],
+    )
+    start = time.perf_counter()
+    fmu = build_controller_fmu(spec, folder / f"{case}_controller.fmu", 0.01)
+    return fmu, time.perf_counter() - start, state
+
+
+def fmu_cost(program: Path, fmu: Path, state: dict, case: str, windows: int, repeats: int, folder: Path) -> float:
+    from fmpy import read_model_description
+
+    description = read_model_description(str(fmu))
+    identifier = description.coSimulation.modelIdentifier
+    with zipfile.ZipFile(fmu) as archive:
+        archive.extract(f"binaries/linux64/{identifier}.so", folder)
+    library = folder / "binaries" / "linux64" / f"{identifier}.so"
+    channels = [str(x) for pair in zip(state["standardizer_mean"], state["standardizer_scale"]) for x in pair]
+    args = [str(program), str(library), description.guid, str(CASES[case]["samples"]), str(windows), str(repeats)]
+    return float(subprocess.run([*args, *channels], check=True, capture_output=True, text=True).stdout)
+
+
+def act_cost(policy, case: str, windows: int) -> float:
+    rng = np.random.default_rng(1)
+    action = policy.initial_actions()
+    shape = (1, CASES[case]["samples"], SENSORS)
+    times = []
+    with threadpool_limits(limits=1):
+        for k in range(windows + 1):
+            window = rng.standard_normal(shape)
+            start = time.process_time()
+            action, _ = policy.act(window, action)
+            if k:  # the first call compiles
+                times.append(time.process_time() - start)
+    return 1e6 * float(np.median(times))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--windows", type=int, default=200)
+    parser.add_argument("--repeats", type=int, default=15)
+    parser.add_argument("--prelearning", type=int, default=200)
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory(prefix="controller-bench-") as work:
+        folder = Path(work)
+        program = host_program(folder)
+        print(f"{'case':6} {'build s':>8} {'fmu us/window':>14} {'act us/window':>14}")
+        for case in ("beam", "frame"):
+            policy = prelearned_policy(case, 1, args.prelearning)
+            fmu, build_seconds, state = export(case, policy, folder)
+            fmu_us = fmu_cost(program, fmu, state, case, args.windows, args.repeats, folder)
+            act_us = act_cost(policy, case, args.windows)
+            print(f"{case:6} {build_seconds:8.1f} {fmu_us:14.1f} {act_us:14.1f}")
+
+
+if __name__ == "__main__":
+    main()
