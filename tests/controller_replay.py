@@ -11,6 +11,7 @@ and Dirichlet counts. ``float64_reference`` does the same windows with the agent
 
 from __future__ import annotations
 
+import itertools
 import re
 import shutil
 import tempfile
@@ -25,8 +26,12 @@ def _names(state, key):
     return [str(x) for x in np.asarray(state[key]).ravel()]
 
 
-def fmu_replay(fmu: Path, windows: np.ndarray, step: float, parameters: dict[str, int | float]) -> dict:
-    """The FMU's outputs and counts after each of ``windows`` ``(T, N_l, N_s)``."""
+def fmu_replay(fmu: Path, windows: np.ndarray, step, parameters: dict[str, int | float]) -> dict:
+    """The FMU's outputs and counts after each of ``windows`` ``(T, N_l, N_s)``.
+
+    ``step`` (s) is the communication step, or a list of steps taken in turn.
+    """
+    steps = itertools.cycle(step if isinstance(step, list) else [step])
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
@@ -60,13 +65,15 @@ def fmu_replay(fmu: Path, windows: np.ndarray, step: float, parameters: dict[str
         for window in windows:
             for sample in window:
                 slave.setReal(sensors, [float(x) for x in sample])
-                slave.doStep(time, step)
-                time += step
+                h = next(steps)
+                slave.doStep(time, h)
+                time += h
             row = {
                 "action": slave.getInteger(levels),
                 "cluster": slave.getInteger([vr["context_cluster"]])[0],
                 "signal_norm": slave.getInteger([vr["signal_norm"]])[0],
                 "signal_energy": slave.getReal([vr["signal_energy"]])[0],
+                "windows": slave.getInteger([vr["windows"]])[0],
                 **{f"chosen_{t}": slave.getReal([vr[f"chosen_{t}"]])[0] for t in (*TERMS, "efe")},
                 **{group: slave.getReal(refs) for group, refs in groups.items()},
             }

@@ -146,6 +146,16 @@ def test_a_serialized_state_continues_bit_for_bit(beam_controllers):
         slave.freeInstance()
 
 
+def test_a_communication_step_is_one_sample_whatever_its_size(beam_controllers):
+    run_dir, fmus = beam_controllers
+    _, windows = _active_rows(run_dir, 0)
+    fixed = fmu_replay(fmus[0], windows[:5], 0.1, ARGMAX_LEARNING)
+    varying = fmu_replay(fmus[0], windows[:5], [0.1, 0.05, 0.3, 1e-3], ARGMAX_LEARNING)
+    for key, values in fixed.items():
+        np.testing.assert_array_equal(varying[key], values, err_msg=key)
+    assert varying["windows"][-1] == 5
+
+
 def test_export_refuses_a_run_that_needs_model_reduction(beam_controllers):
     run_dir, _ = beam_controllers
     state = {**_state(run_dir, 0), "model_reduction": np.array(True)}
