@@ -46,7 +46,9 @@ class ControllerSpec:
     ``state``: one seed's arrays by name (agent/controller_state.py); ``sensor_inputs``: one
     input name per sensor channel, in the agent's channel order; ``action_outputs``: one
     output name per controlled factor (the structure input it drives);
-    ``level_values``: per controlled factor the FMU value of each level;
+    ``level_values``: per controlled factor the FMU value of each level; ``action_types``:
+    per controlled factor "Real" or "Integer", the type of the structure input it drives
+    (integer levels for an Integer);
     ``window_capacity``: the longest window (samples) the FMU can buffer.
     """
 
@@ -57,6 +59,10 @@ class ControllerSpec:
     level_values: tuple[tuple[float, ...], ...]
     window_capacity: int
     description: str = ""
+    action_types: tuple[str, ...] | None = None  # None: all Real
+
+    def output_types(self) -> tuple[str, ...]:
+        return self.action_types or ("Real",) * len(self.action_outputs)
 
 
 def _text(state: Mapping[str, np.ndarray], key: str) -> str:
@@ -82,9 +88,15 @@ def check_spec(spec: ControllerSpec) -> None:
         raise ValueError(f"expected {n_sensors} sensor input names (the agent's channels), got {spec.sensor_inputs}")
     if len(spec.action_outputs) != len(action_levels) or len(spec.level_values) != len(action_levels):
         raise ValueError(f"expected one action output and level list per controlled factor ({len(action_levels)})")
-    for name, values, n in zip(spec.action_outputs, spec.level_values, action_levels):
+    for name, values, n, kind in zip(spec.action_outputs, spec.level_values, action_levels, spec.output_types()):
         if len(values) != n:
             raise ValueError(f"action output {name!r}: {len(values)} level values given, the agent has {n} levels")
+        if kind not in ("Real", "Integer"):
+            raise ValueError(f"action output {name!r}: type {kind!r}; the controller drives Real or Integer inputs")
+        if kind == "Integer" and any(float(x) != int(x) for x in values):
+            raise ValueError(
+                f"action output {name!r} drives an Integer input; its levels {values} must be whole numbers"
+            )
     if len(_names(state, "factor_names")) > MAX_FACTORS or len(_names(state, "modality_names")) > MAX_MODALITIES:
         raise ValueError(f"the controller runtime takes at most {MAX_FACTORS} factors and {MAX_MODALITIES} modalities")
     if spec.window_capacity < int(state["samples_per_window"]):
@@ -107,9 +119,9 @@ def controller_variables(spec: ControllerSpec) -> tuple[ModelVariable, ...]:
         )
         for i, name in enumerate(spec.sensor_inputs)
     ]
-    for name, values in zip(spec.action_outputs, spec.level_values):
+    for name, values, kind in zip(spec.action_outputs, spec.level_values, spec.output_types()):
         levels = ", ".join(f"{x:g}" for x in values)
-        v.append(ModelVariable(name, "Real", out, "discrete", f"the chosen level's value ({levels})", role="action"))
+        v.append(ModelVariable(name, kind, out, "discrete", f"the chosen level's value ({levels})", role="action"))
     for name, factor in zip(spec.action_outputs, factors):
         v.append(
             ModelVariable(
@@ -332,7 +344,6 @@ def _encoder(s: Mapping[str, np.ndarray]) -> str:
 
 _REAL_SLOTS = (
     ("first_sensor", "sensor"),
-    ("first_action_value", "action"),
     ("signal_energy", "signal_energy"),
     ("first_belief", "belief"),
     ("first_utility", "efe_utility"),
@@ -375,6 +386,8 @@ def generate_controller_data(spec: ControllerSpec) -> ModelData:
             _c_ints("initial_levels", s["initial_levels"]),
             _c_ints("level_offset", _offsets([len(v) for v in spec.level_values])),
             _c_array("level_values", np.asarray(level_values)),
+            _c_ints("action_is_integer", [int(kind == "Integer") for kind in spec.output_types()]),
+            _c_ints("action_slot", [slots[k] for k, v in enumerate(variables) if v.role == "action"]),
             "static const cm_controller kernel_data = {",
             "    .agent = {",
             *agent_fields,
@@ -388,6 +401,7 @@ def generate_controller_data(spec: ControllerSpec) -> ModelData:
             "    .signal_lower = signal_lower, .signal_upper = signal_upper,",
             "    .A = observation_model, .pA = observation_counts, .identity_factor = identity_factor,",
             "    .initial_levels = initial_levels, .level_offset = level_offset, .level_values = level_values,",
+            "    .action_is_integer = action_is_integer, .action_slot = action_slot,",
             *[f"    .slot_{field} = {_slot(variables, slots, role)}," for field, role in _REAL_SLOTS + _INTEGER_SLOTS],
             "};",
             "",

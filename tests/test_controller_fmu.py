@@ -156,6 +156,26 @@ def test_a_communication_step_is_one_sample_whatever_its_size(beam_controllers):
     assert varying["windows"][-1] == 5
 
 
+def test_an_integer_structure_input_gets_an_integer_action_output(beam_controllers, tmp_path):
+    from fmpy import read_model_description
+
+    from fmu_build.controller_fmu import build_controller_fmu
+
+    run_dir, _ = beam_controllers
+    levels = tuple(range(10, 20))  # e.g. a structure that takes a slot number
+    spec = ControllerSpec("slot_controller", _state(run_dir, 0), ("a", "b", "c"), ("slot",), (levels,), 40,
+                          action_types=("Integer",))  # fmt: skip
+    fmu = build_controller_fmu(spec, tmp_path / "slot_controller.fmu", 0.1)
+    slot = next(v for v in read_model_description(str(fmu)).modelVariables if v.name == "slot")
+    assert (slot.type, slot.causality) == ("Integer", "output")
+    _, windows = _active_rows(run_dir, 0)
+    replayed = fmu_replay(fmu, windows[:3], 0.1, ARGMAX_LEARNING)
+    reference = fmu_replay(beam_controllers[1][0], windows[:3], 0.1, ARGMAX_LEARNING)
+    np.testing.assert_array_equal(replayed["action"], reference["action"])
+    with pytest.raises(ValueError, match="whole numbers"):
+        check_spec(ControllerSpec("c", spec.state, spec.sensor_inputs, ("slot",), ((0.5,) * 10,), 40, "", ("Integer",)))
+
+
 def test_export_refuses_a_run_that_needs_model_reduction(beam_controllers):
     run_dir, _ = beam_controllers
     state = {**_state(run_dir, 0), "model_reduction": np.array(True)}

@@ -2,11 +2,12 @@
 
 The run directory holds the resolved experiment (``experiment.toml``) and, after
 pre-learning, each seed's fitted controller (``controller/seed_<S>.npz``, written by the
-master from ``ActiveInferencePolicy.controller_state``). From them this command takes the
-names (one input per sensor, named after the structure output it reads; one output per
-action factor, named after the structure input it drives) and the level values, and
-hands everything as plain data to ``fmu_build.controller_fmu``, which generates the C data
-and builds the FMI 2.0 Co-Simulation FMU with gcc (docs/controller_fmu.md).
+master from ``ActiveInferencePolicy.controller_state``). The experiment, bound to the
+run's FMUs, gives the names (one input per sensor, named after the structure output it
+reads; one output per action factor, named after the structure input it drives, and of
+that input's type, Real or Integer) and the level values. Everything goes as plain data
+to ``fmu_build.controller_fmu``, which generates the C data and builds the FMI 2.0
+Co-Simulation FMU with gcc (docs/controller_fmu.md).
 
 ``fmu_build`` is wired in here, at the application's edge, as the ``build`` command is
 (cosim/cli/__init__.py): cosim's library code never imports it, so the module is loaded
@@ -57,20 +58,31 @@ def controller_file(run_dir: Path, seed: int | None) -> Path:
 
 def controller_spec(run_dir: Path, seed: int | None, identifier: str, capacity: int | None):
     """The ``ControllerSpec`` and the communication step (s) of the run's seed."""
+    from cosim.experiment.bindings import bind
     from cosim.experiment.schema import load_experiment
 
-    experiment, _ = load_experiment(run_dir / "experiment.toml")
-    with np.load(controller_file(run_dir, seed)) as stored:
+    path = run_dir / "experiment.toml"
+    state_file = controller_file(run_dir, seed)
+    experiment, _ = load_experiment(path)
+    bindings = bind(experiment, path)  # the run's FMUs, where the run found them: names and types
+    with np.load(state_file) as stored:
         state = {key: stored[key] for key in stored.files}
     builder = importlib.import_module("fmu_build.controller_codegen")
     n_l = int(state["samples_per_window"])
-    levels = tuple(tuple(float(v) for v in action.levels) for action in experiment.action)
+    kinds = {"float": "Real", "integer": "Integer"}
+    for action in bindings.actions:
+        if action.input.kind not in kinds:
+            raise ValueError(
+                f"action {action.name!r} drives {action.input.qualified}, a {action.input.type}; "
+                "the controller FMU drives Real and Integer inputs only"
+            )
     spec = builder.ControllerSpec(
         model_identifier=identifier,
         state=state,
-        sensor_inputs=tuple(sensor.output for sensor in experiment.sensor),
-        action_outputs=tuple(action.input for action in experiment.action),
-        level_values=levels,
+        sensor_inputs=tuple(sensor.output.name for sensor in bindings.sensors),
+        action_outputs=tuple(action.input.name for action in bindings.actions),
+        level_values=tuple(tuple(float(v) for v in action.levels) for action in bindings.actions),
+        action_types=tuple(kinds[action.input.kind] for action in bindings.actions),
         window_capacity=capacity or 4 * n_l,
         description=f"cogmech cognitive controller: seed {int(state['seed'])} of {run_dir.name}, "
         f"agent {state['variant']}, {n_l} samples per window",

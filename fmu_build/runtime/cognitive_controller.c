@@ -83,8 +83,10 @@ static void show_action(cm_instance *instance, const int *levels) {
     const cm_controller *model = data_of(instance);
     int f;
     for (f = 0; f < model->agent.n_controlled; f++) {
+        const double value = model->level_values[model->level_offset[f] + levels[f]];
         instance->integers[model->slot_first_action_level + f] = levels[f];
-        instance->reals[model->slot_first_action_value + f] = model->level_values[model->level_offset[f] + levels[f]];
+        if (model->action_is_integer[f]) instance->integers[model->action_slot[f]] = (int)value;
+        else instance->reals[model->action_slot[f]] = value;
     }
 }
 

@@ -25,8 +25,10 @@ typedef struct {
     const int *initial_levels;         /* (n_controlled) the levels applied before the first window */
     const int *level_offset;           /* (n_controlled + 1) */
     const double *level_values;        /* each controlled factor's levels as the structure's input values */
+    const int *action_is_integer;      /* (n_controlled) 1: the action output is an Integer (its input's type) */
+    const int *action_slot;            /* (n_controlled) its slot among the reals or the integers */
     /* real slots: inputs, outputs (contiguous groups), counts (locals), parameters */
-    int slot_first_sensor, slot_first_action_value, slot_signal_energy, slot_first_belief, slot_first_utility,
+    int slot_first_sensor, slot_signal_energy, slot_first_belief, slot_first_utility,
         slot_first_state_info_gain, slot_first_parameter_info_gain, slot_first_efe, slot_first_policy_posterior,
         slot_first_chosen, slot_first_count, slot_action_precision;
     /* integer slots */
