@@ -176,6 +176,18 @@ def test_an_integer_structure_input_gets_an_integer_action_output(beam_controlle
         check_spec(ControllerSpec("c", spec.state, spec.sensor_inputs, ("slot",), ((0.5,) * 10,), 40, "", ("Integer",)))
 
 
+def test_export_says_what_is_missing(beam_controllers, tmp_path, capsys):
+    from cosim.cli import main
+
+    run_dir, _ = beam_controllers
+    assert main(["export-controller", str(tmp_path), "--out", str(tmp_path / "c.fmu")]) == 2
+    assert "no controller/seed_<S>.npz" in capsys.readouterr().err
+    assert main(["export-controller", str(run_dir), "--out", str(tmp_path / "c.fmu")]) == 2
+    assert "holds the seeds [0, 1, 2]; choose one with --seed" in capsys.readouterr().err
+    assert main(["export-controller", str(run_dir), "--seed", "7", "--out", str(tmp_path / "c.fmu")]) == 2
+    assert "holds no seed 7" in capsys.readouterr().err
+
+
 def test_export_refuses_a_run_that_needs_model_reduction(beam_controllers):
     run_dir, _ = beam_controllers
     state = {**_state(run_dir, 0), "model_reduction": np.array(True)}

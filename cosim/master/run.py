@@ -22,6 +22,7 @@ from collections.abc import Callable
 from datetime import UTC, datetime
 from functools import partial
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -257,6 +258,6 @@ class Run:
             self.policy_seconds += time.perf_counter() - start
 
 
-def _save_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
+def _save_npz(path: Path, arrays: dict[str, Any]) -> None:  # Any: numpy's stubs type savez's keywords as bool
     with open(path, "wb") as file:  # a file object: savez would append ".npz" to a name
         np.savez(file, **arrays)
