@@ -12,7 +12,9 @@ pre-learned on synthetic windows at batch 1:
   generation, gcc, zip), what ``cogmech export-controller`` spends after reading the run;
 - ``fmu``: CPU microseconds per window of the exported FMU in a plain C host
   (benchmarks/controller_window_cost.c: N_l fmi2SetReal + fmi2DoStep per window, the agent
-  step at the window's last one), median over repeats of ``--windows`` windows;
+  step at the window's last one), median over repeats of ``--windows`` windows; and the
+  same with windows of N_l / 2 samples, whose difference splits it into the encoder's
+  cost per sample (``us/sample``) and the rest, the agent's step (``agent``);
 - ``act``: CPU microseconds of ``policy.act(window, actions)`` at batch 1 (the jitted window
   pipeline, float32, and the host's float64 part), median over ``--windows`` calls after
   the compiling one.
@@ -61,16 +63,17 @@ def export(case: str, policy, folder: Path) -> tuple[Path, float, dict]:
     return fmu, time.perf_counter() - start, state
 
 
-def fmu_cost(program: Path, fmu: Path, state: dict, case: str, windows: int, repeats: int, folder: Path) -> float:
+def fmu_cost(program: Path, fmu: Path, state: dict, samples: int, windows: int, repeats: int, folder: Path) -> float:
     from fmpy import read_model_description
 
     description = read_model_description(str(fmu))
     identifier = description.coSimulation.modelIdentifier
+    window_length = next(v.valueReference for v in description.modelVariables if v.name == "window_length")
     with zipfile.ZipFile(fmu) as archive:
         archive.extract(f"binaries/linux64/{identifier}.so", folder)
     library = folder / "binaries" / "linux64" / f"{identifier}.so"
     channels = [str(x) for pair in zip(state["standardizer_mean"], state["standardizer_scale"]) for x in pair]
-    args = [str(program), str(library), description.guid, str(CASES[case]["samples"]), str(windows), str(repeats)]
+    args = [str(program), str(library), description.guid, str(samples), str(window_length), str(windows), str(repeats)]
     return float(subprocess.run([*args, *channels], check=True, capture_output=True, text=True).stdout)
 
 
@@ -98,13 +101,19 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="controller-bench-") as work:
         folder = Path(work)
         program = host_program(folder)
-        print(f"{'case':6} {'build s':>8} {'fmu us/window':>14} {'act us/window':>14}")
+        print(
+            f"{'case':6} {'build s':>8} {'fmu us/window':>14} {'us/sample':>10} {'agent us':>9} {'act us/window':>14}"
+        )
         for case in ("beam", "frame"):
             policy = prelearned_policy(case, 1, args.prelearning)
             fmu, build_seconds, state = export(case, policy, folder)
-            fmu_us = fmu_cost(program, fmu, state, case, args.windows, args.repeats, folder)
+            n_l = CASES[case]["samples"]
+            fmu_us = fmu_cost(program, fmu, state, n_l, args.windows, args.repeats, folder)
+            half_us = fmu_cost(program, fmu, state, n_l // 2, args.windows, args.repeats, folder)
+            per_sample = (fmu_us - half_us) / (n_l - n_l // 2)
             act_us = act_cost(policy, case, args.windows)
-            print(f"{case:6} {build_seconds:8.1f} {fmu_us:14.1f} {act_us:14.1f}")
+            row = f"{fmu_us:14.1f} {per_sample:10.1f} {fmu_us - n_l * per_sample:9.1f} {act_us:14.1f}"
+            print(f"{case:6} {build_seconds:8.1f} {row}")
 
 
 if __name__ == "__main__":

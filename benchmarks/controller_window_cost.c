@@ -1,7 +1,8 @@
 /* CPU time of the controller FMU per window, in a plain C host (benchmarks/controller_fmu.py runs it).
  *
- * usage: controller_window_cost LIBRARY GUID SAMPLES_PER_WINDOW WINDOWS REPEATS MEAN_1 SCALE_1 ... MEAN_Ns SCALE_Ns
- * Feeds samples mean_i + scale_i * (a uniform number in [-1.7, 1.7], unit variance), one per
+ * usage: controller_window_cost LIBRARY GUID SAMPLES_PER_WINDOW WINDOW_LENGTH_VR WINDOWS REPEATS
+ *            MEAN_1 SCALE_1 ... MEAN_Ns SCALE_Ns
+ * Sets the FMU's window_length (value reference WINDOW_LENGTH_VR) to SAMPLES_PER_WINDOW, feeds samples mean_i + scale_i * (a uniform number in [-1.7, 1.7], unit variance), one per
  * fmi2DoStep, and prints the median over REPEATS of the process CPU time of WINDOWS windows,
  * divided by WINDOWS, in microseconds. */
 #define _POSIX_C_SOURCE 199309L
@@ -37,19 +38,23 @@ int main(int argc, char **argv) {
     fmi2ValueReference sensors[16];
     double mean[16], scale[16], values[16], times[101], t = 0.0;
     unsigned long long state = 1;
+    fmi2ValueReference window_length;
+    fmi2Integer length;
     int samples, windows, repeats, n_sensors, i, r, k;
-    if (argc < 8 || (argc - 6) % 2 != 0 || (argc - 6) / 2 > 16) {
-        fprintf(stderr, "usage: controller_window_cost LIBRARY GUID SAMPLES WINDOWS REPEATS [MEAN SCALE]...\n");
+    if (argc < 9 || (argc - 7) % 2 != 0 || (argc - 7) / 2 > 16) {
+        fprintf(stderr, "usage: controller_window_cost LIBRARY GUID SAMPLES LENGTH_VR WINDOWS REPEATS [MEAN SCALE]...\n");
         return 2;
     }
     library = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
     if (!library) return fprintf(stderr, "%s\n", dlerror()), 3;
-    samples = atoi(argv[3]), windows = atoi(argv[4]), repeats = atoi(argv[5]);
+    samples = atoi(argv[3]), windows = atoi(argv[5]), repeats = atoi(argv[6]);
+    window_length = (fmi2ValueReference)strtoul(argv[4], NULL, 10);
+    length = samples;
     repeats = repeats > 101 ? 101 : repeats;
-    n_sensors = (argc - 6) / 2;
+    n_sensors = (argc - 7) / 2;
     for (i = 0; i < n_sensors; i++) {
         sensors[i] = (fmi2ValueReference)i; /* the controller's sensor inputs come first */
-        mean[i] = atof(argv[6 + 2 * i]), scale[i] = atof(argv[7 + 2 * i]);
+        mean[i] = atof(argv[7 + 2 * i]), scale[i] = atof(argv[8 + 2 * i]);
     }
     set_real = (fmi2SetRealTYPE *)dlsym(library, "fmi2SetReal");
     do_step = (fmi2DoStepTYPE *)dlsym(library, "fmi2DoStep");
@@ -58,6 +63,7 @@ int main(int argc, char **argv) {
     if (!c) return 3;
     ((fmi2SetupExperimentTYPE *)dlsym(library, "fmi2SetupExperiment"))(c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
     ((fmi2EnterInitializationModeTYPE *)dlsym(library, "fmi2EnterInitializationMode"))(c);
+    if (((fmi2SetIntegerTYPE *)dlsym(library, "fmi2SetInteger"))(c, &window_length, 1, &length) != fmi2OK) return 3;
     ((fmi2ExitInitializationModeTYPE *)dlsym(library, "fmi2ExitInitializationMode"))(c);
     for (r = 0; r < repeats; r++) {
         double start = cpu_seconds();

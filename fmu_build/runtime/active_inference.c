@@ -102,22 +102,21 @@ typedef struct {
     double *entropy_of_A;   /* H[A[:, j]] per modality and joint state (a_offset) */
     double *novelty;        /* parameter information gain weights per cell of A (a_offset) */
     double *prior, *log_prior, *log_q, *q, *message, *next; /* per factor (state_offset) */
-    double *qo;             /* expected outcomes of one modality */
+    double *joint;          /* prod_f q_f(s_f) per joint state of one modality */
     double *probabilities;  /* what the selection draws from */
 } workspace_layout;
 
+/* What the selection draws from: q(pi), or p(u_f) over a factor's levels (fewer than the policies). */
+static size_t probabilities_length(const cm_generative_model *model) { return (size_t)model->n_policies; }
+
 size_t cm_aif_workspace_length(const cm_generative_model *model) {
     size_t a = (size_t)model->a_offset[model->n_modalities], s = (size_t)model->state_offset[model->n_factors];
-    int m, largest = model->n_policies;
-    for (m = 0; m < model->n_modalities; m++) largest = model->modality_outcomes[m] > largest ? model->modality_outcomes[m] : largest;
-    return 3 * a + 6 * s + 2 * (size_t)largest;
+    return 4 * a + 6 * s + probabilities_length(model);
 }
 
 static workspace_layout lay_out(const cm_generative_model *model, double *w) {
     workspace_layout layout;
     size_t a = (size_t)model->a_offset[model->n_modalities], s = (size_t)model->state_offset[model->n_factors];
-    int m, largest = model->n_policies;
-    for (m = 0; m < model->n_modalities; m++) largest = model->modality_outcomes[m] > largest ? model->modality_outcomes[m] : largest;
     layout.log_likelihood = w;
     layout.entropy_of_A = w + a;
     layout.novelty = w + 2 * a;
@@ -127,8 +126,8 @@ static workspace_layout lay_out(const cm_generative_model *model, double *w) {
     layout.q = layout.log_q + s;
     layout.message = layout.q + s;
     layout.next = layout.message + s;
-    layout.qo = layout.next + s;
-    layout.probabilities = layout.qo + largest;
+    layout.probabilities = layout.next + s;
+    layout.joint = layout.probabilities + probabilities_length(model); /* joint states: fewer than A's cells */
     return layout;
 }
 
@@ -239,23 +238,20 @@ static void evaluate_policy(const cm_generative_model *model, const cm_agent_sta
         const int J = joint_size(model, m), n_o = model->modality_outcomes[m], base = model->a_offset[m];
         const double *C = model->C + model->c_offset[m];
         double expected_entropy = 0.0, outcome_entropy = 0.0;
-        for (o = 0; o < n_o; o++) w->qo[o] = 0.0;
         for (j = 0; j < J; j++) {
-            double weight;
             decode(model, m, j, states);
-            weight = product(model, m, states, w->next, -1);
-            expected_entropy += weight * w->entropy_of_A[base + j];
-            for (o = 0; o < n_o; o++) w->qo[o] += state->A[base + o * J + j] * weight;
+            w->joint[j] = product(model, m, states, w->next, -1);
+            expected_entropy += w->joint[j] * w->entropy_of_A[base + j];
         }
         for (o = 0; o < n_o; o++) {
-            double novelty = 0.0;
-            utility += w->qo[o] * C[o];
-            outcome_entropy -= xlogx(w->qo[o]);
+            double expected = 0.0, novelty = 0.0;
             for (j = 0; j < J; j++) {
-                decode(model, m, j, states);
-                novelty += w->novelty[base + o * J + j] * product(model, m, states, w->next, -1);
+                expected += state->A[base + o * J + j] * w->joint[j];
+                novelty += w->novelty[base + o * J + j] * w->joint[j];
             }
-            parameter_gain += w->qo[o] * novelty;
+            utility += expected * C[o];
+            outcome_entropy -= xlogx(expected);
+            parameter_gain += expected * novelty;
         }
         state_gain += outcome_entropy - expected_entropy;
     }
