@@ -146,6 +146,31 @@ def test_a_serialized_state_continues_bit_for_bit(beam_controllers):
         slave.freeInstance()
 
 
+@pytest.mark.parametrize("selection", [0, 2])
+def test_sampled_actions_follow_softmax_of_alpha_ln_p(beam_controllers, selection):
+    """Selection 0 draws u ~ softmax(alpha ln p(u)), 2 a policy ~ softmax(alpha ln q(pi)); one factor: the same law.
+
+    2000 windows (the run's 40, 50 times over) at alpha = 2: the counts of each level
+    against the sum over windows of its probability, a chi-square test (9 degrees of freedom).
+    """
+    from scipy.stats import chi2
+
+    run_dir, fmus = beam_controllers
+    _, windows = _active_rows(run_dir, 0)
+    alpha = 2.0
+    replayed = fmu_replay(fmus[0], np.tile(windows, (50, 1, 1)), 0.1,
+                          {"action_selection": selection, "learning": 1, "action_precision": alpha})  # fmt: skip
+    logits = alpha * np.log(np.maximum(replayed["policy_posterior"], np.finfo(float).eps))
+    probabilities = np.exp(logits - logits.max(axis=1, keepdims=True))
+    probabilities /= probabilities.sum(axis=1, keepdims=True)
+    expected = probabilities.sum(axis=0)
+    observed = np.bincount(replayed["action"][:, 0], minlength=10)
+    kept = expected > 5  # levels the chi-square can judge; the rest must be (nearly) never drawn
+    statistic = ((observed[kept] - expected[kept]) ** 2 / expected[kept]).sum()
+    assert chi2.sf(statistic, kept.sum() - 1) > 1e-3, (observed, expected.round(1))
+    assert observed[~kept].sum() <= 5 + 3 * np.sqrt(expected[~kept].sum() + 1)
+
+
 def test_a_communication_step_is_one_sample_whatever_its_size(beam_controllers):
     run_dir, fmus = beam_controllers
     _, windows = _active_rows(run_dir, 0)
