@@ -70,6 +70,8 @@ def _state(run_dir: Path, seed: int) -> dict[str, np.ndarray]:
 
 
 def _check_replay(run_dir: Path, fmu: Path, seed: int, step: float) -> None:
+    from cosim.study.results import read_summary
+
     log, windows = _active_rows(run_dir, seed)
     state = _state(run_dir, seed)
     replayed = fmu_replay(fmu, windows, step, ARGMAX_LEARNING)
@@ -87,6 +89,11 @@ def _check_replay(run_dir: Path, fmu: Path, seed: int, step: float) -> None:
     np.testing.assert_array_equal(replayed["signal_norm"], log["obs_signal_norm"].to_numpy())
     for term in TERMS:  # float32 against float64: rounding of terms up to ~10 nats
         np.testing.assert_allclose(replayed[term], np.stack(log[term].to_numpy()), rtol=0, atol=1e-5, err_msg=term)
+    row = read_summary(run_dir)["seeds"].index(seed)
+    with np.load(max((run_dir / "snapshots").glob("step_*.npz"))) as final:  # the run's A counts at its end
+        for key in (k for k in final.files if k.startswith("pA_")):
+            counts = final[key][row]
+            np.testing.assert_allclose(replayed[key][-1].reshape(counts.shape), counts, rtol=0, atol=1e-5, err_msg=key)
 
 
 def test_beam_controller_replays_the_recorded_run_as_the_agent_does(beam_controllers):
