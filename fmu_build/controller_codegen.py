@@ -109,103 +109,74 @@ def check_spec(spec: ControllerSpec) -> None:
 
 def controller_variables(spec: ControllerSpec) -> tuple[ModelVariable, ...]:
     """The FMU's variables in value-reference order (one group per kernel slot role, contiguous)."""
-    s = spec.state
-    factors, states = _names(s, "factor_names"), [int(n) for n in s["factor_states"]]
-    n_policies = int(np.asarray(s["policies"]).shape[0])
-    out = "output"
-    v: list[ModelVariable] = [
+    return (*_interface(spec), *_report(spec), *_parameters(spec), *_counts(spec))
+
+
+def _output(name: str, kind: str, description: str, role: str, unit: str | None = None) -> ModelVariable:
+    return ModelVariable(name, kind, "output", "discrete", description, unit=unit, role=role)
+
+
+def _interface(spec: ControllerSpec) -> list[ModelVariable]:
+    """The sensor inputs, the action outputs (the level's value, then its index) and the observations."""
+    factors = _names(spec.state, "factor_names")
+    v = [
         ModelVariable(
             name, "Real", "input", "continuous", f"sensor channel {i} of the window", start=0.0, role="sensor"
         )
         for i, name in enumerate(spec.sensor_inputs)
     ]
     for name, values, kind in zip(spec.action_outputs, spec.level_values, spec.output_types()):
-        levels = ", ".join(f"{x:g}" for x in values)
-        v.append(ModelVariable(name, kind, out, "discrete", f"the chosen level's value ({levels})", role="action"))
+        v.append(_output(name, kind, f"the chosen level's value ({', '.join(f'{x:g}' for x in values)})", "action"))
     for name, factor in zip(spec.action_outputs, factors):
-        v.append(
-            ModelVariable(
-                f"{name}_level",
-                "Integer",
-                out,
-                "discrete",
-                f"the chosen level of {factor}, 0-based",
-                role="action_level",
-            )
-        )
-    v += [
-        ModelVariable(
+        v.append(_output(f"{name}_level", "Integer", f"the chosen level of {factor}, 0-based", "action_level"))
+    return v + [
+        _output(
             "context_cluster",
             "Integer",
-            out,
-            "discrete",
             "o_ctx: the window's k-means cluster, 0-based (-1 before the first window)",
-            role="context_cluster",
+            "context_cluster",
         ),
-        ModelVariable(
+        _output(
             "signal_norm",
             "Integer",
-            out,
-            "discrete",
             "o_E: the window's signal-norm level 1..N_g (0 before the first window)",
-            role="signal_norm",
+            "signal_norm",
         ),
-        ModelVariable("windows", "Integer", out, "discrete", "windows acted on so far", role="windows"),
-        ModelVariable(
+        _output("windows", "Integer", "windows acted on so far", "windows"),
+        _output(
             "signal_energy",
             "Real",
-            out,
-            "discrete",
             "E(U) = ||U||_F^2 / (N_l N_s) of the last window, sensor units squared",
-            role="signal_energy",
+            "signal_energy",
         ),
     ]
-    for factor, n in zip(factors, states):
-        v += [
-            ModelVariable(
-                f"belief_{factor}[{k}]",
-                "Real",
-                out,
-                "discrete",
-                f"q({factor} = {k}) after the last window",
-                unit="1",
-                role="belief",
-            )
-            for k in range(n)
-        ]
+
+
+def _report(spec: ControllerSpec) -> list[ModelVariable]:
+    """The beliefs per factor, the EFE terms, G and q(pi) per policy, and the chosen policy's terms."""
+    s = spec.state
+    v = []
+    for factor, n in zip(_names(s, "factor_names"), [int(n) for n in s["factor_states"]]):
+        v += [_output(f"belief_{factor}[{k}]", "Real", f"q({factor} = {k}) after the last window", "belief", unit="1")
+              for k in range(n)]  # fmt: skip
     for term, meaning in EFE_OUTPUTS:
+        v += [_output(f"{term}[{p}]", "Real", meaning.replace("policy p", f"policy {p}"), term)
+              for p in range(int(np.asarray(s["policies"]).shape[0]))]  # fmt: skip
+    return v + [_output(f"chosen_{term}", "Real", meaning.replace("policy p", "the chosen policy"), "chosen")
+                for term, meaning in EFE_OUTPUTS[:4]]  # fmt: skip
+
+
+def _counts(spec: ControllerSpec) -> list[ModelVariable]:
+    """A's Dirichlet counts as locals, outcome first (the FMU state holds them)."""
+    v = []
+    for modality in _names(spec.state, "modality_names"):
+        shape = np.asarray(spec.state[f"pA_{modality}"]).shape
         v += [
-            ModelVariable(
-                f"{term}[{p}]", "Real", out, "discrete", meaning.replace("policy p", f"policy {p}"), role=term
-            )
-            for p in range(n_policies)
-        ]
-    for term, meaning in EFE_OUTPUTS[:4]:
-        v.append(
-            ModelVariable(
-                f"chosen_{term}",
-                "Real",
-                out,
-                "discrete",
-                meaning.replace("policy p", "the chosen policy"),
-                role="chosen",
-            )
-        )
-    v += _parameters(spec)
-    for modality in _names(s, "modality_names"):
-        shape = np.asarray(s[f"pA_{modality}"]).shape
-        v += [
-            ModelVariable(
-                f"pA_{modality}[{','.join(map(str, index))}]",
-                "Real",
-                "local",
-                "discrete",
-                f"Dirichlet count of outcome {index[0]} of {modality} in states {index[1:]}",
-                role="count",
-            )
+            ModelVariable(f"pA_{modality}[{','.join(map(str, index))}]", "Real", "local", "discrete",
+                          f"Dirichlet count of outcome {index[0]} of {modality} in states {index[1:]}", role="count")
             for index in itertools.product(*(range(n) for n in shape))
-        ]
-    return tuple(v)
+        ]  # fmt: skip
+    return v
 
 
 def _parameters(spec: ControllerSpec) -> list[ModelVariable]:
@@ -367,18 +338,15 @@ _INTEGER_SLOTS = (
 )
 
 
-def generate_controller_data(spec: ControllerSpec) -> ModelData:
-    """``model_data.c`` of the controller FMU, its GUID and variables."""
-    check_spec(spec)
+def _kernel_data(spec: ControllerSpec, variables: tuple[ModelVariable, ...], slots: list[int]) -> str:
+    """The arrays and the ``cm_controller kernel_data`` struct (runtime/cognitive_controller.h)."""
     s = spec.state
-    variables = controller_variables(spec)
-    slots = _slots(variables)
     model_arrays, agent_fields = _generative_model(s)
     modalities, factors = _names(s, "modality_names"), _names(s, "factor_names")
     identity = [-1 if bool(learned) else factors.index(m) for m, learned in zip(modalities, s["modality_learned"])]
     level_values = [float(x) for values in spec.level_values for x in values]
     centroids = np.asarray(s["cluster_centroids"])
-    kernel = "\n".join(
+    return "\n".join(
         [
             model_arrays,
             _encoder(s),
@@ -407,8 +375,15 @@ def generate_controller_data(spec: ControllerSpec) -> ModelData:
             "",
         ]
     )
+
+
+def generate_controller_data(spec: ControllerSpec) -> ModelData:
+    """``model_data.c`` of the controller FMU, its GUID and variables."""
+    check_spec(spec)
+    variables = controller_variables(spec)
+    slots = _slots(variables)
     n_reals = sum(v.type == "Real" for v in variables)
-    body = "\n".join([kernel, _variable_table(variables, slots)])
+    body = "\n".join([_kernel_data(spec, variables, slots), _variable_table(variables, slots)])
     guid = _guid(spec.model_identifier, body)
     source = "\n".join(
         [

@@ -86,52 +86,76 @@ def fmu_replay(fmu: Path, windows: np.ndarray, step, parameters: dict[str, int |
     return {key: np.stack(values) for key, values in out.items()}
 
 
+def _float64_agent(state: dict):
+    """The stored agent as pymdp's Agent in float64 (call under ``jax.enable_x64``)."""
+    import jax.numpy as jnp
+
+    from agent.aif_step import build_agent
+    from agent.variants import variant
+
+    factors, modalities = _names(state, "factor_names"), _names(state, "modality_names")
+    return build_agent(
+        [state[f"A_{m}"][None] for m in modalities],
+        [state[f"pA_{m}"][None] for m in modalities],
+        [state[f"B_{f}"][None] for f in factors],
+        [state[f"C_{m}"][None] for m in modalities],
+        [state[f"D_{f}"][None] for f in factors],
+        [[int(f) for f in state[f"dependencies_{m}"]] for m in modalities],
+        variant(str(state["variant"])),
+        float(state["gamma"]),
+        int(state["inference_iterations"]),
+        1,
+        action_precision=float(state["action_precision"]),
+        dtype=jnp.float64,
+    )
+
+
+def _float64_encoder(state: dict):
+    """``window (N_l, N_s) -> (cluster, level)`` with the agent's encoder pieces, in float64."""
+    import jax
+    import jax.numpy as jnp
+
+    from agent.reservoir import dense_features
+    from agent.signal_norm import SignalNormLevels, signal_energy
+
+    levels = SignalNormLevels(int(state["signal_levels"]))
+    levels.lower_, levels.upper_ = state["signal_lower"][None], state["signal_upper"][None]
+    features = jax.jit(dense_features)
+    w_in = jnp.asarray(state["reservoir_input_weights"][None], jnp.float64)
+    w_rec = jnp.asarray(state["reservoir_recurrent_weights"][None], jnp.float64)
+
+    def encode(window: np.ndarray) -> tuple[int, int]:
+        standardized = (window - state["standardizer_mean"]) / state["standardizer_scale"]
+        feature = np.asarray(features(jnp.asarray(standardized[None, None]), w_in, w_rec))[0, 0]
+        cluster = int(np.argmin(((feature - state["cluster_centroids"]) ** 2).sum(axis=1)))
+        return cluster, int(levels.levels_by_cluster(signal_energy(window[None]))[0, cluster])
+
+    return encode
+
+
 def float64_reference(state: dict, windows: np.ndarray) -> dict:
     """agent/'s window pipeline, piece by piece, in float64, from the stored state: argmax selection, learning on."""
     import jax
     import jax.numpy as jnp
 
-    from agent.aif_step import build_agent, step
+    from agent.aif_step import step
     from agent.compilation_cache import enable_compilation_cache
-    from agent.reservoir import dense_features
-    from agent.signal_norm import SignalNormLevels, signal_energy
+    from agent.signal_norm import signal_energy
     from agent.variants import variant
 
     factors, modalities = _names(state, "factor_names"), _names(state, "modality_names")
     n_controlled = len(np.asarray(state["action_levels"]))
     identity = [factors.index(m) for m, learned in zip(modalities, state["modality_learned"]) if not learned]
-    levels = SignalNormLevels(int(state["signal_levels"]))
-    levels.lower_, levels.upper_ = state["signal_lower"][None], state["signal_upper"][None]
-    the_variant = variant(str(state["variant"]))
     out: dict[str, list] = {}
     enable_compilation_cache()  # the float64 compilation, once per machine
-    features = jax.jit(dense_features)
     with jax.enable_x64(True):
-        agent = build_agent(
-            [state[f"A_{m}"][None] for m in modalities],
-            [state[f"pA_{m}"][None] for m in modalities],
-            [state[f"B_{f}"][None] for f in factors],
-            [state[f"C_{m}"][None] for m in modalities],
-            [state[f"D_{f}"][None] for f in factors],
-            [[int(f) for f in state[f"dependencies_{m}"]] for m in modalities],
-            the_variant,
-            float(state["gamma"]),
-            int(state["inference_iterations"]),
-            1,
-            action_precision=float(state["action_precision"]),
-            dtype=jnp.float64,
-        )
+        agent, encode = _float64_agent(state), _float64_encoder(state)
         qs = [jnp.asarray(state[f"D_{f}"][None], jnp.float64) for f in factors]
         pD = [jnp.asarray(state[f"pD_{f}"][None], jnp.float64) for f in factors]
-        w_in = jnp.asarray(state["reservoir_input_weights"][None], jnp.float64)
-        w_rec = jnp.asarray(state["reservoir_recurrent_weights"][None], jnp.float64)
         applied = np.asarray(state["initial_levels"], np.int64)
         key = jax.random.PRNGKey(int(state["seed"]))[None]
         for t, window in enumerate(windows):
-            standardized = (window - state["standardizer_mean"]) / state["standardizer_scale"]
-            feature = np.asarray(features(jnp.asarray(standardized[None, None]), w_in, w_rec))[0, 0]
-            cluster = int(np.argmin(((feature - state["cluster_centroids"]) ** 2).sum(axis=1)))
-            level = int(levels.levels_by_cluster(signal_energy(window[None]))[0, cluster])
+            cluster, level = encode(window)
             observations = [cluster, level - 1] + [int(applied[f]) for f in identity]
             result = step(
                 agent,
@@ -143,7 +167,7 @@ def float64_reference(state: dict, windows: np.ndarray) -> dict:
                 key,
                 jnp.asarray(float(state["learning_rate"]), jnp.float64),
                 jnp.asarray(1.0, jnp.float64),
-                variant=the_variant,
+                variant=variant(str(state["variant"])),
                 exact_novelty=str(state["parameter_info_gain"]) == "exact",
                 action_selection="argmax",
             )
@@ -153,6 +177,6 @@ def float64_reference(state: dict, windows: np.ndarray) -> dict:
             row.update({f"belief_{f}": np.asarray(q[0]) for f, q in zip(factors, qs)})
             row.update({term: np.asarray(getattr(result, term.removeprefix("efe_"))[0]) for term in TERMS})
             row.update({f"pA_{m}": np.asarray(p[0]).ravel() for m, p in zip(modalities, agent.pA)})
-            for key_, value in row.items():
-                out.setdefault(key_, []).append(np.asarray(value))
-    return {key_: np.stack(values) for key_, values in out.items()}
+            for name, value in row.items():
+                out.setdefault(name, []).append(np.asarray(value))
+    return {name: np.stack(values) for name, values in out.items()}
