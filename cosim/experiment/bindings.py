@@ -128,6 +128,7 @@ class Bindings:
     sensors: tuple[SensorBinding, ...]
     step: float  # s, the communication step
     samples: int  # N_l, communication steps (and samples) per window
+    constant_outputs: bool = False  # [window] constant_outputs: one step and one read per window
 
     @property
     def only_once_per_process(self) -> bool:
@@ -158,6 +159,13 @@ def bind(experiment: Experiment, source: str | Path) -> Bindings:
     contexts = _bind_contexts(experiment, lookup)
     sensors = _bind_sensors(experiment, lookup)
     _check_single_writer(source, connections, actions, contexts)
+    if experiment.window.constant_outputs and connections:
+        # Jacobi coupling hands outputs on one communication step late, so connected outputs
+        # move within a window even when every FMU is static
+        raise ExperimentError(
+            f"{source}: window.constant_outputs: the experiment connects FMUs ({len(connections)} connections), "
+            "whose outputs pass along one step at a time and so change within a window; remove it"
+        )
     step = experiment.window.step or _default_step(fmus, source)
     _warn_about_fixed_steps(fmus, step)
     return Bindings(
@@ -168,6 +176,7 @@ def bind(experiment: Experiment, source: str | Path) -> Bindings:
         tuple(sensors),
         step,
         experiment.window.samples,
+        experiment.window.constant_outputs,
     )
 
 

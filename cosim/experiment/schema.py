@@ -93,6 +93,9 @@ class WindowSection(_Section):
 
     step: float | None = Field(default=None, gt=0.0)  # default: the FMU's DefaultExperiment stepSize
     samples: int = Field(default=10, ge=1)
+    # the FMUs' outputs do not change within a window (a static model): the master steps each FMU
+    # once per window and reads once (docs/experiment.md, "[window]"); checked in every seed's first window
+    constant_outputs: bool = False
 
 
 class ScheduleSection(BaseModel):

@@ -5,6 +5,12 @@ instance sees, on its connected inputs, the outputs the others had at ``t`` (wit
 inputs in force at ``t``, so direct feedthrough counts); then all of them step. A sample
 is the sensor outputs at the end of a communication step, so a window of ``N_l`` samples
 is ``N_l`` steps.
+
+With ``[window] constant_outputs`` (a static model: outputs a function of the inputs alone)
+every FMU takes the window as one step of ``N_l h`` (``N_l`` steps of ``h`` if it cannot
+change its step size) and the sensors are read once, the reading standing for every sample;
+each seed's first window is stepped and read sample by sample, and refused if any output
+moved within it.
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from cosim.experiment.bindings import Assignment, Bindings, VariableRef
+from cosim.experiment.schema import ExperimentError
 from cosim.fmi.instance import CallWatch, FMUCallError
 from cosim.fmi.slave import Slave, new_instance
 
@@ -37,6 +44,12 @@ class ConnectedSystem:
         self._sensor_reads = _ReadPlan([s.output for s in bindings.sensors])
         self._connection_reads = _ReadPlan([source for source, _ in bindings.connections])
         self._connection_targets = [target for _, target in bindings.connections]
+        # (instance, whether it takes a whole window as one step), for constant outputs
+        self._window_steppers = [
+            (self.instances[fmu.instance], bool(fmu.description.coSimulation.canHandleVariableCommunicationStepSize))
+            for fmu in bindings.fmus
+        ]
+        self._constant_checked = False  # the first window was read sample by sample and was constant
 
     @property
     def time(self) -> float:
@@ -53,6 +66,10 @@ class ConnectedSystem:
             self.instances[fmu.instance].start(0.0, [ref.slot for ref, _ in own], [value for _, value in own])
 
     def set(self, assignments: list[Assignment]) -> None:
+        if len(self.instances) == 1:  # nothing to sort out: every assignment is the one instance's
+            (only,) = self.instances.values()
+            _set(only, assignments)
+            return
         by_instance: dict[str, list[Assignment]] = defaultdict(list)
         for assignment in assignments:
             by_instance[assignment[0].instance].append(assignment)
@@ -62,6 +79,8 @@ class ConnectedSystem:
     def record_window(self, assignments: list[Assignment]) -> np.ndarray:
         """Apply ``assignments``, advance one window; the clean sensor samples ``(N_l, N_s)``."""
         self.set(assignments)
+        if self._constant_checked:
+            return self._constant_window()
         samples = np.full((self.bindings.samples, len(self.bindings.sensors)), np.nan)
         first, read = self.steps, 0
         try:
@@ -73,7 +92,40 @@ class ConnectedSystem:
             self._check_finite(samples[:read], first)  # a NaN before the failure is the first problem
             raise
         self._check_finite(samples, first)  # once per window: the check is off the per-sample path
+        if self.bindings.constant_outputs:
+            self._check_constant(samples, first)
+            self._constant_checked = True
         return samples
+
+    def _constant_window(self) -> np.ndarray:
+        """The window of a static system: one step per FMU, one reading repeated ``N_l`` times."""
+        n, h = self.bindings.samples, self.bindings.step
+        first = self.steps
+        for instance, whole_window in self._window_steppers:
+            if whole_window:
+                instance.doStep(first * h, n * h)
+            else:
+                for k in range(n):
+                    instance.doStep((first + k) * h, h)
+        self.steps += n
+        reading = self._sensor_reads.read(self.instances)
+        self._check_finite(reading[None], self.steps - 1)
+        window = np.empty((n, len(reading)))
+        window[:] = reading
+        return window
+
+    def _check_constant(self, samples: np.ndarray, first_step: int) -> None:
+        moved = samples != samples[0]
+        if not moved.any():
+            return
+        k, index = (int(i[0]) for i in np.nonzero(moved))
+        ref = self.bindings.sensors[index].output
+        raise ExperimentError(
+            f"window.constant_outputs is true, but {ref.qualified} ({self.label}) changed within the window "
+            f"that ends at t = {(first_step + self.bindings.samples) * self.bindings.step:g} s: "
+            f"{samples[0, index]!r} at its first sample, {samples[k, index]!r} at sample {k + 1}; "
+            "the FMU's outputs evolve between communication steps, so set constant_outputs = false"
+        )
 
     def step(self) -> None:
         t, h = self.time, self.bindings.step
