@@ -39,6 +39,8 @@ class Recorder:
         self._logged: dict[tuple[int, int], dict] = {}
         self.replayed = 0  # interactions already in the log, checked and not written again
         self._rewrite_pending = False
+        self._seed_array = np.array(seeds, dtype=np.int64)
+        self._level_values = [np.array([float(v) for v in a.levels]) for a in bindings.actions]  # FMU values
 
     def replay(self, logged: dict[tuple[int, int], dict]) -> int:
         """Check rows against ``logged`` ({(seed, step): row}) instead of writing them, up to the
@@ -72,9 +74,17 @@ class Recorder:
         report: dict[str, np.ndarray],
     ) -> None:
         """One row per live seed for interaction ``step``: context, actions, window, report."""
-        time_s = (step + 1) * self.bindings.samples * self.bindings.step
         if report and self.log.schema is None:
             self.declare_report(report)
+        if step >= self.replayed:
+            if self._rewrite_pending:  # the replay matched the log: its parts may now take the schema
+                self._rewrite_pending = False
+                self.log.adopt_schema(self.log.schema)
+            live = np.flatnonzero(alive)
+            self.log.append_block(self._columns(step, phase, scenario, actions, windows, live, report), len(live))
+            self.log.maybe_flush()
+            return
+        time_s = (step + 1) * self.bindings.samples * self.bindings.step
         for b in np.flatnonzero(alive):
             row = {
                 "seed": self.seeds[b],
@@ -91,14 +101,38 @@ class Recorder:
                 row["window"] = windows[b].ravel()
             for key, value in report.items():
                 row[key] = value[b]
-            if step < self.replayed:
-                self._check_replayed(row)
-                continue
-            if self._rewrite_pending:  # the replay matched the log: its parts may now take the schema
-                self._rewrite_pending = False
-                self.log.adopt_schema(self.log.schema)
-            self.log.append(row)
-        self.log.maybe_flush()
+            self._check_replayed(row)
+
+    def _columns(
+        self,
+        step: int,
+        phase: str,
+        scenario: Scenario,
+        actions: np.ndarray,
+        windows: np.ndarray,
+        live: np.ndarray,
+        report: dict[str, np.ndarray],
+    ) -> dict[str, object]:
+        """The rows of seeds ``live`` as columns, with the values and order of the replayed rows above."""
+        count = len(live)
+        current = scenario.current[live]
+        columns: dict[str, object] = {
+            "seed": self._seed_array[live],
+            "step": np.full(count, step, np.int64),
+            "phase": [phase] * count,
+            "time": np.full(count, (step + 1) * self.bindings.samples * self.bindings.step),
+            "context": [scenario.names[c] for c in current],
+            "context_index": current.astype(np.int64),
+        }
+        for f, action in enumerate(self.bindings.actions):
+            chosen = actions[live, f].astype(np.int64)
+            columns[f"action_{action.name}"] = chosen
+            columns[f"action_{action.name}_value"] = self._level_values[f][chosen]
+        if self.experiment.results.windows:
+            columns["window"] = windows[live].reshape(count, -1)
+        for key, value in report.items():
+            columns[key] = np.asarray(value)[live]
+        return columns
 
     def _check_replayed(self, row: dict) -> None:
         """A replayed row must be the logged one, value for value: the run is deterministic."""

@@ -4,6 +4,11 @@ Rows are buffered and written as numbered part files under ``steps/`` at least e
 ``flush_seconds`` of wall time and at the end. A part is written under a hidden temporary
 name and renamed, so a run killed at any moment leaves only whole parts behind, and
 dataset readers (pyarrow, pandas) skip a hidden file.
+
+Rows arrive an interaction at a time, as a block of columns (one array per column, a row
+per live seed). With a schema, a part's columns are built from the blocks' arrays
+directly; without one, or when a block does not fit it, from Python rows as Arrow would
+take them: the part's values are the same either way.
 """
 
 from __future__ import annotations
@@ -29,7 +34,8 @@ class StepLog:
         self.schema = None
         self.directory.mkdir(parents=True, exist_ok=True)
         self.flush_seconds = flush_seconds
-        self.rows: list[dict[str, Any]] = []
+        self.blocks: list[tuple[dict[str, Any], int]] = []  # (column -> values, row count), not yet written
+        self.pending = 0  # rows in the blocks
         self.parts = 0
         self.rows_written = 0
         self.seconds = 0.0  # wall time spent writing, s
@@ -69,7 +75,13 @@ class StepLog:
         return self.parts
 
     def append(self, row: dict[str, Any]) -> None:
-        self.rows.append({key: _plain(value) for key, value in row.items()})
+        self.append_block({key: [_plain(value)] for key, value in row.items()}, 1)
+
+    def append_block(self, columns: dict[str, Any], count: int) -> None:
+        """``count`` rows given by column: each value a NumPy array or a list leading with ``count``."""
+        if count:
+            self.blocks.append((columns, count))
+            self.pending += count
 
     def maybe_flush(self) -> None:
         if time.monotonic() - self._last_flush >= self.flush_seconds:
@@ -77,25 +89,26 @@ class StepLog:
 
     def flush(self) -> None:
         self._last_flush = time.monotonic()
-        if not self.rows:
+        if not self.blocks:
             return
         import pyarrow as pa
         import pyarrow.parquet as pq
 
         start = time.perf_counter()
         table = None
-        if self.schema is not None and {key for row in self.rows for key in row} <= set(self.schema.names):
+        if self.schema is not None and {key for columns, _ in self.blocks for key in columns} <= set(self.schema.names):
             try:
-                table = pa.Table.from_pylist(self.rows, schema=self.schema)
-            except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError):
+                table = _table_by_schema(self.blocks, self.schema)
+            except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, ValueError):
                 table = None  # a report of other types than its policy declared: keep the rows anyway
         if table is None:
-            columns = list(dict.fromkeys(key for row in self.rows for key in row))  # the union of the rows' keys
-            table = pa.table({key: [row.get(key) for row in self.rows] for key in columns})
+            rows = _rows(self.blocks)
+            columns = list(dict.fromkeys(key for row in rows for key in row))  # the union of the rows' keys
+            table = pa.table({key: [row.get(key) for row in rows] for key in columns})
         write_atomically(self.directory / PART_PATTERN.format(self.parts), lambda path: pq.write_table(table, path))
         self.parts += 1
-        self.rows_written += len(self.rows)
-        self.rows = []
+        self.rows_written += self.pending
+        self.blocks, self.pending = [], 0
         self.seconds += time.perf_counter() - start
 
     def close(self) -> None:
@@ -108,3 +121,57 @@ def _plain(value: Any) -> Any:
     if isinstance(value, np.generic):
         return value.item()
     return value
+
+
+def _rows(blocks: list[tuple[dict[str, Any], int]]) -> list[dict[str, Any]]:
+    """The blocks as Python rows, values as ``_plain`` makes them."""
+    rows = []
+    for columns, count in blocks:
+        plain = {key: _plain_list(values) for key, values in columns.items()}
+        rows += [{key: values[i] for key, values in plain.items()} for i in range(count)]
+    return rows
+
+
+def _plain_list(values: Any) -> list:
+    if isinstance(values, np.ndarray):
+        return values.tolist()
+    return [_plain(value) for value in values]
+
+
+def _table_by_schema(blocks: list[tuple[dict[str, Any], int]], schema):
+    """The part as ``schema``'s table: per column, each block's values (nulls where a block lacks it)."""
+    import pyarrow as pa
+
+    arrays = []
+    for field in schema:
+        chunks = [
+            _arrow(columns[field.name], field.type) if field.name in columns else pa.nulls(count, field.type)
+            for columns, count in blocks
+        ]
+        arrays.append(pa.concat_arrays(chunks))
+    return pa.Table.from_arrays(arrays, schema=schema)
+
+
+# the NumPy dtype kinds that hold an Arrow type's values as they are
+_KINDS = {"double": "f", "int64": "iu", "bool": "b"}
+
+
+def _arrow(values: Any, kind):
+    """One block's column as an Arrow array of type ``kind``.
+
+    NumPy arrays of the matching kind and of the list type's rank go in as arrays (float32
+    widened to float64, exactly); anything else as Python values, as ``from_pylist`` would.
+    """
+    import pyarrow as pa
+
+    depth, leaf = 0, kind
+    while pa.types.is_list(leaf):
+        depth, leaf = depth + 1, leaf.value_type
+    if isinstance(values, np.ndarray) and values.ndim == depth + 1 and values.dtype.kind in _KINDS.get(str(leaf), ""):
+        array = pa.array(values.reshape(-1).astype(leaf.to_pandas_dtype(), copy=False), type=leaf)
+        for axis in range(depth, 0, -1):  # innermost list level first
+            count, size = int(np.prod(values.shape[:axis])), values.shape[axis]
+            offsets = pa.array(np.arange(0, (count + 1) * size, size, dtype=np.int32))
+            array = pa.ListArray.from_arrays(offsets, array)
+        return array.cast(kind) if array.type != kind else array
+    return pa.array(_plain_list(values), type=kind)
