@@ -13,6 +13,7 @@ from scipy import stats
 
 from cosim.master.hidden_context import HiddenContext
 from cosim.master.run import run_experiment
+from cosim.master.sensor_noise import add_batch_sensor_noise, add_sensor_noise
 from cosim.study.results import read_step_log, windows
 
 
@@ -123,3 +124,14 @@ def test_noise_scales_with_the_window_rms_of_the_clean_channel(tmp_path, drain_t
     z = np.array(z)
     assert abs(z.mean()) < 5 / np.sqrt(z.size)
     assert abs(z.var(ddof=1) - 1) < 5 * np.sqrt(2 / (z.size - 1))
+
+
+@pytest.mark.parametrize("samples", [1, 10, 100, 1000])
+def test_the_batch_noise_is_each_seeds_noise_bit_for_bit(samples):
+    """The master draws a batch's noise at once; every seed must get what it got alone."""
+    rng = np.random.default_rng(samples)
+    clean = rng.normal(size=(5, samples, 3)) * rng.uniform(1e-6, 1e3, (5, 1, 3))
+    levels = np.array([0.05, 0.0, 0.2])
+    alone = np.stack([add_sensor_noise(clean[i], levels, np.random.default_rng([7, i])) for i in range(5)])
+    batch = add_batch_sensor_noise(clean, levels, [np.random.default_rng([7, i]) for i in range(5)])
+    np.testing.assert_array_equal(batch, alone)

@@ -208,8 +208,8 @@ class Run:
         clean, failures = batch.record_windows(self._assignments(actions))
         self.recorder.failures(failures, self.step, self._phase())
         alive &= batch.alive
-        for b in np.flatnonzero(alive):
-            self.last_good[b] = self.scenario.observe(int(b), clean[b])
+        live = np.flatnonzero(alive)
+        self.last_good[live] = self.scenario.observe_seeds(live, clean[live])
         self.step += 1
         return self.last_good.copy(), alive
 
