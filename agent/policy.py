@@ -199,6 +199,16 @@ class ActiveInferencePolicy:
             next_actions = self.levels.to_original(self._replan())
         return next_actions, report
 
+    def report_template(self) -> dict[str, np.ndarray]:
+        """Zeros keyed, shaped and typed as every ``act`` report, in its order (the step log's
+        schema from the first part on: cosim.policy.protocol)."""
+        batch = len(self.seeds)
+        width = sum(int(np.prod(shape)) for _, shape in self._columns)
+        floats = np.zeros((batch, width), np.float32)
+        observed = np.zeros((batch, 2), np.int64)
+        actions = np.zeros((batch, self._n_controlled), np.int64)
+        return host_report(self.model, self._columns, floats, observed, np.zeros(batch), actions)
+
     def snapshot(self) -> dict[str, np.ndarray]:
         """The observation model in original level indices (NaN where a state was pruned)."""
         out = {}

@@ -238,6 +238,14 @@ def test_beam_policy_reports_every_documented_key():
     assert np.all(report["belief_mass_position"][np.arange(2), applied[:, -1, 0]] > 0.99)
     snapshot = policy.snapshot()
     assert snapshot["A_signal_norm"].shape == (2, 6, 10, 3)
+    assert_template_describes(policy.report_template(), report)
+
+
+def assert_template_describes(template, report):
+    """The report template: the report's keys in its order, each array's shape and dtype."""
+    assert list(template) == list(report)
+    for key, value in report.items():
+        assert (template[key].shape, template[key].dtype) == (value.shape, value.dtype), key
 
 
 @pytest.mark.slow
@@ -260,6 +268,7 @@ def test_frame_policy_with_two_factors_and_identity_observations():
     assert report["efe"].shape == (2, 25)
     assert report["belief_k_c"].shape == report["action_posterior_k_b"].shape == (2, 5)
     assert "a_entropy_k_c" not in report  # identity observations are not learned
+    assert_template_describes(policy.report_template(), report)
 
 
 @pytest.mark.slow
