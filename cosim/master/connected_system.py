@@ -50,6 +50,7 @@ class ConnectedSystem:
             for fmu in bindings.fmus
         ]
         self._constant_checked = False  # the first window was read sample by sample and was constant
+        self._written: dict[tuple[str, str], object] = {}  # (instance, variable) -> the value last written
 
     @property
     def time(self) -> float:
@@ -64,17 +65,21 @@ class ConnectedSystem:
         for fmu in self.bindings.fmus:
             own = [a for a in list(fmu.parameters) + list(assignments) if a[0].instance == fmu.instance]
             self.instances[fmu.instance].start(0.0, [ref.slot for ref, _ in own], [value for _, value in own])
+            self._written.update(((ref.instance, ref.name), value) for ref, value in own)
 
     def set(self, assignments: list[Assignment]) -> None:
-        if len(self.instances) == 1:  # nothing to sort out: every assignment is the one instance's
-            (only,) = self.instances.values()
-            _set(only, assignments)
+        """Write the inputs whose value differs from the one last written: an FMU's input keeps
+        its value until it is set again (FMI 2.0 and 3.0), so writing it again changes nothing."""
+        written = self._written
+        changed = [(ref, value) for ref, value in assignments if written.get((ref.instance, ref.name), _NONE) != value]
+        if not changed:
             return
         by_instance: dict[str, list[Assignment]] = defaultdict(list)
-        for assignment in assignments:
+        for assignment in changed:
             by_instance[assignment[0].instance].append(assignment)
         for name, own in by_instance.items():
             _set(self.instances[name], own)
+            written.update(((ref.instance, ref.name), value) for ref, value in own)
 
     def record_window(self, assignments: list[Assignment]) -> np.ndarray:
         """Apply ``assignments``, advance one window; the clean sensor samples ``(N_l, N_s)``."""
@@ -166,6 +171,9 @@ class ConnectedSystem:
                 instance.terminate()
             with contextlib.suppress(FMUCallError):
                 instance.freeInstance()
+
+
+_NONE = object()  # no value written yet
 
 
 class _ReadPlan:
