@@ -144,12 +144,32 @@ def _table_by_schema(blocks: list[tuple[dict[str, Any], int]], schema):
 
     arrays = []
     for field in schema:
+        values = [columns.get(field.name) for columns, _ in blocks]
+        joined = _joined(values)
+        if joined is not None:  # the common case: one conversion for the part's column
+            arrays.append(_arrow(joined, field.type))
+            continue
         chunks = [
-            _arrow(columns[field.name], field.type) if field.name in columns else pa.nulls(count, field.type)
-            for columns, count in blocks
+            _arrow(value, field.type) if value is not None else pa.nulls(count, field.type)
+            for value, (_, count) in zip(values, blocks)
         ]
         arrays.append(pa.concat_arrays(chunks))
     return pa.Table.from_arrays(arrays, schema=schema)
+
+
+def _joined(values: list) -> np.ndarray | list | None:
+    """Every block's values of one column as one array (or list), if every block has the column
+    and their arrays agree in dtype and trailing shape; None otherwise."""
+    if any(value is None for value in values):
+        return None
+    if all(isinstance(value, list) for value in values):
+        return [item for value in values for item in value]
+    if not all(isinstance(value, np.ndarray) for value in values):
+        return None
+    first = values[0]
+    if any(value.dtype != first.dtype or value.shape[1:] != first.shape[1:] for value in values):
+        return None
+    return np.concatenate(values)
 
 
 # the NumPy dtype kinds that hold an Arrow type's values as they are
