@@ -16,6 +16,8 @@ from collections.abc import Sequence
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from agent.spectral_radius import spectral_radius
+
 
 def _random_states(random_state: int | Sequence[int]) -> list[int]:
     if isinstance(random_state, (int, np.integer)):
@@ -78,7 +80,7 @@ class EchoStateReservoir:
         w_in = rng.uniform(-1.0, 1.0, (self.n_neurons, n_sensors))
         w_rec = rng.uniform(-1.0, 1.0, (self.n_neurons, self.n_neurons))
         w_rec *= rng.random((self.n_neurons, self.n_neurons)) < self.density
-        radius = np.max(np.abs(np.linalg.eigvals(w_rec)))
+        radius = spectral_radius(w_rec)  # numpy's eigenvalues, computed once per matrix (agent/spectral_radius.py)
         if radius == 0.0:
             raise ValueError(
                 f"EchoStateReservoir.fit: seed {seed} drew a nilpotent W_r (density {self.density} "
