@@ -8,7 +8,6 @@ smoothed by a 6-step moving average.
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 EFFICIENCY_MIN = 0.07  # 1 / (6 * 2.4): top signal level, both multipliers at 1.2
 EFFICIENCY_MAX = 0.625  # 1 / (1 * 1.6): bottom signal level, both multipliers at 0.8
@@ -43,6 +42,8 @@ def context_alignment(map_states: np.ndarray, true_contexts: np.ndarray, n_slots
     "posterior probabilities of different hidden states assigned to the same class are
     summed". A slot that was never the MAP one stays unassigned (-1).
     """
+    from scipy.optimize import linear_sum_assignment  # here: reading an experiment file imports this module
+
     confusion = np.zeros((n_slots, n_contexts))
     np.add.at(confusion, (np.asarray(map_states), np.asarray(true_contexts)), 1.0)
     rows, cols = linear_sum_assignment(confusion, maximize=True)
