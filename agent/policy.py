@@ -152,8 +152,7 @@ class ActiveInferencePolicy:
         self.reservoir = EchoStateReservoir(
             encoder.reservoir_size, encoder.spectral_radius, encoder.density, random_state=self.seeds
         ).fit(standardized)
-        reservoir = self._device_reservoir()
-        features = self._prelearning_features(standardized, reservoir)
+        features = self.reservoir.transform(standardized)
         slots = self.settings.agent.context_slots
         self.clusters = ContextClusters(
             slots, encoder.kmeans_batch_size, encoder.kmeans_n_init, random_state=self.seeds
@@ -162,30 +161,19 @@ class ActiveInferencePolicy:
         self.signal_norm = SignalNormLevels(
             encoder.signal_levels, encoder.lower_percentile, encoder.upper_percentile
         ).fit(signal_energy(per_seed), assigned, slots)
-        import jax.numpy as jnp
-
-        self._encoder = Encoder(reservoir, jnp.asarray(self.clusters.centroids_, jnp.float32))
+        self._encoder = self._device_encoder()
         self._prelearned = True
 
-    def _device_reservoir(self) -> esn_kernel.PackedReservoir | DenseReservoir:
-        """The fitted reservoirs as device arrays, in the native kernel's layout where it runs."""
+    def _device_encoder(self) -> Encoder:
+        """The fitted reservoirs and centroids as device arrays, in the native kernel's layout where it runs."""
         import jax.numpy as jnp
 
         w_in, w_rec = self.reservoir.input_weights_, self.reservoir.recurrent_weights_
         if esn_kernel.available():
-            return esn_kernel.on_device(esn_kernel.pack(w_in, w_rec))
-        return DenseReservoir(jnp.asarray(w_in), jnp.asarray(w_rec))
-
-    def _prelearning_features(self, standardized: np.ndarray, reservoir) -> np.ndarray:
-        """The features ``(B, T, N)`` of the pre-learning windows, by the kernel ``act`` uses where it runs.
-
-        The kernel's float32 sums are the dense recurrence's in another order: the features
-        agree to about 1e-5 relative, the clusters fitted on them window for window (beam,
-        32 seeds x 1000 windows: the same labels, centroids within 1.1e-7 of the largest).
-        """
-        if isinstance(reservoir, esn_kernel.PackedReservoir):
-            return np.asarray(esn_kernel.features(np.asarray(standardized, np.float32), reservoir))
-        return self.reservoir.transform(standardized)
+            reservoir: esn_kernel.PackedReservoir | DenseReservoir = esn_kernel.on_device(esn_kernel.pack(w_in, w_rec))
+        else:
+            reservoir = DenseReservoir(jnp.asarray(w_in), jnp.asarray(w_rec))
+        return Encoder(reservoir, jnp.asarray(self.clusters.centroids_, jnp.float32))
 
     def act(self, windows: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         import jax

@@ -343,20 +343,3 @@ def test_importing_the_package_loads_no_heavy_library():
     code = "import agent, sys; print(sorted(m for m in ('jax', 'pymdp', 'sklearn', 'scipy') if m in sys.modules))"
     loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert loaded.strip() == "[]"
-
-
-def test_prelearning_features_through_the_kernel_give_the_dense_recurrences_clusters():
-    """The fit's features come from the kernel that act uses; XLA's dense recurrence is the reference."""
-    from agent import esn_kernel
-    from agent.clustering import ContextClusters
-
-    if not esn_kernel.available():
-        pytest.skip("the native reservoir kernel does not run here")
-    policy, world = _beam_policy(seeds=(0, 5))
-    windows, _, _ = world.prelearning(200)
-    standardized = policy.standardizer.transform(np.swapaxes(windows, 0, 1))
-    fast = policy._prelearning_features(standardized, policy._encoder.reservoir)
-    dense = policy.reservoir.transform(standardized)
-    np.testing.assert_allclose(fast, dense, rtol=1e-4, atol=1e-6)
-    fitted = [ContextClusters(3, 1024, 3, random_state=[0, 5]).fit(f) for f in (fast, dense)]
-    np.testing.assert_array_equal(fitted[0].predict(fast), fitted[1].predict(dense))
