@@ -177,7 +177,7 @@ _KINDS = {"double": "f", "int64": "iu", "bool": "b"}
 
 
 def _arrow(values: Any, kind):
-    """One block's column as an Arrow array of type ``kind``.
+    """A column (a block's, or a part's joined) as an Arrow array of type ``kind``.
 
     NumPy arrays of the matching kind and of the list type's rank go in as arrays (float32
     widened to float64, exactly); anything else as Python values, as ``from_pylist`` would.
@@ -191,6 +191,8 @@ def _arrow(values: Any, kind):
         array = pa.array(values.reshape(-1).astype(leaf.to_pandas_dtype(), copy=False), type=leaf)
         for axis in range(depth, 0, -1):  # innermost list level first
             count, size = int(np.prod(values.shape[:axis])), values.shape[axis]
+            if count * size >= 2**31:  # past a list array's 32-bit offsets: pyarrow's own conversion chunks it
+                raise ValueError(f"{count * size} list values do not fit 32-bit offsets")
             offsets = pa.array(np.arange(0, (count + 1) * size, size, dtype=np.int32))
             array = pa.ListArray.from_arrays(offsets, array)
         return array.cast(kind) if array.type != kind else array
