@@ -10,6 +10,7 @@ else ``~/.cache/cogmech``):
   (``JAX_COMPILATION_CACHE_DIR``) is left as it is.
 - ``kernels/``: the native reservoir kernel (``agent/esn_kernel.py``), built once per
   source, CPU and jaxlib version.
+- ``spectral_radius/``: W_r's spectral radius per matrix (``agent/spectral_radius.py``).
 
 Both are caches: deleting the directory costs one compilation, nothing else. JAX's is not
 bounded (its size limit needs the ``filelock`` package, which cogmech does not install): a
