@@ -109,7 +109,8 @@ def _short_case(tmp_path, name: str, fmu, prelearning: int, active: int, policy:
 
 @pytest.mark.slow
 def test_the_beam_with_the_aif_agent_resumes_after_sigterm(tmp_path, beam_fmu):
-    path = _short_case(tmp_path, "pinball_beam.toml", beam_fmu, prelearning=60, active=150)
+    # long enough that the run is still going when its 8th part appears, on an idle machine too
+    path = _short_case(tmp_path, "pinball_beam.toml", beam_fmu, prelearning=60, active=1500)
     log = resumed_equals_uninterrupted(tmp_path, path, "0,1", signal.SIGTERM, parts=8)
     assert set(log["phase"]) == {"prelearning", "active"} and "belief_context" in log.columns
 
