@@ -58,15 +58,17 @@ def configurations(has_gravity: bool) -> dict[str, tuple[str, ...]]:
     return out
 
 
-def variant(document: dict, source: Path, kept: tuple[str, ...], fmu_dir: Path | None) -> dict:
-    """The experiment ``document`` (read from ``source``) with every choice not in ``kept`` set back."""
+def variant(
+    document: dict, source: Path, kept: tuple[str, ...], fmu_dir: Path | None, choices: tuple[str, ...]
+) -> dict:
+    """The experiment ``document`` (read from ``source``) with every one of ``choices`` not in ``kept`` set back."""
     out = json.loads(json.dumps(document))  # a deep copy of plain TOML data
     for fmu in out["fmu"]:
         path = Path(fmu["path"])
         path = path if path.is_absolute() else (source.parent / path).resolve()
         fmu["path"] = str(fmu_dir.resolve() / path.name if fmu_dir else path)
     for choice, old in OLD.items():
-        if choice in kept:
+        if choice in kept or choice not in choices:  # e.g. the frame has no self-weight to switch off
             continue
         out.setdefault("agent", {}).update(old.get("agent", {}))
         for fmu in out["fmu"]:
@@ -101,12 +103,13 @@ def run(args: argparse.Namespace) -> None:
         folder = args.out / name
         folder.mkdir(exist_ok=True)
         experiment = folder / "experiment.toml"
-        experiment.write_text(tomli_w.dumps(variant(document, source, configs[name], args.fmu_dir)))
+        experiment.write_text(tomli_w.dumps(variant(document, source, configs[name], args.fmu_dir, configs["all"])))
         command = [sys.executable, "-m", "cosim.cli", "sweep", str(experiment), "--seeds", args.seeds]
         command += ["--agents", args.agents, "--batch-size", str(args.batch_size), "--out", str(folder / "sweep")]
         command += ["--no-progress"]
         start = time.monotonic()
-        subprocess.run(command, check=True)
+        if subprocess.run(command).returncode != 0:
+            sys.exit(f"{name}: the sweep failed (its message is above); the configurations done so far are kept")
         print(f"{name}: {time.monotonic() - start:.0f} s wall", flush=True)
 
 
