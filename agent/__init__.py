@@ -2,10 +2,14 @@
 
 The master constructs ``ActiveInferencePolicy(action_levels, n_sensors, samples_per_window,
 settings, variant, seeds)`` with ``variant`` in ``VARIANTS``. The agent sees arrays only.
-Heavy modules (scikit-learn, JAX, pymdp) load on first use of the policy.
+Heavy modules (scikit-learn, JAX, pymdp) load on first use of the policy; the pyplot that
+pymdp imports loads only if something draws (``agent/deferred_pyplot.py``).
 """
 
+from agent import deferred_pyplot
 from agent.variants import VARIANTS
+
+deferred_pyplot.install()
 
 __all__ = ["VARIANTS", "ActiveInferencePolicy"]
 
