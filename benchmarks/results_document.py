@@ -75,6 +75,7 @@ def main() -> None:
         document = _replace_block(document, case, block, args.document)
         print(f"{case}: {report['seeds']} seeds, report in {out}")
     document = _studies(document, args.results, args.document)
+    document = _replace_block(document, "uninformative_slots", _uninformative_slots(args.results), args.document)
     args.document.write_text(document)
 
 
@@ -104,6 +105,61 @@ def _studies(document: str, results: Path, path: Path) -> str:
             document = _replace_block(document, f"degree2_{case}", block, path)
             print(f"degree 2 {case}: from {degree2}")
     return document
+
+
+# a slot that predicts the lowest signal level with probability above this, on average over
+# the mass positions, has learned no position to prefer (docs/results.md, finding 3)
+UNINFORMATIVE = 0.8
+BEAM_SWEEPS = {
+    "3 slots": "pinball_beam",
+    "5 slots + BMR": "pinball_beam_reserve_bmr",
+    "strain sensors": "pinball_beam_strain",
+    "3 slots, degree 2": "degree2/pinball_beam/all/sweep",
+}
+
+
+def _uninformative_slots(results: Path) -> str:
+    """Per beam sweep and agent: the seeds whose learned signal-level model (last snapshot) has an
+    uninformative slot, and how mixed the doubly-clamped support's reservoir cluster is in them."""
+    import warnings
+
+    import numpy as np
+    import pyarrow.dataset as ds
+
+    rows = [
+        "| sweep | agent | seeds with an uninformative slot | doubly-clamped windows at level 1, with / without "
+        "| other supports' share of the doubly-clamped cluster, median with / without |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for label, case in BEAM_SWEEPS.items():
+        for agent in ("aif", "utility_learning"):
+            flagged, at_level_1, mixed = [], [], []
+            for batch in sorted((results / case / "runs" / agent).glob("batch-*")):
+                model = np.load(sorted((batch / "snapshots").glob("step_*.npz"))[-1])["A_signal_norm"]
+                with warnings.catch_warnings():  # positions removed by BMR are NaN: left out of the mean
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    # p(level 1 | position, slot), averaged over the positions: (seeds, slots)
+                    flagged.extend((np.nanmean(model[:, 0], axis=1) > UNINFORMATIVE).any(axis=1))
+                columns = ["seed", "phase", "context", "obs_context_cluster", "obs_signal_norm"]
+                steps = ds.dataset(batch / "steps", format="parquet").to_table(columns=columns).to_pandas()
+                steps = steps[steps.phase == "active"]
+                for _, seed_steps in steps.groupby("seed", sort=True):
+                    doubly = seed_steps[seed_steps.context == "doubly_clamped"]
+                    cluster = seed_steps[seed_steps.obs_context_cluster == doubly.obs_context_cluster.mode()[0]]
+                    at_level_1.append(float((doubly.obs_signal_norm == 1).mean()))
+                    mixed.append(float((cluster.context != "doubly_clamped").mean()))
+            if not flagged:
+                continue
+            flag = np.array(flagged)
+            level_1 = _with_and_without(np.array(at_level_1), flag, np.mean)
+            share = _with_and_without(np.array(mixed), flag, np.median)
+            rows.append(f"| {label} | {agent} | {int(flag.sum())} of {flag.size} | {level_1} | {share} |")
+    return "<!-- generated: uninformative_slots -->\n" + "\n".join(rows) + "\n<!-- end: uninformative_slots -->"
+
+
+def _with_and_without(values, flag, summary) -> str:
+    """``summary`` of the flagged seeds' values / of the others' ('-' where a group is empty)."""
+    return " / ".join(f"{summary(values[part]):.2f}" if part.any() else "-" for part in (flag, ~flag))
 
 
 if __name__ == "__main__":
