@@ -11,8 +11,9 @@ else ``~/.cache/cogmech``):
 - ``kernels/``: the native reservoir kernel (``agent/esn_kernel.py``), built once per
   source, CPU and jaxlib version.
 - ``spectral_radius/``: W_r's spectral radius per matrix (``agent/spectral_radius.py``).
+- ``pipelines/``: the traced window pipeline as an exported module (``agent/exported_step.py``).
 
-Both are caches: deleting the directory costs one compilation, nothing else. JAX's is not
+All are caches: deleting the directory costs one compilation, nothing else. JAX's is not
 bounded (its size limit needs the ``filelock`` package, which cogmech does not install): a
 compiled window pipeline is about 0.2 MB, one per batch size, variant and settings.
 """

@@ -21,6 +21,7 @@ from pymdp.agent import Agent
 from agent import esn_kernel
 from agent.clustering import ContextClusters
 from agent.compilation_cache import enable_compilation_cache
+from agent.exported_step import WindowStep
 from agent.generative_model import GenerativeModel
 from agent.levels import RetainedLevels
 from agent.model_reduction import best_reduction, prune_factor
@@ -37,7 +38,6 @@ from agent.window_pipeline import (
     PipelineConfig,
     WindowInputs,
     encode,
-    window_step,
     with_learned,
 )
 
@@ -123,6 +123,7 @@ class ActiveInferencePolicy:
             self.settings.agent.learning_rate,
             reduction.initial_state_learning_rate if reduction else 1.0,
         )
+        self._window_step = WindowStep(self._config)  # read back from disk instead of traced, where it can be
 
     # ---- the seam ---------------------------------------------------------------------
 
@@ -186,9 +187,7 @@ class ActiveInferencePolicy:
         names = [f.name for f in self.model.factors]
         reduced = self.levels.to_reduced(actions, self.seeds, names) if self.reduced else actions
         inputs = self._inputs(windows, energy, actions, reduced)
-        self._carry, outputs = window_step(
-            self._carry, self._agent, self._encoder, self._level_map, inputs, config=self._config
-        )
+        self._carry, outputs = self._window_step(self._carry, self._agent, self._encoder, self._level_map, inputs)
         floats, observed, next_actions = jax.device_get(outputs)
         self.steps_done += 1
         report = host_report(self.model, self._columns, floats, observed, energy, actions)

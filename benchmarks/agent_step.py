@@ -4,6 +4,7 @@ Run by hand (not a test):
 
     PYTHONPATH=. .venv/bin/python benchmarks/agent_step.py [--batches 1,8,32,64] [--repeats 30]
     PYTHONPATH=. .venv/bin/python benchmarks/agent_step.py --layouts   # the reservoir's batch layouts
+    PYTHONPATH=. .venv/bin/python benchmarks/agent_step.py --first-call [--processes 3]  # a process's first act()
 
 For each case and batch, after a warm-up call that compiles, the calls below are timed in
 turn, round after round (interleaved, so that a change of load on the shared cores hits
@@ -17,6 +18,10 @@ printed:
 - ``floor``: the dense floor, the FLOPs of the window's recurrence, B N_l (2 N^2 + 2 N N_s)
   for N = 400 neurons, at the single-thread sgemm rate measured in the same rounds
   (NumPy's OpenBLAS, float32, (N x N) times (N x 2000), one thread).
+
+``--first-call`` times the first ``act()`` of fresh processes (beam, batch 32, caches warm),
+with the exported pipelines of ``agent/exported_step.py`` off (traced) and on (read back),
+the processes alternating.
 
 ``--layouts`` times the reservoir features alone (B, N_l) in the layouts considered: the
 native kernel (``agent/esn_kernel.py``), XLA's dense recurrence one seed at a time
@@ -190,6 +195,36 @@ def layouts(case: str, batch: int, repeats: int) -> dict[str, float]:
     return medians
 
 
+FIRST_CALL = """
+import sys, time
+sys.path.insert(0, sys.argv[1])
+import numpy as np
+from agent_step import SENSORS, prelearned_policy
+policy = prelearned_policy("beam", 32, 1000)
+window = np.random.default_rng(1).standard_normal((32, 10, SENSORS))
+start = time.process_time()
+policy.act(window, policy.initial_actions())
+print(time.process_time() - start)
+"""
+
+
+def first_call(processes: int) -> dict[str, list[float]]:
+    """CPU seconds of a fresh process's first act(), exported pipelines off and on, alternating."""
+    import subprocess
+    import sys
+
+    here = str(Path(__file__).resolve().parent)
+    times: dict[str, list[float]] = {"traced": [], "read back": []}
+    for _ in range(processes):
+        for name, switch in (("traced", "0"), ("read back", "1")):
+            env = {**os.environ, "COGMECH_EXPORT_CACHE": switch}
+            done = subprocess.run([sys.executable, "-c", FIRST_CALL, here], env=env, capture_output=True, text=True)
+            if done.returncode != 0:
+                raise SystemExit(done.stderr)
+            times[name].append(float(done.stdout.split()[-1]))
+    return times
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=30)
@@ -197,7 +232,14 @@ def main() -> None:
     parser.add_argument("--batches", default="1,8,32,64")
     parser.add_argument("--cases", default="beam,frame")
     parser.add_argument("--layouts", action="store_true", help="time the reservoir's batch layouts instead")
+    parser.add_argument("--first-call", action="store_true", help="time a fresh process's first act() instead")
+    parser.add_argument("--processes", type=int, default=3, help="for --first-call: processes of each kind")
     args = parser.parse_args()
+    if args.first_call:
+        print(f"load average {os.getloadavg()[0]:.2f} (1 min); CPU s of the first act(), beam, batch 32")
+        for name, seconds in first_call(args.processes).items():
+            print(f"{name:10} " + " ".join(f"{t:.3f}" for t in seconds) + f"  median {np.median(seconds):.3f}")
+        return
     print(f"load average {os.getloadavg()[0]:.2f} (1 min); CPU ms per call, medians of {args.repeats} interleaved")
     if args.layouts:
         for case in args.cases.split(","):

@@ -1,0 +1,129 @@
+"""The window pipeline kept on disk as an exported module, so that a repeated run does not trace it.
+
+JAX's persistent compilation cache (``agent/compilation_cache.py``) saves the compilation of
+``window_pipeline.window_step``, but every process still traces it first: pymdp's inference,
+the EFE of every policy and the learning for the batch, about 0.9 s of CPU in each run and
+each sweep task. ``WindowStep`` exports the traced function once (``jax.export``), writes it
+under ``<cache>/pipelines/``, and in later processes reads it back and calls it (0.2 s,
+its compilation a hit in JAX's cache). The exported module is the same program: the
+results are those of ``window_step`` bit for bit (``tests/test_agent_exported_step.py``).
+
+A file is named by everything that shapes the traced program: the agent package's source,
+the versions of JAX, jaxlib, pymdp and equinox, the pipeline's static configuration, and the
+structure, shapes and dtypes of the arguments. ``COGMECH_EXPORT_CACHE=0`` turns it off (and
+so does a missing ``flatbuffers``, which JAX's serialisation needs); a file that does not
+read back is replaced.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from collections.abc import Callable
+from importlib import metadata
+from pathlib import Path
+
+import jax
+
+from agent import esn_kernel
+from agent.compilation_cache import cache_directory, switched_off
+from agent.window_pipeline import Carry, WindowOutputs, window_step
+
+PACKAGE = Path(__file__).resolve().parent
+_DISTRIBUTIONS = ("jax", "jaxlib", "inferactively-pymdp", "equinox")
+
+
+def available() -> bool:
+    """Whether exported pipelines are used in this process."""
+    if switched_off("COGMECH_EXPORT_CACHE"):
+        return False
+    try:
+        import flatbuffers  # noqa: F401  (jax.export's serialisation imports it)
+    except ImportError:
+        return False
+    return True
+
+
+class WindowStep:
+    """``window_step`` for one static configuration, through an exported module where available.
+
+    One module per argument signature: model reduction changes the arrays' shapes mid-run.
+    """
+
+    def __init__(self, config):
+        self.config = config
+        self._calls: dict[tuple, Callable | None] = {}  # signature -> the module's jitted call, or None (plain jit)
+
+    def __call__(self, carry: Carry, agent, encoder, level_map, inputs) -> tuple[Carry, WindowOutputs]:
+        arguments = (carry, agent, encoder, level_map, inputs)
+        leaves, structure = jax.tree_util.tree_flatten(arguments)
+        signature = (structure, tuple((getattr(x, "shape", ()), str(getattr(x, "dtype", type(x)))) for x in leaves))
+        if signature not in self._calls:
+            self._calls[signature] = self._load_or_export(leaves, structure) if available() else None
+        call = self._calls[signature]
+        if call is None:
+            return window_step(*arguments, config=self.config)
+        out = call(*leaves)
+        carry_structure = structure.children()[0]  # type: ignore[attr-defined]  # the carry comes first, out as in
+        n = carry_structure.num_leaves  # type: ignore[attr-defined]
+        return jax.tree_util.tree_unflatten(carry_structure, out[:n]), WindowOutputs(*out[n:])
+
+    def _load_or_export(self, leaves, structure):
+        path = self._path(leaves, structure)
+        if path is None:
+            return None
+        try:
+            exported = jax.export.deserialize(bytearray(path.read_bytes()))
+        except Exception:  # absent, half-written by a killed process, from another version: export again
+            exported = self._export(leaves, structure)
+            if exported is None:
+                return None
+            _write_atomically(path, exported.serialize())
+        return jax.jit(exported.call)
+
+    def _export(self, leaves, structure):
+        config = self.config
+        carry_structure = jax.tree_util.tree_structure(jax.tree_util.tree_unflatten(structure, leaves)[0])
+
+        def flat(*leaves):
+            carry, outputs = window_step.__wrapped__(*jax.tree_util.tree_unflatten(structure, leaves), config=config)
+            if jax.tree_util.tree_structure(carry) != carry_structure:
+                raise ValueError("window_step: the carry it returns is not shaped as the one it received")
+            return [*jax.tree_util.tree_leaves(carry), *outputs]
+
+        checks = [jax.export.DisabledSafetyCheck.custom_call(esn_kernel.TARGET)]
+        try:
+            return jax.export.export(jax.jit(flat), disabled_checks=checks)(*leaves)
+        except Exception:  # a program export cannot hold: trace in every process, as without this cache
+            return None
+
+    def _path(self, leaves, structure) -> Path | None:
+        key = hashlib.sha256()
+        for source in sorted(PACKAGE.glob("*.py")) + [esn_kernel.SOURCE]:
+            key.update(source.read_bytes())
+        for name in _DISTRIBUTIONS:
+            try:
+                key.update(f"{name} {metadata.version(name)}".encode())
+            except metadata.PackageNotFoundError:
+                key.update(f"{name} -".encode())
+        key.update(repr(self.config).encode())
+        key.update(str(structure).encode())
+        for leaf in leaves:
+            key.update(f"{getattr(leaf, 'shape', ())} {getattr(leaf, 'dtype', type(leaf))}".encode())
+        directory = cache_directory() / "pipelines"
+        try:
+            directory.mkdir(parents=True, exist_ok=True)
+        except OSError:
+            return None  # a read-only home
+        return directory / f"window_step-{key.hexdigest()[:32]}.jaxexport"
+
+
+def _write_atomically(path: Path, data: bytes | bytearray) -> None:
+    """Written beside its name and renamed: a process reading it at the same time sees all or nothing."""
+    try:
+        with tempfile.NamedTemporaryFile(dir=path.parent, delete=False) as scratch:
+            scratch.write(data)
+        os.replace(scratch.name, path)
+    except OSError:
+        pass  # not kept: the next process exports again
