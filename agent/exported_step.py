@@ -58,7 +58,8 @@ class WindowStep:
     def __call__(self, carry: Carry, agent, encoder, level_map, inputs) -> tuple[Carry, WindowOutputs]:
         arguments = (carry, agent, encoder, level_map, inputs)
         leaves, structure = jax.tree_util.tree_flatten(arguments)
-        signature = (structure, tuple((getattr(x, "shape", ()), str(getattr(x, "dtype", type(x)))) for x in leaves))
+        # dtypes as objects: str(dtype) would cost 0.3 ms per window
+        signature = (structure, tuple((getattr(x, "shape", ()), getattr(x, "dtype", None)) for x in leaves))
         if signature not in self._calls:
             self._calls[signature] = self._load_or_export(leaves, structure) if available() else None
         call = self._calls[signature]
