@@ -21,6 +21,7 @@ compiled window pipeline is about 0.2 MB, one per batch size, variant and settin
 from __future__ import annotations
 
 import os
+import tempfile
 from pathlib import Path
 
 _OFF = {"0", "off", "false", "no"}
@@ -37,6 +38,19 @@ def cache_directory() -> Path:
         return Path(os.environ["COGMECH_CACHE_DIR"]).expanduser()
     base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
     return Path(base).expanduser() / "cogmech"
+
+
+def write_entry(path: Path, data: bytes) -> None:
+    """Write a cache entry whole or not at all: beside its name, then renamed, so that processes
+    reading or writing it at the same time never see half of it. A directory that cannot be
+    written leaves the entry out (the next process computes it again)."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path.parent, prefix=".", suffix=".partial", delete=False) as scratch:
+            scratch.write(data)
+        os.replace(scratch.name, path)
+    except OSError:
+        pass
 
 
 def enable_compilation_cache() -> Path | None:

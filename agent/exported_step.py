@@ -18,8 +18,6 @@ read back is replaced.
 from __future__ import annotations
 
 import hashlib
-import os
-import tempfile
 from collections.abc import Callable
 from importlib import metadata
 from pathlib import Path
@@ -27,7 +25,7 @@ from pathlib import Path
 import jax
 
 from agent import esn_kernel
-from agent.compilation_cache import cache_directory, switched_off
+from agent.compilation_cache import cache_directory, switched_off, write_entry
 from agent.window_pipeline import Carry, WindowOutputs, window_step
 
 PACKAGE = Path(__file__).resolve().parent
@@ -72,15 +70,13 @@ class WindowStep:
 
     def _load_or_export(self, leaves, structure):
         path = self._path(leaves, structure)
-        if path is None:
-            return None
         try:
             exported = jax.export.deserialize(bytearray(path.read_bytes()))
         except Exception:  # absent, half-written by a killed process, from another version: export again
             exported = self._export(leaves, structure)
             if exported is None:
                 return None
-            _write_atomically(path, exported.serialize())
+            write_entry(path, bytes(exported.serialize()))
         return jax.jit(exported.call)
 
     def _export(self, leaves, structure):
@@ -99,7 +95,7 @@ class WindowStep:
         except Exception:  # a program export cannot hold: trace in every process, as without this cache
             return None
 
-    def _path(self, leaves, structure) -> Path | None:
+    def _path(self, leaves, structure) -> Path:
         key = hashlib.sha256()
         for source in sorted(PACKAGE.glob("*.py")) + [esn_kernel.SOURCE]:
             key.update(source.read_bytes())
@@ -112,19 +108,4 @@ class WindowStep:
         key.update(str(structure).encode())
         for leaf in leaves:
             key.update(f"{getattr(leaf, 'shape', ())} {getattr(leaf, 'dtype', type(leaf))}".encode())
-        directory = cache_directory() / "pipelines"
-        try:
-            directory.mkdir(parents=True, exist_ok=True)
-        except OSError:
-            return None  # a read-only home
-        return directory / f"window_step-{key.hexdigest()[:32]}.jaxexport"
-
-
-def _write_atomically(path: Path, data: bytes | bytearray) -> None:
-    """Written beside its name and renamed: a process reading it at the same time sees all or nothing."""
-    try:
-        with tempfile.NamedTemporaryFile(dir=path.parent, delete=False) as scratch:
-            scratch.write(data)
-        os.replace(scratch.name, path)
-    except OSError:
-        pass  # not kept: the next process exports again
+        return cache_directory() / "pipelines" / f"window_step-{key.hexdigest()[:32]}.jaxexport"

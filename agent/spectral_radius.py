@@ -15,12 +15,10 @@ float numpy gave; the same matrix drawn again reads it back bit for bit.
 from __future__ import annotations
 
 import hashlib
-import os
-import tempfile
 
 import numpy as np
 
-from agent.compilation_cache import cache_directory, switched_off
+from agent.compilation_cache import cache_directory, switched_off, write_entry
 
 
 def spectral_radius(matrix: np.ndarray) -> float:
@@ -34,13 +32,7 @@ def spectral_radius(matrix: np.ndarray) -> float:
     except (OSError, ValueError):  # not computed yet, or a damaged entry: computed again
         pass
     radius = _computed(matrix)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile("w", dir=path.parent, prefix=".", suffix=".partial", delete=False) as f:
-            f.write(radius.hex())
-        os.replace(f.name, path)  # whole or absent, whichever process writes it
-    except OSError:
-        pass
+    write_entry(path, radius.hex().encode())
     return radius
 
 
