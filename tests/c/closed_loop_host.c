@@ -18,12 +18,12 @@
  * Exit status: 0 on success, 2 on a usage error, 3 when an FMI call fails. */
 #include <dlfcn.h>
 #include <math.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "fmi2FunctionTypes.h"
+#include "stderr_logger.h"    /* logger(): the FMUs' messages to stderr */
 
 #define MAX_VARIABLES 64
 
@@ -36,17 +36,6 @@ typedef struct {
     fmi2GetRealTYPE *get_real;
     fmi2DoStepTYPE *do_step;
 } fmu;
-
-static void logger(fmi2ComponentEnvironment environment, fmi2String instance, fmi2Status status, fmi2String category,
-                   fmi2String message, ...) {
-    va_list args;
-    (void)environment;
-    fprintf(stderr, "[%s] %s (status %d): ", category, instance, (int)status);
-    va_start(args, message);
-    vfprintf(stderr, message, args);
-    va_end(args);
-    fputc('\n', stderr);
-}
 
 static void *symbol(const fmu *f, const char *name) {
     void *address = dlsym(f->library, name);

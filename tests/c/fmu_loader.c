@@ -5,23 +5,12 @@
  * prints one line per step: the time, then the outputs, with 17 significant digits.
  * Exit status: 0 on success, 2 on a usage error, 3 when an FMI call fails. */
 #include <dlfcn.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "fmi2FunctionTypes.h" /* the standard's types of the FMI functions, for a master */
-
-static void logger(fmi2ComponentEnvironment environment, fmi2String instance, fmi2Status status, fmi2String category,
-                   fmi2String message, ...) {
-    va_list args;
-    (void)environment;
-    fprintf(stderr, "[%s] %s (status %d): ", category, instance, (int)status);
-    va_start(args, message);
-    vfprintf(stderr, message, args);
-    va_end(args);
-    fputc('\n', stderr);
-}
+#include "stderr_logger.h"    /* logger(): the FMUs' messages to stderr */
 
 static void *symbol(void *library, const char *name) {
     void *address = dlsym(library, name);
