@@ -184,13 +184,17 @@ def test_sweep_through_an_external_scheduler_survives_a_killed_worker(tmp_path, 
                     return batch, worker["pid"]
             return None
 
+        def published_batches():
+            """Whole partitions only: a `.batch=....staging` folder is one being copied in."""
+            return {p.name for p in published.iterdir() if not p.name.startswith(".")} if published.is_dir() else set()
+
         # wait for one batch to be published and another to be half-way, then kill its worker
         _wait_for(
-            lambda: published.is_dir() and any(published.iterdir()) and running_batch(),
+            lambda: published_batches() and running_batch(),
             240,
             "a published batch and a running one",
         )
-        done_before = {p.name for p in published.iterdir()}
+        done_before = published_batches()
         victim_batch, victim_pid = running_batch()
         os.kill(victim_pid, signal.SIGKILL)
     finally:
@@ -199,6 +203,6 @@ def test_sweep_through_an_external_scheduler_survives_a_killed_worker(tmp_path, 
     record = outcome["record"]
     assert not record.get("errors"), record.get("errors")
     _assert_complete(sweep_dir, ["random"], seeds, 3000)
-    assert done_before <= {p.name for p in published.iterdir()}  # what was finished stayed finished
+    assert done_before <= published_batches()  # what was finished stayed finished
     rerun_worker = json.loads((runs / f"batch-{victim_batch}" / "worker.json").read_text())
     assert rerun_worker["pid"] != victim_pid  # the killed batch ran again elsewhere
