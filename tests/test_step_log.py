@@ -117,3 +117,16 @@ def test_single_rows_and_blocks_go_into_one_part(tmp_path):
         {"seed": 7, "window": [1.0, 1.0]},
     ]
     assert log.rows_written == 3
+
+
+def test_only_the_text_columns_are_dictionary_encoded(tmp_path):
+    """Parquet's column-chunk metadata says how each column was written."""
+    written(tmp_path, blocks(np.random.default_rng(5)), SCHEMA)
+    (part,) = sorted((tmp_path / "steps").glob("part-*.parquet"))
+    row_group = pq.ParquetFile(part).metadata.row_group(0)
+    encodings = {
+        row_group.column(i).path_in_schema.split(".")[0]: set(row_group.column(i).encodings)
+        for i in range(row_group.num_columns)
+    }
+    dictionary = {name for name, used in encodings.items() if {"PLAIN_DICTIONARY", "RLE_DICTIONARY"} & used}
+    assert dictionary == {"phase"}

@@ -14,6 +14,7 @@ take them: the part's values are the same either way.
 from __future__ import annotations
 
 import time
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +23,20 @@ import numpy as np
 from cosim.master.atomic_file import write_atomically
 
 PART_PATTERN = "part-{:06d}.parquet"
+
+
+def write_part(table, path: Path) -> None:
+    """One part file, dictionary-encoding the text columns only.
+
+    Parquet's default dictionary-encodes every column: on the float columns (windows,
+    beliefs) the dictionary overflows and is thrown away, which made writing a part 10x
+    dearer (0.39 s of CPU for 16,500 rows against 0.03 s) and its file 5 % larger.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    text = [field.name for field in table.schema if pa.types.is_string(field.type)]
+    pq.write_table(table, path, use_dictionary=text)
 
 
 class StepLog:
@@ -62,15 +77,12 @@ class StepLog:
             ]
             widened = pa.Table.from_arrays(columns, schema=schema)
 
-            def write(path: Path, table: pa.Table = widened) -> None:
-                pq.write_table(table, path)
-
-            write_atomically(part, write)
+            write_atomically(part, partial(write_part, widened))
 
     def continue_after_existing_parts(self) -> int:
         """Number the next part after those already here; returns their count."""
-        for partial in self.directory.glob(".*.partial"):  # left by a process killed while writing
-            partial.unlink()
+        for leftover in self.directory.glob(".*.partial"):  # left by a process killed while writing
+            leftover.unlink()
         self.parts = len(list(self.directory.glob(PART_PATTERN.replace("{:06d}", "*"))))
         return self.parts
 
@@ -92,7 +104,6 @@ class StepLog:
         if not self.blocks:
             return
         import pyarrow as pa
-        import pyarrow.parquet as pq
 
         start = time.perf_counter()
         table = None
@@ -105,7 +116,7 @@ class StepLog:
             rows = _rows(self.blocks)
             columns = list(dict.fromkeys(key for row in rows for key in row))  # the union of the rows' keys
             table = pa.table({key: [row.get(key) for row in rows] for key in columns})
-        write_atomically(self.directory / PART_PATTERN.format(self.parts), lambda path: pq.write_table(table, path))
+        write_atomically(self.directory / PART_PATTERN.format(self.parts), partial(write_part, table))
         self.parts += 1
         self.rows_written += self.pending
         self.blocks, self.pending = [], 0
