@@ -6,6 +6,9 @@ way parts were written one row at a time.
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -130,3 +133,26 @@ def test_only_the_text_columns_are_dictionary_encoded(tmp_path):
     }
     dictionary = {name for name, used in encodings.items() if {"PLAIN_DICTIONARY", "RLE_DICTIONARY"} & used}
     assert dictionary == {"phase"}
+
+
+def test_writing_parts_does_not_import_pandas(tmp_path):
+    """pa.array imports pandas to ask whether its argument is a pandas object: the log does
+    without it, so a run does not pay pandas' import (0.45 s of CPU)."""
+    script = f"""
+import sys
+import subprocess
+import sys
+
+import numpy as np
+import pyarrow as pa
+from cosim.master.step_log import StepLog
+log = StepLog({str(tmp_path / "steps")!r})
+log.schema = pa.schema([("phase", pa.string()), ("flag", pa.bool_()), ("window", pa.list_(pa.float64()))])
+log.append_block({{"phase": ["active"] * 2, "flag": np.array([True, False]), "window": np.ones((2, 3))}}, 2)
+log.flush()
+print("pandas" in sys.modules)
+"""
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "False"
+    table = pq.read_table(tmp_path / "steps" / "part-000000.parquet")
+    assert table.to_pylist()[1] == {"phase": "active", "flag": False, "window": [1.0, 1.0, 1.0]}

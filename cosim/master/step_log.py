@@ -199,12 +199,42 @@ def _arrow(values: Any, kind):
     while pa.types.is_list(leaf):
         depth, leaf = depth + 1, leaf.value_type
     if isinstance(values, np.ndarray) and values.ndim == depth + 1 and values.dtype.kind in _KINDS.get(str(leaf), ""):
-        array = pa.array(values.reshape(-1).astype(leaf.to_pandas_dtype(), copy=False), type=leaf)
+        array = _from_buffer(values.reshape(-1), leaf)
         for axis in range(depth, 0, -1):  # innermost list level first
             count, size = int(np.prod(values.shape[:axis])), values.shape[axis]
             if count * size >= 2**31:  # past a list array's 32-bit offsets: pyarrow's own conversion chunks it
                 raise ValueError(f"{count * size} list values do not fit 32-bit offsets")
-            offsets = pa.array(np.arange(0, (count + 1) * size, size, dtype=np.int32))
+            offsets = _from_buffer(np.arange(0, (count + 1) * size, size, dtype=np.int32), pa.int32())
             array = pa.ListArray.from_arrays(offsets, array)
         return array.cast(kind) if array.type != kind else array
+    if pa.types.is_string(kind) and isinstance(values, list) and all(isinstance(v, str) for v in values):
+        return _text(values)
     return pa.array(_plain_list(values), type=kind)
+
+
+# Arrow arrays are made from NumPy buffers here, not with pa.array: pa.array asks whether its
+# argument is a pandas object, which imports pandas (0.45 s of CPU, once per process).
+
+
+def _from_buffer(values: np.ndarray, leaf):
+    """A flat NumPy array as the Arrow array of primitive type ``leaf``, its values as they are."""
+    import pyarrow as pa
+
+    if pa.types.is_boolean(leaf):
+        data = np.packbits(values.astype(bool), bitorder="little")  # Arrow keeps booleans as bits
+    else:
+        data = np.ascontiguousarray(values.astype(leaf.to_pandas_dtype(), copy=False))
+    return pa.Array.from_buffers(leaf, len(values), [None, pa.py_buffer(data)])
+
+
+def _text(values: list[str]):
+    """Strings as an Arrow string array: their UTF-8 bytes end to end, and the offsets between them."""
+    import pyarrow as pa
+
+    encoded = [value.encode() for value in values]
+    offsets = np.zeros(len(encoded) + 1, np.int64)
+    np.cumsum([len(e) for e in encoded], out=offsets[1:])
+    if offsets[-1] >= 2**31:
+        return pa.array(values, type=pa.string())  # past 32-bit offsets: pyarrow chunks it
+    data = pa.py_buffer(b"".join(encoded))
+    return pa.Array.from_buffers(pa.string(), len(values), [None, pa.py_buffer(offsets.astype(np.int32)), data])
