@@ -61,16 +61,15 @@ class EchoStateReservoir:
                 f"matching random_state, got {windows.shape}"
             )
         n_sensors = windows.shape[3]
-        inputs, recurrent = [], []
+        # float32 from the start: each seed's float64 draw is rounded as it is copied in,
+        # without a (B, N, N) float64 stack (41 MB at 32 seeds) to convert afterwards
+        self.input_weights_ = np.empty((len(seeds), self.n_neurons, n_sensors), np.float32)
+        self.recurrent_weights_ = np.empty((len(seeds), self.n_neurons, self.n_neurons), np.float32)
         # one BLAS thread: on 2 shared cores, OpenBLAS threads spinning against other
         # processes made each 400 x 400 eigenvalue problem 50x slower
         with threadpool_limits(limits=1):
-            for seed in seeds:
-                w_in, w_rec = self._draw(seed, n_sensors)
-                inputs.append(w_in)
-                recurrent.append(w_rec)
-        self.input_weights_ = np.stack(inputs).astype(np.float32)
-        self.recurrent_weights_ = np.stack(recurrent).astype(np.float32)
+            for b, seed in enumerate(seeds):
+                self.input_weights_[b], self.recurrent_weights_[b] = self._draw(seed, n_sensors)
         self.n_sensors_ = n_sensors
         return self
 
