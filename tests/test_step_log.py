@@ -156,3 +156,13 @@ print("pandas" in sys.modules)
     assert done.stdout.strip() == "False"
     table = pq.read_table(tmp_path / "steps" / "part-000000.parquet")
     assert table.to_pylist()[1] == {"phase": "active", "flag": False, "window": [1.0, 1.0, 1.0]}
+
+
+def test_text_and_flags_of_any_length_read_back_as_written(tmp_path):
+    """Non-ASCII and empty strings, and booleans past a byte (Arrow packs them 8 to a byte)."""
+    schema = pa.schema([("phase", pa.string()), ("flag", pa.bool_())])
+    texts = ["ü", "", "active", "prélearning", "a" * 300, "", "x", "y", "z", "ß", "end"]
+    flags = np.array([True, False, True, True, False, False, True, False, True, True, False])
+    table = written(tmp_path, [({"phase": texts, "flag": flags}, len(texts))], schema)
+    reference = pa.Table.from_pylist([{"phase": t, "flag": bool(f)} for t, f in zip(texts, flags)], schema=schema)
+    assert same_table(table, through_parquet(reference, tmp_path / "reference.parquet"))

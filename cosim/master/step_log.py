@@ -233,7 +233,7 @@ def _text(values: list[str]):
 
     encoded = [value.encode() for value in values]
     offsets = np.zeros(len(encoded) + 1, np.int64)
-    np.cumsum([len(e) for e in encoded], out=offsets[1:])
+    np.cumsum(np.fromiter((len(e) for e in encoded), np.int64, len(encoded)), out=offsets[1:])
     if offsets[-1] >= 2**31:
         return pa.array(values, type=pa.string())  # past 32-bit offsets: pyarrow chunks it
     data = pa.py_buffer(b"".join(encoded))
