@@ -11,6 +11,7 @@ from foreign.tank_reference import level_after
 
 from cosim.fmi.instance import FMUCallError, FMUCapabilityError, FMUInstance
 from cosim.fmi.model_description import FMUDescriptionError, FMUValidationWarning, read_model_description
+from cosim.fmi.value_slots import ValueSlot
 
 VR_INFLOW, VR_LEVEL, VR_OUTFLOW, VR_FAIL_TIME = 0, 1, 2, 7
 VR_VALVE_SETTING, VR_STEPS_TAKEN = 0, 1
@@ -73,6 +74,24 @@ def test_state_calls_are_refused_when_the_fmu_does_not_declare_them(thermal_mass
     instance = FMUInstance(thermal_mass_fmu, "thermal", description)
     with pytest.raises(FMUCapabilityError, match="canGetAndSetFMUstate"):
         instance.getFMUstate()
+
+
+def test_set_slots_writes_reals_as_set_real_does_the_last_value_of_a_variable_named_twice(drain_tank_fmu):
+    """The master's per-window writes keep their buffers; what reaches the FMU is setReal's."""
+    tank = started(drain_tank_fmu)
+    inflow, fail_time = ValueSlot("Real", VR_INFLOW), ValueSlot("Real", VR_FAIL_TIME)
+    expected, h = 0.0, 0.05
+    for k, value in enumerate([0.3, 0.1, 0.1, 0.25]):
+        tank.set_slots([inflow, fail_time], [value, 100.0])
+        tank.doStep(k * h, h)
+        expected = level_after(expected, value, True, 1, h)
+    assert tank.getReal([VR_LEVEL])[0] == pytest.approx(expected, rel=1e-12)
+    tank.set_slots([inflow, inflow], [0.5, 0.05])  # as write_groups: the later value
+    assert tank.getReal([VR_INFLOW, VR_FAIL_TIME]) == [0.05, 100.0]
+    tank.set_slots([inflow, ValueSlot("Integer", VR_VALVE_SETTING)], [0.2, 3])  # mixed types: one call per type
+    assert tank.getReal([VR_INFLOW]) == [0.2] and tank.getInteger([VR_VALVE_SETTING]) == [3]
+    tank.terminate()
+    tank.freeInstance()
 
 
 def test_a_failing_step_names_the_fmu_the_call_the_time_and_the_fmu_log(drain_tank_fmu):

@@ -63,6 +63,18 @@ def test_real_reader_reads_what_get_real_reads_into_one_reused_view(tank):
     assert again is first and np.array_equal(again, slave.getReal([VR_LEVEL, VR_OUTFLOW]))
 
 
+def test_real_writer_sets_what_set_real_sets_from_its_kept_buffer(tank):
+    slave, _ = tank
+    write = fmpy_bridge.real_writer(slave, [VR_INFLOW])
+    expected = 0.0
+    for k, inflow in enumerate([0.3, 0.3, 0.1, 0.25]):  # the same buffer, new values each time
+        write([inflow])
+        assert slave.getReal([VR_INFLOW]) == [inflow]
+        fmpy_bridge.do_step(slave, k * 0.05, 0.05)
+        expected = level_after(expected, inflow, True, 1, 0.05)
+    assert slave.getReal([VR_LEVEL])[0] == pytest.approx(expected, rel=1e-12)
+
+
 def test_a_failed_call_raises_fmpys_call_exception_with_the_status(tank):
     slave, log = tank
     slave.setReal([VR_FAIL_TIME], [0.0])

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 from fmpy.model_description import ModelDescription
@@ -76,7 +77,7 @@ class VariableRef:
         """``float``, ``integer`` or ``boolean``: what its values are, whatever their FMI type."""
         return value_kind(self.type)
 
-    @property
+    @cached_property  # the master writes and reads the same variables every window
     def slot(self) -> ValueSlot:
         return ValueSlot(self.type, self.value_reference, self.size, self.element)
 

@@ -113,6 +113,23 @@ def real_reader(slave: FMU2Slave, value_references: list[int]) -> Callable[[], n
     return read
 
 
+def real_writer(slave: FMU2Slave, value_references: list[int]) -> Callable[[list[float]], None]:
+    """``fmi2SetReal`` of the same variables again and again, with its buffers built once.
+
+    The function returned writes its argument's values (floats, one per reference).
+    """
+    from fmpy.fmi2 import fmi2Real, fmi2ValueReference
+
+    refs = (fmi2ValueReference * len(value_references))(*value_references)
+    values = (fmi2Real * len(value_references))()
+
+    def write(new_values: list[float]) -> None:
+        values[:] = new_values
+        slave.fmi2SetReal(slave.component, refs, len(value_references), values)
+
+    return write
+
+
 def new_slave3(unzip_directory: str, instantiation_token: str, model_identifier: str, instance_name: str) -> FMU3Slave:
     from fmpy.fmi3 import FMU3Slave
 

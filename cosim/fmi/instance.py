@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import time as clock
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
 
@@ -131,6 +132,7 @@ class FMUInstance(TimedCalls):
             description.coSimulation.modelIdentifier,
             instance_name,
         )
+        self._real_writers: dict[tuple[int, ...], Callable[[list[float]], None] | None] = {}
 
     # what the master calls (cosim/fmi/slave.py)
 
@@ -143,14 +145,23 @@ class FMUInstance(TimedCalls):
         self.exitInitializationMode()
 
     def set_slots(self, slots: list[ValueSlot], values: list) -> None:
-        setters: dict[str, Callable[[list[int], list], None]] = {
-            "Real": self.setReal,
-            "Integer": self.setInteger,
-            "Boolean": self.setBoolean,
-            "String": self.setString,
-        }
+        if all(slot.type == "Real" and slot.element is None for slot in slots):
+            write = self._real_writer(tuple(slot.value_reference for slot in slots))
+            if write is not None:
+                write([float(v) for v in values])
+                return
         for kind, (vrs, flat) in write_groups(slots, values, _no_arrays).items():
-            setters[kind](vrs, flat)
+            getattr(self, _SETTERS[kind])(vrs, flat)
+
+    def _real_writer(self, vrs: tuple[int, ...]) -> Callable[[list[float]], None] | None:
+        """One fmi2SetReal of ``vrs`` with its buffers kept: the master writes the same inputs
+        every window. None for a variable named twice (``write_groups`` keeps its last value)."""
+        if vrs not in self._real_writers:
+            writer = None
+            if len(set(vrs)) == len(vrs):
+                writer = partial(self._call, "fmi2SetReal", fmpy_bridge.real_writer(self._slave, list(vrs)))
+            self._real_writers[vrs] = writer
+        return self._real_writers[vrs]
 
     def slot_reader(self, slots: list[ValueSlot]) -> Callable[[], np.ndarray]:
         """The values of ``slots`` as floats, read with one call per type (the array is reused)."""
@@ -255,6 +266,9 @@ class FMUInstance(TimedCalls):
     def deSerializeFMUstate(self, serialized: bytes) -> object:
         self._require("canSerializeFMUstate")
         return self._call("fmi2DeSerializeFMUstate", self._slave.deSerializeFMUstate, serialized)
+
+
+_SETTERS = {"Real": "setReal", "Integer": "setInteger", "Boolean": "setBoolean", "String": "setString"}
 
 
 def _no_arrays(slot: ValueSlot) -> list:

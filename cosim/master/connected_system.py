@@ -74,6 +74,11 @@ class ConnectedSystem:
         changed = [(ref, value) for ref, value in assignments if written.get((ref.instance, ref.name), _NONE) != value]
         if not changed:
             return
+        if len(self.instances) == 1:  # the common case: nothing to group
+            (instance,) = self.instances.values()
+            _set(instance, changed)
+            written.update(((ref.instance, ref.name), value) for ref, value in changed)
+            return
         by_instance: dict[str, list[Assignment]] = defaultdict(list)
         for assignment in changed:
             by_instance[assignment[0].instance].append(assignment)
@@ -146,9 +151,9 @@ class ConnectedSystem:
         self.set([(target, _typed(target, v)) for target, v in zip(self._connection_targets, values)])
 
     def _check_finite(self, samples: np.ndarray, first_step: int) -> None:
-        bad = ~np.isfinite(samples)
-        if not bad.any():
+        if np.isfinite(samples).all():
             return
+        bad = ~np.isfinite(samples)
         k, index = (int(i[0]) for i in np.nonzero(bad))
         ref = self.bindings.sensors[index].output
         instance = self.instances[ref.instance]
