@@ -45,6 +45,11 @@ def slot_reader(slots: Sequence[ValueSlot], reader_for: ReaderFactory) -> Callab
         positions = [i for i, slot in enumerate(slots) if slot.type == kind]
         flat = [offsets[slots[i].value_reference] + (slots[i].element or 0) for i in positions]
         plans.append((np.array(positions), np.array(flat), reader_for(kind, list(by_reference), total)))
+    if len(plans) == 1 and next(iter(sizes)) in ("Real", "Float64"):
+        in_order = np.arange(len(slots))
+        if np.array_equal(plans[0][0], in_order) and np.array_equal(plans[0][1], in_order):
+            return plans[0][2]  # float scalars, each read once, in order: the call's own values are the reading
+
     values = np.empty(len(slots))
 
     def read() -> np.ndarray:

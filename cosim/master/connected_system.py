@@ -197,6 +197,8 @@ class _ReadPlan:
     def read(self, instances: dict[str, Slave]) -> np.ndarray:
         if self._readers is None:  # built on first use, once the instances exist
             self._readers = [(positions, instances[name].slot_reader(slots)) for name, positions, slots in self.groups]
+        if len(self._readers) == 1:  # one instance holds every variable read: its reading, in order
+            return self._readers[0][1]().copy()
         values = np.empty(self.size)
         for positions, read in self._readers:
             values[positions] = read()
