@@ -8,7 +8,8 @@ Run by hand (not a test), on the beam example with its FMUs built (`make fmus`):
 The run is the one `cogmech run` makes (``run_experiment``, in this process); the parts are
 timed by wrapping the functions that do them, in CPU seconds of the whole process
 (``time.process_time``, so a part's count includes what JAX's and BLAS's threads do while it
-runs). ``benchmarks/paper_style_baseline.py`` compares whole runs against the paper-style
+runs; NumPy's import, which the example's copy needs first, is not among the "imports").
+``benchmarks/paper_style_baseline.py`` compares whole runs against the paper-style
 pipeline; this says which parts such a ratio is made of, and what it could be at best if a
 part cost nothing.
 """
@@ -18,15 +19,14 @@ from __future__ import annotations
 import argparse
 import functools
 import json
-import re
 import resource
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parent.parent
-EXAMPLE = REPO / "examples" / "pinball_beam.toml"
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from paper_style_baseline import experiment_copy, parse_seeds  # the same copy of the example
 
 cpu: dict[str, list[float]] = {}  # part -> [calls, CPU seconds]
 
@@ -46,20 +46,6 @@ def timed(owner, name: str, part: str) -> None:
             entry[1] += time.process_time() - start
 
     setattr(owner, name, wrapper)
-
-
-def experiment_copy(directory: Path, prelearning: int, active: int) -> Path:
-    text = EXAMPLE.read_text().replace('path = "../build/fmus/', f'path = "{REPO}/build/fmus/')
-    text = re.sub(r"(?m)^prelearning = \d+", f"prelearning = {prelearning}", text)
-    text = re.sub(r"(?m)^active = \d+", f"active = {active}", text)
-    path = directory / "pinball_beam.toml"
-    path.write_text(text)
-    return path
-
-
-def parse_seeds(text: str) -> list[int]:
-    lo, _, hi = text.partition("-")
-    return list(range(int(lo), int(hi or lo) + 1))
 
 
 def main() -> None:
