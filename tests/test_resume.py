@@ -90,7 +90,7 @@ def resumed_equals_uninterrupted(tmp_path, path, seeds: str, signum, parts: int 
 @pytest.mark.slow
 def test_a_foreign_fmu_without_state_serialization_resumes_after_kill_9(tmp_path, thermal_mass_fmu):
     path = tmp_path / "thermal.toml"
-    path.write_text(THERMAL.format(fmu=thermal_mass_fmu, active=150))
+    path.write_text(THERMAL.format(fmu=thermal_mass_fmu, active=5000))  # still running at its 4th part
     with pytest.warns(UserWarning):  # pythonfmu's model structure is incomplete
         resumed_equals_uninterrupted(tmp_path, path, "0,1", signal.SIGKILL)
 
