@@ -52,21 +52,34 @@ class WindowStep:
     def __init__(self, config):
         self.config = config
         self._calls: dict[tuple, Callable | None] = {}  # signature -> the module's jitted call, or None (plain jit)
+        # the agent, encoder and level map change only when the agent is rebuilt (model
+        # reduction): their leaves are kept, flattening pymdp's agent costs 0.1 ms a window
+        self._constants: tuple = ()  # (agent, encoder, level_map, their leaves, their signature)
 
     def __call__(self, carry: Carry, agent, encoder, level_map, inputs) -> tuple[Carry, WindowOutputs]:
-        arguments = (carry, agent, encoder, level_map, inputs)
-        leaves, structure = jax.tree_util.tree_flatten(arguments)
-        # dtypes as objects: str(dtype) would cost 0.3 ms per window
-        signature = (structure, tuple((getattr(x, "shape", ()), getattr(x, "dtype", None)) for x in leaves))
+        constant_leaves, constant_signature = self._flat_constants(agent, encoder, level_map)
+        carry_leaves, carry_structure = jax.tree_util.tree_flatten(carry)
+        input_leaves, input_structure = jax.tree_util.tree_flatten(inputs)
+        signature = (carry_structure, _shapes(carry_leaves), constant_signature, input_structure, _shapes(input_leaves))
         if signature not in self._calls:
-            self._calls[signature] = self._load_or_export(leaves, structure) if available() else None
+            self._calls[signature] = None
+            if available():
+                leaves, structure = jax.tree_util.tree_flatten((carry, agent, encoder, level_map, inputs))
+                self._calls[signature] = self._load_or_export(leaves, structure)
         call = self._calls[signature]
         if call is None:
-            return window_step(*arguments, config=self.config)
-        out = call(*leaves)
-        carry_structure = structure.children()[0]  # type: ignore[attr-defined]  # the carry comes first, out as in
-        n = carry_structure.num_leaves  # type: ignore[attr-defined]
+            return window_step(carry, agent, encoder, level_map, inputs, config=self.config)
+        # the order of tree_flatten((carry, agent, encoder, level_map, inputs)), as exported
+        out = call(*carry_leaves, *constant_leaves, *input_leaves)
+        n = len(carry_leaves)  # the carry comes first, out as in
         return jax.tree_util.tree_unflatten(carry_structure, out[:n]), WindowOutputs(*out[n:])
+
+    def _flat_constants(self, agent, encoder, level_map) -> tuple[list, tuple]:
+        kept = self._constants
+        if not (kept and kept[0] is agent and kept[1] is encoder and kept[2] is level_map):
+            leaves, structure = jax.tree_util.tree_flatten((agent, encoder, level_map))
+            kept = self._constants = (agent, encoder, level_map, leaves, (structure, _shapes(leaves)))
+        return kept[3], kept[4]
 
     def _load_or_export(self, leaves, structure):
         path = self._path(leaves, structure)
@@ -109,3 +122,8 @@ class WindowStep:
         for leaf in leaves:
             key.update(f"{getattr(leaf, 'shape', ())} {getattr(leaf, 'dtype', type(leaf))}".encode())
         return cache_directory() / "pipelines" / f"window_step-{key.hexdigest()[:32]}.jaxexport"
+
+
+def _shapes(leaves: list) -> tuple:
+    # dtypes as objects: str(dtype) would cost 0.3 ms per window
+    return tuple((getattr(x, "shape", ()), getattr(x, "dtype", None)) for x in leaves)

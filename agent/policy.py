@@ -177,8 +177,6 @@ class ActiveInferencePolicy:
         return Encoder(reservoir, jnp.asarray(self.clusters.centroids_, jnp.float32))
 
     def act(self, windows: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        import jax
-
         if not self._prelearned:
             raise RuntimeError("act: call prelearn(windows, actions) before the first act()")
         windows = self._check_windows(windows, "act")
@@ -188,7 +186,9 @@ class ActiveInferencePolicy:
         reduced = self.levels.to_reduced(actions, self.seeds, names) if self.reduced else actions
         inputs = self._inputs(windows, energy, actions, reduced)
         self._carry, outputs = self._window_step(self._carry, self._agent, self._encoder, self._level_map, inputs)
-        floats, observed, next_actions = jax.device_get(outputs)
+        # one np.asarray per output: jax.device_get's tree walk and asynchronous copies cost
+        # 0.2 ms a window for these three small arrays, ten times the copies themselves
+        floats, observed, next_actions = (np.asarray(output) for output in outputs)
         self.steps_done += 1
         report = host_report(self.model, self._columns, floats, observed, energy, actions)
         next_actions = next_actions.astype(np.int64)

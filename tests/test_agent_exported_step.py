@@ -10,6 +10,7 @@ import pytest
 from agent_synthetic_environment import SyntheticContexts
 
 from agent import ActiveInferencePolicy, exported_step
+from agent.signal_norm import signal_energy
 
 SETTINGS = {
     "encoder": {"reservoir_size": 60},
@@ -83,3 +84,31 @@ def test_switched_off_nothing_is_written(cache, monkeypatch):
     monkeypatch.setenv("COGMECH_EXPORT_CACHE", "0")
     _run([8, 9])
     assert not cache.exists() or not list(cache.iterdir())
+
+
+def test_another_agent_of_the_same_shapes_is_not_served_the_first_ones_arrays(cache):
+    """WindowStep keeps the flattened agent, encoder and level map between windows: a call
+    with another agent of the same shapes (another seeds' reservoirs and counts) must use
+    that agent's arrays, not the kept ones."""
+    import jax
+
+    world = SyntheticContexts([3, 4])
+    windows, actions, _ = world.prelearning(50)
+    first = ActiveInferencePolicy((4,), 3, 10, SETTINGS, "aif", [3, 4])
+    second = ActiveInferencePolicy((4,), 3, 10, SETTINGS, "aif", [5, 6])
+    first.prelearn(windows, actions)
+    second.prelearn(windows, actions)
+    window, action = world.step(np.zeros(2, int)), first.initial_actions()
+    inputs = first._inputs(window, signal_energy(window), action, action)
+    first.act(window, action)  # the first agent's arrays are now the kept ones
+
+    def step(policy, window_step):
+        carry, outputs = window_step(policy._carry, policy._agent, policy._encoder, policy._level_map, inputs)
+        return jax.tree_util.tree_leaves((carry, outputs))
+
+    served = step(second, first._window_step)
+    own = step(second, exported_step.WindowStep(second._config))
+    first_own = step(first, exported_step.WindowStep(first._config))
+    for a, b in zip(served, own, strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert any(not np.array_equal(np.asarray(a), np.asarray(b)) for a, b in zip(served, first_own, strict=True))
