@@ -21,6 +21,7 @@ from pymdp.agent import Agent
 from agent import esn_kernel
 from agent.clustering import ContextClusters
 from agent.compilation_cache import enable_compilation_cache
+from agent.cpu_threads import start_cpu_backend
 from agent.exported_step import WindowStep
 from agent.generative_model import GenerativeModel
 from agent.levels import RetainedLevels
@@ -98,6 +99,7 @@ class ActiveInferencePolicy:
         self._n_controlled = n_controlled
         self._identity_factors = [self.model.factor_index(m.name) for m in self.model.modalities[2:]]
         enable_compilation_cache()  # before the process's first compilation
+        start_cpu_backend()  # one compute thread (agent/cpu_threads.py), before JAX's first use
         A = self.model.observation_model(self.seeds)
         arrays = {
             "A": A,
