@@ -31,9 +31,7 @@ class ContextClusters:
         self.random_state = random_state
 
     def fit(self, features: np.ndarray) -> ContextClusters:
-        # float64 one seed at a time (scikit-learn fits in its input's precision): a whole
-        # float64 copy is 100 MB at 32 seeds, fresh pages that cost more than the copy
-        features = np.asarray(features)
+        features = np.asarray(features, dtype=np.float64)
         seeds = [int(self.random_state)] if np.isscalar(self.random_state) else [int(s) for s in self.random_state]
         if features.ndim != 3 or features.shape[0] != len(seeds):
             raise ValueError(f"ContextClusters.fit: expected features (B={len(seeds)}, W, N_n), got {features.shape}")
@@ -50,12 +48,12 @@ class ContextClusters:
                 kmeans = MiniBatchKMeans(
                     n_clusters=self.n_clusters, batch_size=self.batch_size, n_init=self.n_init, random_state=seed
                 )
-                centroids.append(kmeans.fit(seed_features.astype(np.float64)).cluster_centers_)
+                centroids.append(kmeans.fit(seed_features).cluster_centers_)
         self.centroids_ = np.stack(centroids)
         return self
 
     def distances(self, features: np.ndarray) -> np.ndarray:
-        features = np.asarray(features)
+        features = np.asarray(features, dtype=np.float64)
         if (
             features.ndim != 3
             or features.shape[0] != self.centroids_.shape[0]
@@ -69,7 +67,6 @@ class ContextClusters:
         # bit for bit, without its temporary (300 MB for 32 seeds' pre-learning) and 3x faster
         distances = np.empty(features.shape[:2] + (self.centroids_.shape[1],))
         for seed, (seed_features, seed_centroids) in enumerate(zip(features, self.centroids_)):
-            seed_features = seed_features.astype(np.float64)  # one seed at a time, as in fit
             for k, centroid in enumerate(seed_centroids):
                 difference = seed_features - centroid
                 distances[seed, :, k] = np.sqrt(np.einsum("wn,wn->w", difference, difference))
