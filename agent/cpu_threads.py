@@ -22,6 +22,7 @@ import os
 from agent.compilation_cache import switched_off
 
 VARIABLE = "COGMECH_JAX_THREADS"
+_started: list[bool] = []  # [True] once this process has started the backend through here
 
 
 def requested_threads() -> int | None:
@@ -41,7 +42,10 @@ def start_cpu_backend() -> None:
     """Start JAX's backend with a pool of ``requested_threads()`` CPU threads (see the module's doc)."""
     import jax
 
-    threads = requested_threads()
+    if _started:  # every policy calls this; the backend starts once per process
+        return
+    threads = requested_threads()  # a wrong value is refused by every policy, not only the first
+    _started.append(True)
     if threads is None or not hasattr(os, "sched_setaffinity"):
         jax.devices()
         return
