@@ -54,7 +54,11 @@ def start_cpu_backend() -> None:
         jax.devices()
         return
     before = set(_thread_ids())
-    os.sched_setaffinity(0, set(sorted(allowed)[:threads]))
+    try:
+        os.sched_setaffinity(0, set(sorted(allowed)[:threads]))
+    except OSError:  # a container that refuses it: JAX's default pool, the run goes on
+        jax.devices()
+        return
     try:
         jax.devices()  # a no-op if the backend has started already
     finally:
