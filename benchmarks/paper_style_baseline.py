@@ -21,8 +21,10 @@ user + system time (``resource.getrusage(RUSAGE_CHILDREN)``, worker processes in
 
 - whole run: everything the process does, fixed costs included (imports, assembling the
   FOM or loading the FMUs, compilations, the encoder's fits, writing the step log);
-- active phase alone: for ``cogmech run``, the run minus the same run with ``active = 0``;
-  for the baseline, the CPU time of its active loops, measured inside.
+- active phase alone: both measured inside the run, for ``cogmech run`` its process's CPU
+  in the active phase (``phase_cpu_seconds`` of its ``summary.json``), for the baseline the
+  CPU time of its active loops. (Before, cogmech's was the run minus the same run with
+  ``active = 0``: the difference of two runs, as noisy as both together.)
 
 Each is divided by seeds x interactions (of the phase) and the ratio baseline / cogmech
 printed, with the load average at the start of each round. ``cogmech run`` uses the JAX
@@ -258,10 +260,12 @@ def experiment_copy(directory: Path, prelearning: int, active: int) -> Path:
     return path
 
 
-def cogmech_cpu(experiment: Path, seeds: str, out: Path, env: dict[str, str]) -> float:
+def cogmech_cpu(experiment: Path, seeds: str, out: Path, env: dict[str, str]) -> tuple[float, float]:
+    """CPU seconds of a ``cogmech run`` process, and of its active phase as the run's summary gives it."""
     command = [sys.executable, "-m", "cosim.cli", "run", str(experiment), "--seeds", seeds]
     cpu, _ = child_cpu([*command, "--out", str(out), "--no-progress"], env)
-    return cpu
+    summary = json.loads((out / "summary.json").read_text())
+    return cpu, summary["phase_cpu_seconds"]["active"]
 
 
 def compare(args) -> None:
@@ -274,17 +278,15 @@ def compare(args) -> None:
         if args.cold_cache:
             env["COGMECH_CACHE_DIR"] = str(scratch / "cache")
         full = experiment_copy(scratch, args.prelearning, args.active)
-        prelearning_only = experiment_copy(scratch, args.prelearning, 0)
         baseline_command = [sys.executable, __file__, "baseline", "--seeds", args.seeds, "--experiment", str(EXAMPLE)]
         baseline_command += ["--prelearning", str(args.prelearning), "--active", str(args.active)]
         for r in range(args.rounds):
             load = os.getloadavg()[0]
-            ours = cogmech_cpu(full, args.seeds, scratch / f"run{r}", env)
+            ours, ours_active = cogmech_cpu(full, args.seeds, scratch / f"run{r}", env)
             theirs, printed = child_cpu(baseline_command, env)
-            ours_prelearning = cogmech_cpu(prelearning_only, args.seeds, scratch / f"pre{r}", env)
             phases = json.loads(printed.strip().splitlines()[-1])
-            rows.append((load, ours, ours - ours_prelearning, theirs, phases["active"]))
-            print(f"round {r}: load {load:.2f}; cogmech {ours:.1f} s (active {ours - ours_prelearning:.1f} s), "
+            rows.append((load, ours, ours_active, theirs, phases["active"]))
+            print(f"round {r}: load {load:.2f}; cogmech {ours:.1f} s (active {ours_active:.1f} s), "
                   f"paper-style {theirs:.1f} s (fixed {phases['fixed']:.1f}, pre-learning "
                   f"{phases['prelearning']:.1f}, active {phases['active']:.1f})", flush=True)  # fmt: skip
     load, ours, ours_active, theirs, theirs_active = (float(np.median(column)) for column in zip(*rows))
@@ -310,7 +312,7 @@ def batch_sizes(args) -> None:
         experiment = experiment_copy(scratch, args.prelearning, args.active)
         for r in range(args.rounds):
             for b in sizes:
-                cpu[b].append(cogmech_cpu(experiment, f"0-{b - 1}", scratch / f"b{b}-{r}", env))
+                cpu[b].append(cogmech_cpu(experiment, f"0-{b - 1}", scratch / f"b{b}-{r}", env)[0])
     interactions = args.prelearning + args.active
     print(f"load {os.getloadavg()[0]:.2f}; imports alone {startup:.1f} s CPU (paid once per sweep worker)")
     print("batch  CPU s  ms per seed-interaction  (without the imports)")

@@ -179,3 +179,22 @@ def test_a_run_killed_midway_leaves_the_log_readable_up_to_the_last_flush(tmp_pa
         )
     )
     pd.testing.assert_frame_equal(killed, complete)
+
+
+def test_the_summary_holds_each_phase_cpu_within_the_process_cpu_of_the_run(tmp_path, drain_tank_fmu):
+    """Each phase's CPU is this process's CPU inside that phase: positive, and the two together
+    no more than the process's user + system time over the whole run (getrusage, the kernel's count)."""
+    import resource
+
+    path = experiment(tmp_path, drain_tank_fmu, prelearning=30, active=60)
+    before = resource.getrusage(resource.RUSAGE_SELF)
+    run_dir = run_experiment(path, [0, 1], out=tmp_path / "run")
+    after = resource.getrusage(resource.RUSAGE_SELF)
+    process = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    phases = read_summary(run_dir)["phase_cpu_seconds"]
+    assert set(phases) == {"prelearning", "active"}
+    assert phases["prelearning"] > 0 and phases["active"] > 0
+    assert phases["prelearning"] + phases["active"] <= process + 0.02  # the kernel counts in ticks
+    # twice the interactions, and no fit at the end of the active phase as at pre-learning's:
+    # the active phase is the dearer of the two for the random policy
+    assert phases["active"] > phases["prelearning"]

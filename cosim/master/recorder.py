@@ -175,6 +175,7 @@ class Recorder:
         policy_seconds: float,
         batch: SeedBatch | None,
         ending: dict | None = None,
+        phase_cpu_seconds: dict[str, float] | None = None,
     ) -> None:
         """``steps``: the interactions whose rows are all in the log; ``ending``: why it stopped, if not done."""
         fmu_seconds = batch.fmu_seconds if batch else 0.0
@@ -192,6 +193,9 @@ class Recorder:
             "fmu_in_worker_processes": in_workers,
             "policy_seconds": policy_seconds,
             "log_seconds": self.log.seconds,
+            # CPU of the master's process (all its threads) in each phase that ran; FMU worker
+            # processes not included: a phase's cost measured inside the run, not as a difference of runs
+            "phase_cpu_seconds": dict(phase_cpu_seconds or {}),
             # what the master itself costs; with worker processes the FMU time runs in parallel
             "master_seconds": wall_seconds - policy_seconds - (0.0 if in_workers else fmu_seconds),
             "failures": [_failure_record(failure) for failure in (batch.failures if batch else [])],

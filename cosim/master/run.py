@@ -109,6 +109,7 @@ class Run:
         self.recorder = Recorder(run_dir, experiment, bindings, seeds)
         self.last_good = np.zeros((len(seeds), bindings.samples, len(bindings.sensors)))
         self.policy_seconds = 0.0
+        self.phase_cpu_seconds: dict[str, float] = {}  # this process's CPU (all its threads) per phase
         self.step = 0  # interactions begun
         self.completed = 0  # interactions whose rows are all in the log
         self.stop = StopSignals()
@@ -139,9 +140,13 @@ class Run:
                 else:
                     actions = self._checked(self._timed(policy.initial_actions))
                 self.recorder.failures(batch.start(self._assignments(actions)), self.step, "start")
-                first = self._prelearning(batch, policy, actions, bar) if schedule.prelearning else actions
+                first = (
+                    self._in_phase("prelearning", self._prelearning, batch, policy, actions, bar)
+                    if schedule.prelearning
+                    else actions
+                )
                 if first is not None:  # None: every seed failed in pre-learning
-                    self._active(batch, policy, first, bar)
+                    self._in_phase("active", self._active, batch, policy, first, bar)
                 self.recorder.check_replay_done()
             status = "complete" if batch.alive.any() else "failed"
         except RunInterrupted as interrupted:
@@ -159,7 +164,9 @@ class Run:
             wall = time.perf_counter() - started
             if self.recorder.replayed:
                 ending = {**ending, "resumed_after": self.recorder.replayed}
-            self.recorder.summary(status, self.completed, wall, self.policy_seconds, batch, ending)
+            self.recorder.summary(
+                status, self.completed, wall, self.policy_seconds, batch, ending, self.phase_cpu_seconds
+            )
         return self.recorder.run_dir
 
     def _prelearning(self, batch: SeedBatch, policy, actions: np.ndarray, bar) -> np.ndarray | None:
@@ -249,6 +256,13 @@ class Run:
 
     def _snapshot(self, policy) -> None:
         self.recorder.snapshot(self.step, self._timed(policy.snapshot))
+
+    def _in_phase(self, name: str, function, *args):
+        start = time.process_time()
+        try:
+            return function(*args)
+        finally:
+            self.phase_cpu_seconds[name] = time.process_time() - start
 
     def _timed(self, function, *args):
         start = time.perf_counter()
