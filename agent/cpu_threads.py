@@ -3,8 +3,9 @@
 XLA's CPU client sizes its pool of compute threads by the CPUs the starting thread may run
 on, once, when JAX's backend starts; JAX has no setting for it. The agent's programs are
 small (a few hundred operations on arrays of kilobytes, and one call of the native
-reservoir kernel): on this project's 2-core machines a second pool thread ran beside the
-first for 10-17 % more CPU per run and no less wall time (docs/performance.md, "Threads").
+reservoir kernel): on this project's 2-core machines a whole run confined to one CPU cost
+about 17 % less CPU than on two, and no more wall time, and one pool thread cut the
+act() and feature parts of a run's CPU (docs/performance.md, "One compute thread").
 So ``start_cpu_backend`` starts the backend while the calling thread may run on ``N`` CPUs
 only, then gives the calling thread, and every thread the start created, back the CPUs
 it had: the pool has ``N`` threads, none of them pinned.
@@ -46,26 +47,22 @@ def start_cpu_backend() -> None:
         return
     threads = requested_threads()  # a wrong value is refused by every policy, not only the first
     _started.append(True)
-    if threads is None or not hasattr(os, "sched_setaffinity"):
-        jax.devices()
-        return
-    allowed = os.sched_getaffinity(0)
-    if len(allowed) <= threads:
-        jax.devices()
-        return
+    allowed = os.sched_getaffinity(0) if hasattr(os, "sched_setaffinity") else set()
     before = set(_thread_ids())
-    try:
-        os.sched_setaffinity(0, set(sorted(allowed)[:threads]))
-    except OSError:  # a container that refuses it: JAX's default pool, the run goes on
-        jax.devices()
-        return
+    restricted = threads is not None and len(allowed) > threads
+    if restricted:
+        try:
+            os.sched_setaffinity(0, set(sorted(allowed)[:threads]))
+        except OSError:  # a container that refuses it: JAX's default pool, the run goes on
+            restricted = False
     try:
         jax.devices()  # a no-op if the backend has started already
     finally:
-        os.sched_setaffinity(0, allowed)
-        for thread in set(_thread_ids()) - before:
-            with contextlib.suppress(OSError):  # a thread that has ended since
-                os.sched_setaffinity(thread, allowed)
+        if restricted:
+            os.sched_setaffinity(0, allowed)
+            for thread in set(_thread_ids()) - before:
+                with contextlib.suppress(OSError):  # a thread that has ended since
+                    os.sched_setaffinity(thread, allowed)
 
 
 def _thread_ids() -> list[int]:
