@@ -5,7 +5,8 @@ Run by hand (not a test), on the beam example with its FMUs built (`make fmus`):
 
     PYTHONPATH=. .venv/bin/python benchmarks/run_budget.py [--seeds 0-31] [--prelearning 1000] [--active 1000]
 
-The run is the one `cogmech run` makes (``run_experiment``, in this process); the parts are
+The run is the one `cogmech run` makes (``run_experiment``, in this process, set up as the CLI
+sets up its process: ``cosim.master.process_memory.run_process``); the parts are
 timed by wrapping the functions that do them, in CPU seconds of the whole process
 (``time.process_time``, so a part's count includes what JAX's and BLAS's threads do while it
 runs; NumPy's import, which the example's copy needs first, is not among the "imports").
@@ -56,33 +57,36 @@ def main() -> None:
     args = parser.parse_args()
     seeds = parse_seeds(args.seeds)
 
-    start = time.process_time()
-    import agent.policy
-    import cosim.master.run
-    from agent import clustering, reservoir, signal_norm, standardizer
-    from cosim.master import seed_batch, step_log
+    from cosim.master.process_memory import run_process
 
-    cpu["imports (agent, master)"] = [1, time.process_time() - start]
-    policy = agent.policy.ActiveInferencePolicy
-    timed(policy, "__init__", "agent build (pymdp)")
-    timed(standardizer.ChannelStandardizer, "fit", "fit: standardiser")
-    timed(reservoir.EchoStateReservoir, "fit", "fit: reservoir draw")
-    timed(reservoir.EchoStateReservoir, "transform", "fit: reservoir features")
-    timed(clustering.ContextClusters, "fit", "fit: k-means (scikit-learn)")
-    timed(clustering.ContextClusters, "predict", "fit: clusters, levels, device copy")
-    timed(signal_norm.SignalNormLevels, "fit", "fit: clusters, levels, device copy")
-    timed(policy, "_device_encoder", "fit: clusters, levels, device copy")
-    timed(policy, "act", "act()")
-    timed(seed_batch.SeedBatch, "record_windows", "FMU windows (FMI calls and their master code)")
-    timed(step_log.StepLog, "flush", "step log (Parquet parts)")
-
-    with tempfile.TemporaryDirectory() as scratch_name:
-        scratch = Path(scratch_name)
-        experiment = experiment_copy(scratch, args.prelearning, args.active)
+    with run_process():  # as `cogmech run` sets its process up: small pages, the collector paused
         start = time.process_time()
-        run_dir = cosim.master.run.run_experiment(experiment, seeds, out=scratch / "run")
-        in_run = time.process_time() - start
-        fmu_wall = json.loads((run_dir / "summary.json").read_text()).get("fmu_seconds")
+        import agent.policy
+        import cosim.master.run
+        from agent import clustering, reservoir, signal_norm, standardizer
+        from cosim.master import seed_batch, step_log
+
+        cpu["imports (agent, master)"] = [1, time.process_time() - start]
+        policy = agent.policy.ActiveInferencePolicy
+        timed(policy, "__init__", "agent build (pymdp)")
+        timed(standardizer.ChannelStandardizer, "fit", "fit: standardiser")
+        timed(reservoir.EchoStateReservoir, "fit", "fit: reservoir draw")
+        timed(reservoir.EchoStateReservoir, "transform", "fit: reservoir features")
+        timed(clustering.ContextClusters, "fit", "fit: k-means (scikit-learn)")
+        timed(clustering.ContextClusters, "predict", "fit: clusters, levels, device copy")
+        timed(signal_norm.SignalNormLevels, "fit", "fit: clusters, levels, device copy")
+        timed(policy, "_device_encoder", "fit: clusters, levels, device copy")
+        timed(policy, "act", "act()")
+        timed(seed_batch.SeedBatch, "record_windows", "FMU windows (FMI calls and their master code)")
+        timed(step_log.StepLog, "flush", "step log (Parquet parts)")
+
+        with tempfile.TemporaryDirectory() as scratch_name:
+            scratch = Path(scratch_name)
+            experiment = experiment_copy(scratch, args.prelearning, args.active)
+            start = time.process_time()
+            run_dir = cosim.master.run.run_experiment(experiment, seeds, out=scratch / "run")
+            in_run = time.process_time() - start
+            fmu_wall = json.loads((run_dir / "summary.json").read_text()).get("fmu_seconds")
     usage = resource.getrusage(resource.RUSAGE_SELF)
     total = usage.ru_utime + usage.ru_stime
     imports = cpu["imports (agent, master)"][1]

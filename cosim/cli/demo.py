@@ -56,6 +56,7 @@ def run(args: argparse.Namespace) -> int:
 
     import tomli_w
 
+    from cosim.master.process_memory import run_process
     from cosim.master.run import run_experiment
     from cosim.study.report import build_report
     from cosim.study.results import read_summary
@@ -74,7 +75,8 @@ def run(args: argparse.Namespace) -> int:
     source.write_text(tomli_w.dumps(document))
     print(f"running {experiment_path.name} (policy {document.get('policy', 'random')}, seed {args.seed}) ...")
     started = time.perf_counter()
-    run_dir = run_experiment(source, [args.seed], out=out / "run", progress=sys.stderr.isatty())
+    with run_process():  # small pages; the collector paused while the run sets up (docs/performance.md)
+        run_dir = run_experiment(source, [args.seed], out=out / "run", progress=sys.stderr.isatty())
     summary = read_summary(run_dir)
     report_dir = build_report(run_dir, out / "report")
     report = json.loads((report_dir / "report.json").read_text())

@@ -60,6 +60,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from cosim.master.process_memory import run_process
+
+    with run_process():  # small pages; the collector paused while the run sets up (docs/performance.md)
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     from cosim.experiment.schema import ExperimentError
     from cosim.fmi.model_description import FMUDescriptionError
     from cosim.master.recorder import ReplayDiverged

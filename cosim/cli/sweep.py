@@ -83,8 +83,10 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from cosim.experiment.schema import ExperimentError
+    from cosim.master.process_memory import use_small_pages
     from cosim.study.sweep import SchedulerUnreachable, run_sweep
 
+    use_small_pages()  # the local cluster's workers inherit it (cosim/master/process_memory.py)
     agents = args.agents
     experiment = Path(args.experiment)
     out = Path(args.out) if args.out else experiment.parent / "results" / experiment.stem

@@ -30,6 +30,7 @@ from cosim.experiment.bindings import Assignment, Bindings
 from cosim.experiment.schema import Experiment, resolved_document
 from cosim.master.atomic_file import write_atomically
 from cosim.master.prepare import check_memory, prepare
+from cosim.master.process_memory import run_is_set_up
 from cosim.master.recorder import Recorder
 from cosim.master.run_lock import RunLock
 from cosim.master.scenario import Scenario
@@ -134,6 +135,7 @@ class Run:
             with self.stop:
                 policy = self._timed(self.policy_factory, self.experiment.policy, self.spec, self.seeds)
                 self._declare_report(policy)
+                run_is_set_up()  # the collector resumes, if the CLI paused it (process_memory)
                 batch = SeedBatch(self.bindings, self.seeds, self.separate_processes)
                 if schedule.prelearning:
                     actions = self._random_actions()

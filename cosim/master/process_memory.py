@@ -1,0 +1,77 @@
+"""How a run's process asks for memory: small pages, and the collector paused while it sets up.
+
+Both are for the processes the CLI starts (``cogmech run``, ``cogmech demo``, ``cogmech
+sweep`` and its workers), which run inside :func:`run_process`; a script that calls
+``run_experiment`` keeps its process as it was. Neither changes a result, only CPU time
+(docs/performance.md, "The run's process and its memory"):
+
+- Transparent huge pages (Linux): on the virtual machines we measured, the kernel zeroing
+  a fresh 2 MB page took 1-2 s of system time in a 32-seed beam run (the process touches
+  about 300 MB of fresh memory); with ordinary 4 kB pages, 0.7 s. ``COGMECH_HUGE_PAGES=1``
+  keeps the kernel's default. The setting is inherited by the processes this one starts.
+- Python's cyclic garbage collector: importing JAX, pymdp and scikit-learn and building the
+  agent allocate a few million objects, and the collector's full passes over them free
+  almost nothing. It is paused from the process's start until the run's policy is built
+  (:func:`run_is_set_up`); then every object alive moves to the permanent generation
+  (``gc.freeze``) and the collector runs again, over what the run allocates from then on.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import gc
+import os
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+_PR_SET_THP_DISABLE = 41  # <linux/prctl.h>
+HUGE_PAGES_VARIABLE = "COGMECH_HUGE_PAGES"
+
+_collector_paused = False  # by run_process, not by someone else
+
+
+@contextmanager
+def run_process() -> Iterator[None]:
+    """Ordinary pages for this process (and its children); the collector paused until the run is set up.
+
+    The collector runs again when the block ends, whether the run got as far as
+    :func:`run_is_set_up` or not (a wrong experiment file, a command run in a test's process).
+    """
+    global _collector_paused
+    use_small_pages()
+    paused = gc.isenabled()
+    if paused:
+        gc.disable()
+        _collector_paused = True
+    try:
+        yield
+    finally:
+        if paused:
+            _collector_paused = False
+            gc.enable()
+
+
+def use_small_pages() -> bool:
+    """No transparent huge pages in this process and the ones it starts, unless ``COGMECH_HUGE_PAGES=1``.
+
+    False where nothing changed: asked to keep them, not Linux, or the kernel refused.
+    """
+    if os.environ.get(HUGE_PAGES_VARIABLE, "").strip().lower() in ("1", "on", "true", "yes"):
+        return False
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(_PR_SET_THP_DISABLE, 1, 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def run_is_set_up() -> None:
+    """The policy is built: freeze what is alive and resume the collector, if :func:`run_process` paused it."""
+    global _collector_paused
+    if _collector_paused:
+        gc.freeze()
+        gc.enable()
+        _collector_paused = False
