@@ -35,7 +35,7 @@ try:
         seen["running"] = {"collector": gc.isenabled(), "frozen": gc.get_freeze_count()}
 except ValueError:
     pass
-seen["after"] = {"collector": gc.isenabled()}
+seen["after"] = {"collector": gc.isenabled(), "frozen": gc.get_freeze_count()}
 print(json.dumps(seen))
 """
 
@@ -70,7 +70,8 @@ def test_the_collector_is_paused_while_the_run_sets_up_then_runs_over_a_frozen_h
     assert seen["setting_up"]["collector"] is False and seen["setting_up"]["frozen"] == frozen_before
     # everything alive at set-up (the 1000 lists at least) is out of the collector's passes
     assert seen["running"]["collector"] is True and seen["running"]["frozen"] > frozen_before + 1000
-    assert seen["after"]["collector"] is True
+    # and when the run is over, the collector may free what was frozen
+    assert seen["after"] == {"collector": True, "frozen": 0}
 
 
 def test_the_collector_runs_again_when_the_run_fails_before_it_is_set_up():
@@ -83,4 +84,4 @@ def test_a_collector_its_owner_disabled_stays_disabled_and_nothing_is_frozen():
     seen = _probe("--owner-disabled")
     assert seen["setting_up"]["collector"] is False
     assert seen["running"] == {"collector": False, "frozen": seen["before"]["frozen"]}
-    assert seen["after"]["collector"] is False
+    assert seen["after"]["collector"] is False and seen["after"]["frozen"] == seen["before"]["frozen"]

@@ -35,8 +35,10 @@ _collector_paused = False  # by run_process, not by someone else
 def run_process() -> Iterator[None]:
     """Ordinary pages for this process (and its children); the collector paused until the run is set up.
 
-    The collector runs again when the block ends, whether the run got as far as
-    :func:`run_is_set_up` or not (a wrong experiment file, a command run in a test's process).
+    When the block ends the collector runs again, whether the run got as far as
+    :func:`run_is_set_up` or not (a wrong experiment file), and what was frozen goes back to
+    the collector's care, so that a process with more to do after the run (a test's, a
+    script's that uses the CLI) can free it.
     """
     global _collector_paused
     use_small_pages()
@@ -49,6 +51,7 @@ def run_process() -> Iterator[None]:
     finally:
         if paused:
             _collector_paused = False
+            gc.unfreeze()
             gc.enable()
 
 
