@@ -252,6 +252,7 @@ class ActiveInferencePolicy:
 
     def _build(self, arrays: dict, qs: list, pD: list, keys: np.ndarray, first: bool) -> None:
         """The pymdp agent and its carry on the device, and the level map of the current (reduced) levels."""
+        import jax
         import jax.numpy as jnp
 
         from agent.aif_step import build_agent
@@ -270,7 +271,7 @@ class ActiveInferencePolicy:
             len(self.seeds),
             action_precision=self.settings.agent.action_precision,
         )
-        self._carry = Carry(
+        carry = Carry(
             self._agent.A,
             self._agent.pA,
             [jnp.asarray(q, jnp.float32) for q in qs],
@@ -278,6 +279,9 @@ class ActiveInferencePolicy:
             jnp.asarray(keys),
             jnp.asarray(first),
         )
+        # committed to the device, as every later carry (the step's output) is: jit keys its
+        # compilations on that too, and an uncommitted first carry cost a second one (0.13 s)
+        self._carry = jax.device_put(carry, jax.devices()[0])
         self._level_map = LevelMap(
             tuple(jnp.asarray(kept, jnp.int32) for kept in self.levels.kept),
             jnp.asarray(self.levels.policy_index(self._policies()), jnp.int32),

@@ -112,3 +112,19 @@ def test_another_agent_of_the_same_shapes_is_not_served_the_first_ones_arrays(ca
     for a, b in zip(served, own, strict=True):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     assert any(not np.array_equal(np.asarray(a), np.asarray(b)) for a, b in zip(served, first_own, strict=True))
+
+
+def test_the_module_is_compiled_once_from_the_first_window_on(cache):
+    """jit keys its compilations on whether the arguments are committed to a device as well as
+    on their shapes: the policy's first carry (built from host arrays) must be committed as the
+    step's outputs are, or the second window compiles the module again (0.13 s a run)."""
+    _run([3, 4])  # writes the module: the next policy reads it back
+    world = SyntheticContexts([3, 4])
+    windows, actions, _ = world.prelearning(50)
+    policy = ActiveInferencePolicy((4,), 3, 10, SETTINGS, "aif", [3, 4])
+    policy.prelearn(windows, actions)
+    action = policy.initial_actions()
+    for _ in range(3):
+        action, _ = policy.act(world.step(action[:, 0]), action)
+    (call,) = policy._window_step._calls.values()
+    assert call is not None and call._cache_size() == 1
