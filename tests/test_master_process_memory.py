@@ -13,7 +13,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 PROBE = """
-import gc, json, subprocess, sys
+import atexit, gc, json, subprocess, sys
 from cosim.master.process_memory import run_process, run_is_set_up
 
 def thp(status_text):
@@ -36,6 +36,8 @@ try:
 except ValueError:
     pass
 seen["after"] = {"collector": gc.isenabled(), "frozen": gc.get_freeze_count()}
+atexit._run_exitfuncs()  # what the interpreter runs before its last collections
+seen["at_exit"] = {"frozen": gc.get_freeze_count(), "tracked": len(gc.get_objects())}
 print(json.dumps(seen))
 """
 
@@ -72,6 +74,8 @@ def test_the_collector_is_paused_while_the_run_sets_up_then_runs_over_a_frozen_h
     assert seen["running"]["collector"] is True and seen["running"]["frozen"] > frozen_before + 1000
     # and when the run is over, the collector may free what was frozen
     assert seen["after"] == {"collector": True, "frozen": 0}
+    # until the process exits: then its last full passes have nothing to go over
+    assert seen["at_exit"]["frozen"] > 1000 and seen["at_exit"]["tracked"] < 100
 
 
 def test_the_collector_runs_again_when_the_run_fails_before_it_is_set_up():

@@ -6,18 +6,23 @@ sweep`` and its workers), which run inside :func:`run_process`; a script that ca
 (docs/performance.md, "The run's process and its memory"):
 
 - Transparent huge pages (Linux): on the virtual machines we measured, the kernel zeroing
-  a fresh 2 MB page took 1-2 s of system time in a 32-seed beam run (the process touches
-  about 300 MB of fresh memory); with ordinary 4 kB pages, 0.7 s. ``COGMECH_HUGE_PAGES=1``
+  fresh 2 MB pages took 1-2 s of system time in a 32-seed beam run; with ordinary 4 kB
+  pages the run's system time is 0.5-0.8 s. ``COGMECH_HUGE_PAGES=1``
   keeps the kernel's default. The setting is inherited by the processes this one starts.
 - Python's cyclic garbage collector: importing JAX, pymdp and scikit-learn and building the
-  agent allocate a few million objects, and the collector's full passes over them free
-  almost nothing. It is paused from the process's start until the run's policy is built
-  (:func:`run_is_set_up`); then every object alive moves to the permanent generation
-  (``gc.freeze``) and the collector runs again, over what the run allocates from then on.
+  agent allocate hundreds of thousands of objects that live as long as the process, and
+  the collector's full passes over them free almost nothing. It is paused from the
+  process's start until the run's policy is built (:func:`run_is_set_up`); then every
+  object alive moves to the permanent generation (``gc.freeze``) and the collector runs
+  again, over what the run allocates from then on.
+  When the run is over they are the collector's again, and at the process's exit everything
+  is frozen: the interpreter's last full passes over the heap free nothing the process's
+  end does not (after a 32-seed beam run they cost 0.96-1.00 s of CPU, 0.18-0.20 s frozen).
 """
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import gc
 import os
@@ -29,6 +34,7 @@ _PR_SET_THP_DISABLE = 41  # <linux/prctl.h>
 HUGE_PAGES_VARIABLE = "COGMECH_HUGE_PAGES"
 
 _collector_paused = False  # by run_process, not by someone else
+_freeze_at_exit = False  # registered
 
 
 @contextmanager
@@ -40,8 +46,11 @@ def run_process() -> Iterator[None]:
     the collector's care, so that a process with more to do after the run (a test's, a
     script's that uses the CLI) can free it.
     """
-    global _collector_paused
+    global _collector_paused, _freeze_at_exit
     use_small_pages()
+    if not _freeze_at_exit:
+        atexit.register(gc.freeze)  # runs before the interpreter's last collection
+        _freeze_at_exit = True
     paused = gc.isenabled()
     if paused:
         gc.disable()
