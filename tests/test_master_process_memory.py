@@ -82,6 +82,7 @@ def test_the_collector_runs_again_when_the_run_fails_before_it_is_set_up():
     seen = _probe("--fail-before-set-up")
     assert seen["setting_up"]["collector"] is False
     assert "running" not in seen and seen["after"]["collector"] is True
+    assert seen["after"]["frozen"] == seen["before"]["frozen"]  # nothing frozen, nothing given back
 
 
 def test_a_collector_its_owner_disabled_stays_disabled_and_nothing_is_frozen():

@@ -7,17 +7,17 @@ sweep`` and its workers), which run inside :func:`run_process`; a script that ca
 
 - Transparent huge pages (Linux): on the virtual machines we measured, the kernel zeroing
   fresh 2 MB pages took 1-2 s of system time in a 32-seed beam run; with ordinary 4 kB
-  pages the run's system time is 0.5-0.8 s. ``COGMECH_HUGE_PAGES=1``
-  keeps the kernel's default. The setting is inherited by the processes this one starts.
+  pages the run's system time is 0.5-0.8 s. ``COGMECH_HUGE_PAGES=1`` keeps the kernel's
+  default. The setting is inherited by the processes this one starts.
 - Python's cyclic garbage collector: importing JAX, pymdp and scikit-learn and building the
   agent allocate hundreds of thousands of objects that live as long as the process, and
   the collector's full passes over them free almost nothing. It is paused from the
   process's start until the run's policy is built (:func:`run_is_set_up`); then every
   object alive moves to the permanent generation (``gc.freeze``) and the collector runs
-  again, over what the run allocates from then on.
-  When the run is over they are the collector's again, and at the process's exit everything
-  is frozen: the interpreter's last full passes over the heap free nothing the process's
-  end does not (after a 32-seed beam run they cost 0.96-1.00 s of CPU, 0.18-0.20 s frozen).
+  again, over what the run allocates from then on. When the run is over they are the
+  collector's again, and at the process's exit everything is frozen: the interpreter's
+  last full passes over the heap free nothing the process's end does not (after a
+  32-seed beam run they cost 0.96-1.00 s of CPU, 0.18-0.20 s frozen).
 """
 
 from __future__ import annotations
@@ -59,8 +59,9 @@ def run_process() -> Iterator[None]:
         yield
     finally:
         if paused:
+            if not _collector_paused:  # run_is_set_up froze the heap: give it back
+                gc.unfreeze()
             _collector_paused = False
-            gc.unfreeze()
             gc.enable()
 
 
