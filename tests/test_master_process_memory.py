@@ -13,8 +13,12 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 PROBE = """
-import atexit, gc, json, subprocess, sys
+import atexit, ctypes, gc, json, subprocess, sys
 from cosim.master.process_memory import run_process, run_is_set_up
+
+# the kernel's default to start from: the setting is inherited, and the test's own process
+# may have had it from a `cogmech run` called in it
+ctypes.CDLL(None).prctl(41, 0, 0, 0, 0)  # PR_SET_THP_DISABLE, 0
 
 def thp(status_text):
     return next(int(line.split()[1]) for line in status_text.splitlines() if line.startswith("THP_enabled:"))
