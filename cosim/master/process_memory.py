@@ -1,7 +1,8 @@
 """How a run's process asks for memory: small pages, and the collector paused while it sets up.
 
-Both are for the processes the CLI starts (``cogmech run``, ``cogmech demo``, ``cogmech
-sweep`` and its workers), which run inside :func:`run_process`; a script that calls
+Both are for the processes the CLI starts: ``cogmech run`` and ``cogmech demo`` run inside
+:func:`run_process`; ``cogmech sweep`` asks for small pages only (:func:`use_small_pages`),
+which its local workers inherit, and leaves their collectors alone. A script that calls
 ``run_experiment`` keeps its process as it was. Neither changes a result, only CPU time
 (docs/performance.md, "The run's process and its memory"):
 
