@@ -1,13 +1,15 @@
 """One perception-action-learning step of the batched pymdp agent, as a pure jitted function.
 
 ``transition(agent, qs_prev, actions_prev, first, observations, pD, key)`` ->
-``StepResult`` (``step`` is the same, jitted): the empirical prior (D at the first step, else B applied to the previous
-posterior under the previous action), state inference, the EFE of every depth-1 policy
-split into its three terms, the policy posterior ``softmax(gamma * -G + ln E)``, learning
-of pA (lr from the settings) and of the initial-state counts pD (lr 1, for model
-reduction), and the next action (``agent/action_selection.py``; by default pymdp.legacy's,
-drawn per factor from ``softmax(alpha ln p(u))``). The order is pymdp's own rollout:
-infer states, evaluate policies, learn, select.
+``StepResult`` (``step`` is the same, jitted): the empirical prior (D at the first step,
+else B applied to the previous posterior under the previous action), state inference
+(``agent/state_inference.py``: pymdp's fixed-point iteration, stopped as pymdp.legacy stops
+it where ``inference_tolerance > 0``), the EFE of every depth-1 policy split into its three
+terms, the policy posterior ``softmax(gamma * -G + ln E)``, learning of pA (lr from the
+settings) and of the initial-state counts pD (lr 1, for model reduction), and the next
+action (``agent/action_selection.py``; by default pymdp.legacy's, drawn per factor from
+``softmax(alpha ln p(u))``). The order is pymdp's own rollout: infer states, evaluate
+policies, learn, select.
 
 EFE terms (each ``(B, P)``, larger is better, ``-G = sum of the terms in use``):
 utility ``E_q(o)[C]`` with C = ln softmax(log-preferences); state information gain
@@ -37,6 +39,7 @@ from pymdp.agent import Agent
 from pymdp.maths import factor_dot, spm_wnorm
 
 from agent.action_selection import select_action, uniform_action
+from agent.state_inference import infer_states
 from agent.variants import Variant
 
 
@@ -189,10 +192,11 @@ def transition(
     variant: Variant,
     exact_novelty: bool,
     action_selection: str,
+    inference_tolerance: float = 0.0,
 ) -> StepResult:
     predicted = agent.update_empirical_prior(actions_prev, [q[:, None] for q in qs_prev])
     prior = jtu.tree_map(lambda d, p: jnp.where(first, d, p), agent.D, predicted)
-    qs = [q[:, -1] for q in agent.infer_states(observations, prior)]
+    qs = infer_states(agent, observations, prior, inference_tolerance)
     q_pi, utility, state_gain, parameter_gain, action = plan(
         agent, qs, keys, variant=variant, exact_novelty=exact_novelty, action_selection=action_selection
     )
@@ -205,4 +209,4 @@ def transition(
 
 
 # the step alone, jitted (the window pipeline, agent/window_pipeline.py, inlines ``transition``)
-step = jax.jit(transition, static_argnames=("variant", "exact_novelty", "action_selection"))
+step = jax.jit(transition, static_argnames=("variant", "exact_novelty", "action_selection", "inference_tolerance"))

@@ -77,6 +77,7 @@ def _one_seed(policy: ActiveInferencePolicy, b: int, A: list, pA: list, carry) -
         "action_precision": np.array(agent.action_precision),
         "learning_rate": np.array(agent.learning_rate),
         "inference_iterations": np.array(agent.inference_iterations),
+        "inference_tolerance": np.array(agent.inference_tolerance),
         "parameter_info_gain": np.array(agent.parameter_info_gain),
         "action_selection": np.array(agent.action_selection),
         # the generative model, factors in pymdp's order (controlled factors, then context)

@@ -124,6 +124,7 @@ class ActiveInferencePolicy:
             self.settings.agent.action_selection,
             self.settings.agent.learning_rate,
             reduction.initial_state_learning_rate if reduction else 1.0,
+            self.settings.agent.inference_tolerance,
         )
         self._window_step = WindowStep(self._config)  # read back from disk instead of traced, where it can be
 
@@ -288,12 +289,14 @@ class ActiveInferencePolicy:
         )
 
     def _static_step_arguments(self) -> dict[str, Any]:
-        """The jitted step's static arguments (one compilation each): variant, novelty formula, action selection."""
+        """The jitted step's static arguments (one compilation each): variant, novelty formula,
+        action selection, inference's stopping tolerance."""
         agent = self.settings.agent
         return {
             "variant": self.variant,
             "exact_novelty": agent.parameter_info_gain == "exact",
             "action_selection": agent.action_selection,
+            "inference_tolerance": agent.inference_tolerance,
         }
 
     def _replan(self) -> np.ndarray:
@@ -303,7 +306,8 @@ class ActiveInferencePolicy:
         keys, use = split_keys(self._carry.keys)
         self._carry = self._carry._replace(keys=keys)
         agent = with_learned(self._agent, self._carry)
-        *_, action = plan(agent, self._carry.qs, use, **self._static_step_arguments())
+        planning = {k: v for k, v in self._static_step_arguments().items() if k != "inference_tolerance"}
+        *_, action = plan(agent, self._carry.qs, use, **planning)
         return np.asarray(action)[:, : self._n_controlled]
 
     def _reduce(self, reduction) -> None:

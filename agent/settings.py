@@ -124,6 +124,10 @@ class AgentSettings(_Section):
     initial_prior_amplitude: NonNegative = 100.0
     gamma: Positive = 16.0
     inference_iterations: Count = 16
+    # State inference stops once the free energy changes by less than this between two
+    # iterations (pymdp.legacy's dF_tol); 0 runs every iteration, as pymdp 1.x
+    # (agent/state_inference.py).
+    inference_tolerance: NonNegative = 0.0
     # Parameter information gain: SPM's 1/a - 1/a0 as pymdp.legacy (the paper's reference
     # implementation), or pymdp 1.x's exact Dirichlet KL ("exact").
     parameter_info_gain: Literal["spm", "exact"] = "spm"

@@ -102,6 +102,7 @@ class PipelineConfig:
     action_selection: str
     learning_rate: float
     initial_state_learning_rate: float
+    inference_tolerance: float = 0.0  # 0: pymdp 1.x's fixed iterations; > 0: legacy's stop
 
 
 def features(encoder: Encoder, standardized: np.ndarray | jnp.ndarray) -> jnp.ndarray:
@@ -165,6 +166,7 @@ def window_step(
         variant=config.variant,
         exact_novelty=config.exact_novelty,
         action_selection=config.action_selection,
+        inference_tolerance=config.inference_tolerance,
     )
     report = device_report(config.model, config.variant, config.action_levels, result, level_map)
     chosen = result.action[:, : len(config.action_levels)]

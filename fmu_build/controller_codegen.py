@@ -285,7 +285,9 @@ def _generative_model(s: Mapping[str, np.ndarray]) -> tuple[str, list[str]]:
         "        .dependencies = dependencies, .a_offset = a_offset, .c_offset = c_offset, .b_offset = b_offset,",
         "        .B = transition_model, .C = preferences, .D = initial_beliefs, .policies = policies,",
         f"        .gamma = {_c_double(s['gamma'])}, .learning_rate = {_c_double(s['learning_rate'])},",
-        f"        .inference_iterations = {int(s['inference_iterations'])}, .exact_novelty = {int(gain == 'exact')},",
+        f"        .inference_iterations = {int(s['inference_iterations'])},"
+        f" .inference_tolerance = {_c_double(s.get('inference_tolerance', 0.0))},",
+        f"        .exact_novelty = {int(gain == 'exact')},",
         f"        .use_utility = {int(bool(s['use_utility']))},"
         f" .use_state_info_gain = {int(bool(s['use_state_info_gain']))},",
         f"        .use_parameter_info_gain = {int(bool(s['use_parameter_info_gain']))},"

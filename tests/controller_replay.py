@@ -170,6 +170,7 @@ def float64_reference(state: dict, windows: np.ndarray) -> dict:
                 variant=variant(str(state["variant"])),
                 exact_novelty=str(state["parameter_info_gain"]) == "exact",
                 action_selection="argmax",
+                inference_tolerance=float(state.get("inference_tolerance", 0.0)),
             )
             agent, qs, pD = result.agent, result.qs, result.pD
             applied = np.asarray(result.action)[0, :n_controlled]

@@ -20,6 +20,7 @@ with legacy's for given q(pi) to 1e-6 (float32 against float64, alpha = 16).
 
 import itertools
 
+import jax
 import jax.numpy as jnp
 import jax.random as jr
 import numpy as np
@@ -332,3 +333,103 @@ def test_argmax_is_legacys_deterministic_selection():
             q_pi.astype(float), legacy_policies, num_controls, action_selection="deterministic"
         )
         np.testing.assert_array_equal(np.asarray(ours), theirs.astype(int))
+
+
+# ---- state inference: pymdp.legacy's stopping rule ----------------------------------
+
+
+def _inference_cases(model, arrays, n_cases=12):
+    """(observation, prior) pairs: every outcome combination's corners and random priors,
+    flat enough that the fixed-point iteration needs more than one step."""
+    rng = np.random.default_rng(3)
+    for _ in range(n_cases):
+        observation = [int(rng.integers(0, m.n_outcomes)) for m in model.modalities]
+        prior = [rng.dirichlet(np.full(n, 0.7)) for n in model.num_states]
+        yield observation, prior
+
+
+def _legacy_posterior(model, arrays, observation, prior, **inference):
+    from pymdp.legacy.algos.fpi import run_vanilla_fpi_factorized
+
+    A = legacy_utils.obj_array_from_list([np.asarray(a[0], dtype=float) for a in arrays["A"]])
+    obs = legacy_utils.obj_array_from_list([np.eye(m.n_outcomes)[o] for m, o in zip(model.modalities, observation)])
+    factor_modalities = [[m for m, deps in enumerate(model.A_dependencies) if f in deps] for f in range(len(prior))]
+    qs = run_vanilla_fpi_factorized(
+        A,
+        obs,
+        [m.n_outcomes for m in model.modalities],
+        model.num_states,
+        {"A_factor_list": model.A_dependencies, "A_modality_list": factor_modalities},
+        prior=legacy_utils.obj_array_from_list(prior),
+        **inference,
+    )
+    return [np.asarray(q) for q in qs]
+
+
+def _our_posterior(model, arrays, observation, prior, iterations, tolerance):
+    from agent.state_inference import infer_states
+
+    with jax.enable_x64(True):  # float64, as legacy: the stopping test sees the same energies
+        agent = build_agent(
+            arrays["A"], arrays["pA"], arrays["B"], arrays["C"], arrays["D"], model.A_dependencies,
+            variant("aif"), 16.0, iterations, 1, action_precision=16.0, dtype=jnp.float64,
+        )  # fmt: skip
+        qs = infer_states(
+            agent, [jnp.asarray([o]) for o in observation], [jnp.asarray(p[None]) for p in prior], tolerance
+        )
+        return [np.asarray(q[0]) for q in qs]
+
+
+def test_inference_with_a_tolerance_stops_where_pymdp_legacy_stops(model_arrays):
+    """pymdp.legacy's Agent defaults (10 iterations, dF_tol 0.001) against inference_iterations = 10,
+    inference_tolerance = 0.001; and pymdp 1.x's 16 iterations (tolerance 0) against legacy run
+    16 times. Legacy's early stop leaves beliefs up to ~1e-3 off the fixed point, so the
+    two rules must be told apart: the largest difference between them is checked too."""
+    model, arrays = model_arrays
+    apart = 0.0
+    for observation, prior in _inference_cases(model, arrays):
+        stopped = _legacy_posterior(model, arrays, observation, prior, num_iter=10, dF=1.0, dF_tol=0.001)
+        fixed = _legacy_posterior(model, arrays, observation, prior, num_iter=16, dF=1.0, dF_tol=0.0)
+        ours_stopped = _our_posterior(model, arrays, observation, prior, 10, 0.001)
+        ours_fixed = _our_posterior(model, arrays, observation, prior, 16, 0.0)
+        for f in range(len(prior)):
+            np.testing.assert_allclose(ours_stopped[f], stopped[f], atol=1e-12)
+            np.testing.assert_allclose(ours_fixed[f], fixed[f], atol=1e-12)
+            apart = max(apart, float(np.abs(stopped[f] - fixed[f]).max()))
+    assert apart > 1e-4, f"the cases do not tell the two stopping rules apart (at most {apart:.1e})"
+
+
+def test_the_step_with_a_tolerance_is_its_inference(model_arrays):
+    """The jitted step (float32) with inference_tolerance = 0.001 infers what legacy infers (1e-4),
+    and the 16 fixed iterations something else, from a flat D and the module's observation."""
+    model, arrays = model_arrays
+    flat = [np.full((1, n), 1.0 / n) for n in model.num_states]
+
+    def posterior(iterations, tolerance):
+        agent = build_agent(
+            arrays["A"], arrays["pA"], arrays["B"], arrays["C"], flat, model.A_dependencies,
+            variant("aif"), 16.0, iterations, 1, action_precision=16.0,
+        )  # fmt: skip
+        result = step(
+            agent,
+            [jnp.asarray(d) for d in flat],
+            jnp.zeros((1, 2), int),
+            jnp.asarray(True),
+            [jnp.asarray([o]) for o in OBSERVATION],
+            [jnp.ones((1, n)) for n in model.num_states],
+            jr.PRNGKey(0)[None],
+            jnp.asarray(LEARNING_RATE),
+            jnp.asarray(1.0),
+            variant=variant("aif"),
+            exact_novelty=False,
+            action_selection="sample",
+            inference_tolerance=tolerance,
+        )
+        return [np.asarray(q[0]) for q in result.qs]
+
+    prior = [p[0] for p in flat]
+    expected = _legacy_posterior(model, arrays, OBSERVATION, prior, num_iter=10, dF=1.0, dF_tol=0.001)
+    stopped, fixed = posterior(10, 0.001), posterior(16, 0.0)
+    for f in range(len(model.factors)):
+        np.testing.assert_allclose(stopped[f], expected[f], atol=1e-4)
+    assert max(np.abs(s - x).max() for s, x in zip(stopped, fixed)) > 1e-3

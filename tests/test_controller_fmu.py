@@ -106,6 +106,22 @@ def test_frame_controller_replays_the_recorded_run_as_the_agent_does(frame_contr
     _check_replay(run_dir, fmus[0], 0, 0.01)
 
 
+@pytest.mark.parametrize(("iterations", "tolerance"), [(10, 0.001), (16, 0.0)], ids=["legacy_stop", "fixed"])
+def test_a_controller_infers_as_the_agent_does_with_either_stopping_rule(beam_fmu, tmp_path, iterations, tolerance):
+    """State inference in the C step under pymdp.legacy's stop (the default, agent/state_inference.py)
+    and under pymdp 1.x's fixed iterations. A flat D (initial_prior_amplitude = 0): the first
+    window infers both factors from a flat prior, where legacy's stop leaves the beliefs
+    ~1e-3 off the fixed point (later windows know the mass's level from the deterministic B,
+    and one iteration settles them)."""
+    text = (EXPERIMENTS / "controller_beam.toml").read_text()
+    text = text.replace('path = "../../build/fmus/pinball_beam.fmu"', f'path = "{Path(beam_fmu).resolve().as_posix()}"')
+    keys = f"inference_iterations = {iterations}\ninference_tolerance = {tolerance}\ninitial_prior_amplitude = 0.0\n"
+    (tmp_path / "experiment.toml").write_text(text.replace("[agent]\n", "[agent]\n" + keys))
+    run_dir, fmus = _record_and_export(str(tmp_path / "experiment.toml"), (1,), tmp_path)
+    assert float(_state(run_dir, 1)["inference_tolerance"]) == tolerance
+    _check_replay(run_dir, fmus[1], 1, 0.1)
+
+
 def test_fmpy_validate_finds_no_problems(beam_controllers, frame_controllers):
     from fmpy.validation import validate_fmu
 

@@ -5,6 +5,8 @@
  *   inference  pymdp's factorised fixed-point iteration: log q_f = sum over the modalities that
  *              depend on f of E_{q of their other factors}[ln A_m[o_m, ...]] + ln prior_f,
  *              starting from log q = 0, `inference_iterations` times, then q = softmax(log q);
+ *              with `inference_tolerance` > 0, pymdp.legacy's stop: no further iteration once
+ *              its free energy changed by less than the tolerance (agent/state_inference.py);
  *   EFE        per depth-1 policy, with the next states s' = B[u] q: utility E_q(o)[C], state
  *              information gain H[q(o)] - E_q(s')[H[A]], parameter information gain SPM's
  *              E q(o) q(s') [1/a - 1/a0] or the exact E q(o) q(s') [ln a0 - ln a + psi(a + 1)
@@ -154,11 +156,31 @@ static void empirical_prior(const cm_generative_model *model, const cm_agent_sta
     }
 }
 
+/* pymdp.legacy's free energy of the beliefs q (maths.calc_free_energy): sum_f q_f . (ln(q_f + 1e-16)
+ * - ln prior_f), less the accuracy E_q[ln A[o, s]] if `with_accuracy`. */
+static double free_energy(const cm_generative_model *model, const double *q, int with_accuracy,
+                          const workspace_layout *w) {
+    const int S = model->state_offset[model->n_factors];
+    int m, j, k, states[CM_MAX_FACTORS];
+    double energy = 0.0;
+    for (k = 0; k < S; k++) energy += q[k] * (log(q[k] + 1e-16) - w->log_prior[k]);
+    if (!with_accuracy) return energy;
+    for (m = 0; m < model->n_modalities; m++) {
+        const int J = joint_size(model, m);
+        for (j = 0; j < J; j++) {
+            decode(model, m, j, states);
+            energy -= w->log_likelihood[model->a_offset[m] + j] * product(model, m, states, q, -1);
+        }
+    }
+    return energy;
+}
+
 /* pymdp's run_factorized_fpi: the posterior per factor into state->qs. */
 static void infer_states(const cm_generative_model *model, cm_agent_state *state, const int *observations,
                          const workspace_layout *w) {
     const int S = model->state_offset[model->n_factors];
     int m, j, k, f, iteration, states[CM_MAX_FACTORS];
+    double previous = 0.0, change = 1.0; /* legacy's dF starts at 1 */
     for (m = 0; m < model->n_modalities; m++) {
         const int J = joint_size(model, m);
         const double *A = state->A + model->a_offset[m] + (size_t)observations[m] * J;
@@ -168,7 +190,14 @@ static void infer_states(const cm_generative_model *model, cm_agent_state *state
         w->log_prior[k] = log_stable(w->prior[k]);
         w->log_q[k] = 0.0;
     }
+    if (model->inference_tolerance > 0.0) { /* legacy's first energy: the uniform beliefs, no accuracy */
+        for (f = 0; f < model->n_factors; f++)
+            for (k = 0; k < model->factor_states[f]; k++)
+                w->q[model->state_offset[f] + k] = 1.0 / model->factor_states[f];
+        previous = free_energy(model, w->q, 0, w);
+    }
     for (iteration = 0; iteration < model->inference_iterations; iteration++) {
+        if (model->inference_tolerance > 0.0 && change < model->inference_tolerance) break;
         memcpy(w->q, w->log_q, (size_t)S * sizeof(double));
         for (f = 0; f < model->n_factors; f++) softmax(w->q + model->state_offset[f], model->factor_states[f]);
         memset(w->message, 0, (size_t)S * sizeof(double));
@@ -184,6 +213,14 @@ static void infer_states(const cm_generative_model *model, cm_agent_state *state
             }
         }
         for (k = 0; k < S; k++) w->log_q[k] = w->message[k] + w->log_prior[k];
+        if (model->inference_tolerance > 0.0) {
+            double energy;
+            memcpy(w->next, w->log_q, (size_t)S * sizeof(double));
+            for (f = 0; f < model->n_factors; f++) softmax(w->next + model->state_offset[f], model->factor_states[f]);
+            energy = free_energy(model, w->next, 1, w);
+            change = fabs(previous - energy);
+            previous = energy;
+        }
     }
     memcpy(state->qs, w->log_q, (size_t)S * sizeof(double));
     for (f = 0; f < model->n_factors; f++) softmax(state->qs + model->state_offset[f], model->factor_states[f]);

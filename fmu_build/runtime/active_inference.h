@@ -34,6 +34,7 @@ typedef struct {
     double gamma;                 /* policy precision */
     double learning_rate;         /* of A's Dirichlet counts */
     int inference_iterations;
+    double inference_tolerance;   /* > 0: stop once the free energy changes by less (pymdp.legacy's dF_tol) */
     int exact_novelty;            /* 1: pymdp 1.x's exact parameter information gain; 0: SPM's 1/a - 1/a0 */
     int use_utility, use_state_info_gain, use_parameter_info_gain, random_actions;
 } cm_generative_model;
