@@ -123,11 +123,12 @@ class AgentSettings(_Section):
     prior_concentration: Positive = 1.0
     initial_prior_amplitude: NonNegative = 100.0
     gamma: Positive = 16.0
-    inference_iterations: Count = 16
-    # State inference stops once the free energy changes by less than this between two
-    # iterations (pymdp.legacy's dF_tol); 0 runs every iteration, as pymdp 1.x
-    # (agent/state_inference.py).
-    inference_tolerance: NonNegative = 0.0
+    # State inference: at most inference_iterations fixed-point iterations, stopped once the
+    # free energy changes by less than inference_tolerance between two (pymdp.legacy's num_iter
+    # and dF_tol, its defaults: the paper's reference); tolerance 0 runs every iteration, as
+    # pymdp 1.x does (its default: 16). agent/state_inference.py.
+    inference_iterations: Count = 10
+    inference_tolerance: NonNegative = 0.001
     # Parameter information gain: SPM's 1/a - 1/a0 as pymdp.legacy (the paper's reference
     # implementation), or pymdp 1.x's exact Dirichlet KL ("exact").
     parameter_info_gain: Literal["spm", "exact"] = "spm"
