@@ -63,23 +63,25 @@ def model_arrays():
     return model, arrays
 
 
-def _jax_step(model, arrays, name, exact_novelty=False):
+def _jax_step(model, arrays, name, exact_novelty=False, D=None, iterations=16, inference_tolerance=0.0):
+    """One step of the jitted agent from ``D`` (the model's by default), 16 fixed iterations unless told."""
+    D = arrays["D"] if D is None else D
     agent = build_agent(
         arrays["A"],
         arrays["pA"],
         arrays["B"],
         arrays["C"],
-        arrays["D"],
+        D,
         model.A_dependencies,
         variant(name),
         16.0,
-        16,
+        iterations,
         1,
         action_precision=16.0,
     )
     result = step(
         agent,
-        [jnp.asarray(d) for d in arrays["D"]],
+        [jnp.asarray(d) for d in D],
         jnp.zeros((1, 2), int),
         jnp.asarray(True),
         [jnp.asarray([o]) for o in OBSERVATION],
@@ -90,6 +92,7 @@ def _jax_step(model, arrays, name, exact_novelty=False):
         variant=variant(name),
         exact_novelty=exact_novelty,
         action_selection="sample",
+        inference_tolerance=inference_tolerance,
     )
     return agent, result
 
@@ -406,25 +409,7 @@ def test_the_step_with_a_tolerance_is_its_inference(model_arrays):
     flat = [np.full((1, n), 1.0 / n) for n in model.num_states]
 
     def posterior(iterations, tolerance):
-        agent = build_agent(
-            arrays["A"], arrays["pA"], arrays["B"], arrays["C"], flat, model.A_dependencies,
-            variant("aif"), 16.0, iterations, 1, action_precision=16.0,
-        )  # fmt: skip
-        result = step(
-            agent,
-            [jnp.asarray(d) for d in flat],
-            jnp.zeros((1, 2), int),
-            jnp.asarray(True),
-            [jnp.asarray([o]) for o in OBSERVATION],
-            [jnp.ones((1, n)) for n in model.num_states],
-            jr.PRNGKey(0)[None],
-            jnp.asarray(LEARNING_RATE),
-            jnp.asarray(1.0),
-            variant=variant("aif"),
-            exact_novelty=False,
-            action_selection="sample",
-            inference_tolerance=tolerance,
-        )
+        _, result = _jax_step(model, arrays, "aif", D=flat, iterations=iterations, inference_tolerance=tolerance)
         return [np.asarray(q[0]) for q in result.qs]
 
     prior = [p[0] for p in flat]
