@@ -288,16 +288,18 @@ class ActiveInferencePolicy:
             jnp.asarray(self.levels.policy_index(self._policies()), jnp.int32),
         )
 
-    def _static_step_arguments(self) -> dict[str, Any]:
-        """The jitted step's static arguments (one compilation each): variant, novelty formula,
-        action selection, inference's stopping tolerance."""
+    def _planning_arguments(self) -> dict[str, Any]:
+        """``plan``'s static arguments (one compilation each): variant, novelty formula, action selection."""
         agent = self.settings.agent
         return {
             "variant": self.variant,
             "exact_novelty": agent.parameter_info_gain == "exact",
             "action_selection": agent.action_selection,
-            "inference_tolerance": agent.inference_tolerance,
         }
+
+    def _static_step_arguments(self) -> dict[str, Any]:
+        """The jitted step's static arguments: planning's and inference's stopping tolerance."""
+        return self._planning_arguments() | {"inference_tolerance": self.settings.agent.inference_tolerance}
 
     def _replan(self) -> np.ndarray:
         """The next action (reduced levels) of the agent just reduced, from the current beliefs."""
@@ -306,8 +308,7 @@ class ActiveInferencePolicy:
         keys, use = split_keys(self._carry.keys)
         self._carry = self._carry._replace(keys=keys)
         agent = with_learned(self._agent, self._carry)
-        planning = {k: v for k, v in self._static_step_arguments().items() if k != "inference_tolerance"}
-        *_, action = plan(agent, self._carry.qs, use, **planning)
+        *_, action = plan(agent, self._carry.qs, use, **self._planning_arguments())
         return np.asarray(action)[:, : self._n_controlled]
 
     def _reduce(self, reduction) -> None:
