@@ -102,7 +102,7 @@ class PipelineConfig:
     action_selection: str
     learning_rate: float
     initial_state_learning_rate: float
-    inference_tolerance: float = 0.0  # 0: pymdp 1.x's fixed iterations; > 0: legacy's stop
+    inference_tolerance: float  # 0: pymdp 1.x's fixed iterations; > 0: legacy's stop
 
 
 def features(encoder: Encoder, standardized: np.ndarray | jnp.ndarray) -> jnp.ndarray:
