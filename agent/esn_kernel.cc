@@ -7,6 +7,9 @@
 // within the group, 0..31; rows with fewer nonzeros pad with 0). One slot is then one
 // two-register table lookup of h (the group's 32 entries) and one fused multiply-add for
 // 16 rows at once: a quarter of the bytes a dense row-major W_r streams per sample.
+// Many windows of a seed (pre-learning's) go 16 at a time, one window per lane: each
+// slot's value then meets 16 windows' h in one multiply-add, with every row's sums in the
+// order of the one-window path, so that both give the same features bit for bit.
 //
 // Buffers (row-major, batch first):
 //   windows          f32 (B, W, N_l, N_s)  standardised samples
@@ -44,6 +47,10 @@ struct Shapes {
   int64_t batch, windows, samples, sensors, neurons, padded, slots, groups;
 };
 
+// column groups of W_r h worth summing at sample l: none at the first, where h_0 = 0 and
+// every product is zero (skipping them changes no feature's bits)
+inline int64_t RecurrentGroups(const Shapes& n, int64_t l) { return l == 0 ? 0 : n.groups; }
+
 #if defined(COGMECH_AVX512)
 inline __m512 Slot(const float* values, const uint8_t* lanes, int64_t k, __m512 low, __m512 high, __m512 sum) {
   __m512i index = _mm512_cvtepu8_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(lanes + kSlice * k)));
@@ -52,9 +59,9 @@ inline __m512 Slot(const float* values, const uint8_t* lanes, int64_t k, __m512 
 
 // h_next for the 16 rows of slice s; four accumulators keep four fused multiply-adds in flight
 void SliceStep(const Shapes& n, int64_t s, const float* values, const uint8_t* lanes, const int32_t* offsets,
-               const float* input_t, const float* sample, const float* h, float* h_next) {
+               const float* input_t, const float* sample, const float* h, float* h_next, int64_t groups) {
   __m512 a0 = _mm512_setzero_ps(), a1 = a0, a2 = a0, a3 = a0;
-  for (int64_t g = 0; g < n.groups; ++g) {
+  for (int64_t g = 0; g < groups; ++g) {
     const __m512 low = _mm512_loadu_ps(h + kGroup * g), high = _mm512_loadu_ps(h + kGroup * g + kSlice);
     int64_t k = offsets[s * n.groups + g];
     const int64_t end = offsets[s * n.groups + g + 1];
@@ -78,9 +85,9 @@ void SliceStep(const Shapes& n, int64_t s, const float* values, const uint8_t* l
 }
 #else
 void SliceStep(const Shapes& n, int64_t s, const float* values, const uint8_t* lanes, const int32_t* offsets,
-               const float* input_t, const float* sample, const float* h, float* h_next) {
+               const float* input_t, const float* sample, const float* h, float* h_next, int64_t groups) {
   float drive[kSlice] = {0.0f};
-  for (int64_t g = 0; g < n.groups; ++g) {
+  for (int64_t g = 0; g < groups; ++g) {
     for (int64_t k = offsets[s * n.groups + g]; k < offsets[s * n.groups + g + 1]; ++k) {
       for (int64_t r = 0; r < kSlice; ++r) {
         drive[r] += values[kSlice * k + r] * h[kGroup * g + lanes[kSlice * k + r]];
@@ -94,19 +101,125 @@ void SliceStep(const Shapes& n, int64_t s, const float* values, const uint8_t* l
 }
 #endif
 
+#if defined(COGMECH_AVX512)
+// One row's four accumulators, 16 windows each (a struct, not an array, so that they stay in registers)
+struct Chains {
+  __m512 c0, c1, c2, c3;
+};
+
+inline __m512 Term(const float* values, const uint8_t* lanes, const float* group_h, int64_t at, __m512 sum) {
+  return _mm512_fmadd_ps(_mm512_set1_ps(values[at]), _mm512_loadu_ps(group_h + kSlice * lanes[at]), sum);
+}
+
+// slots k..k+3 of one row (at = its index within slot k), one per accumulator as in SliceStep
+inline void FourSlots(Chains& a, const float* values, const uint8_t* lanes, const float* group_h, int64_t at) {
+  a.c0 = Term(values, lanes, group_h, at, a.c0);
+  a.c1 = Term(values, lanes, group_h, at + kSlice, a.c1);
+  a.c2 = Term(values, lanes, group_h, at + 2 * kSlice, a.c2);
+  a.c3 = Term(values, lanes, group_h, at + 3 * kSlice, a.c3);
+}
+
+// a remainder slot, then SliceStep's rotation of the accumulators
+inline void OneSlot(Chains& a, const float* values, const uint8_t* lanes, const float* group_h, int64_t at) {
+  const __m512 first = Term(values, lanes, group_h, at, a.c0);
+  a.c0 = a.c1, a.c1 = a.c2, a.c2 = a.c3, a.c3 = first;
+}
+
+inline __m512 Drive(const Shapes& n, const Chains& a, int64_t i, const float* input_t, const float* samples) {
+  __m512 drive = _mm512_add_ps(_mm512_add_ps(a.c0, a.c1), _mm512_add_ps(a.c2, a.c3));
+  for (int64_t q = 0; q < n.sensors; ++q) {
+    drive = _mm512_fmadd_ps(_mm512_set1_ps(input_t[q * n.padded + i]), _mm512_loadu_ps(samples + kSlice * q), drive);
+  }
+  return drive;
+}
+
+// Rows r0..r0+3 of slice s for 16 windows at once (one window per lane), each row with its
+// own four accumulators fed the same slots, in the same order and with the same rotation
+// as SliceStep's lanes: the same sums, rounding for rounding, as one window at a time.
+// Four rows keep 16 chains of fused multiply-adds in flight.
+void RowsStep(const Shapes& n, int64_t s, int64_t r0, const float* values, const uint8_t* lanes,
+              const int32_t* offsets, const float* input_t, const float* samples, const float* h, float* h_next,
+              int64_t groups) {
+  const __m512 zero = _mm512_setzero_ps();
+  Chains a{zero, zero, zero, zero}, b = a, c = a, d = a;
+  for (int64_t g = 0; g < groups; ++g) {
+    const float* group_h = h + kSlice * kGroup * g;  // the group's 32 entries, 16 windows each
+    int64_t k = offsets[s * n.groups + g];
+    const int64_t end = offsets[s * n.groups + g + 1];
+    for (; k + 3 < end; k += 4) {
+      const int64_t at = kSlice * k + r0;
+      FourSlots(a, values, lanes, group_h, at);
+      FourSlots(b, values, lanes, group_h, at + 1);
+      FourSlots(c, values, lanes, group_h, at + 2);
+      FourSlots(d, values, lanes, group_h, at + 3);
+    }
+    for (; k < end; ++k) {
+      const int64_t at = kSlice * k + r0;
+      OneSlot(a, values, lanes, group_h, at);
+      OneSlot(b, values, lanes, group_h, at + 1);
+      OneSlot(c, values, lanes, group_h, at + 2);
+      OneSlot(d, values, lanes, group_h, at + 3);
+    }
+  }
+  // every drive before the first tanh: the vector tanh is a call, and accumulators live
+  // across it would be kept on the stack for the whole loop
+  const int64_t i = kSlice * s + r0;
+  const __m512 drive[4] = {Drive(n, a, i, input_t, samples), Drive(n, b, i + 1, input_t, samples),
+                           Drive(n, c, i + 2, input_t, samples), Drive(n, d, i + 3, input_t, samples)};
+  for (int64_t r = 0; r < 4; ++r) _mm512_storeu_ps(h_next + kSlice * (i + r), _ZGVeN16v_tanhf(drive[r]));
+}
+
+// Features of windows w0..w0+15 (the pre-learning's many windows): h is (neuron, window),
+// so each slot's value meets 16 windows' states in one fused multiply-add
+void BlockFeatures(const Shapes& n, int64_t w0, const float* windows, const float* input_t, const float* values,
+                   const uint8_t* lanes, const int32_t* offsets, float* features) {
+  const int64_t rows = kGroup * n.groups, slices = n.padded / kSlice;
+  std::vector<float> h(rows * kSlice, 0.0f), h_next(rows * kSlice, 0.0f), total(n.padded * kSlice, 0.0f);
+  std::vector<float> samples(n.sensors * kSlice);
+  for (int64_t l = 0; l < n.samples; ++l) {
+    for (int64_t j = 0; j < kSlice; ++j) {
+      for (int64_t q = 0; q < n.sensors; ++q) {
+        samples[kSlice * q + j] = windows[((w0 + j) * n.samples + l) * n.sensors + q];
+      }
+    }
+    for (int64_t s = 0; s < slices; ++s) {
+      for (int64_t r0 = 0; r0 < kSlice; r0 += 4) {
+        RowsStep(n, s, r0, values, lanes, offsets, input_t, samples.data(), h.data(), h_next.data(), RecurrentGroups(n, l));
+      }
+    }
+    for (int64_t i = 0; i < n.padded; ++i) {
+      for (int64_t j = 0; j < kSlice; ++j) {
+        const float next = h_next[kSlice * i + j];
+        h[kSlice * i + j] = next;
+        total[kSlice * i + j] += next * next;
+      }
+    }
+  }
+  for (int64_t j = 0; j < kSlice; ++j) {
+    for (int64_t i = 0; i < n.neurons; ++i) {
+      features[(w0 + j) * n.neurons + i] = total[kSlice * i + j] / static_cast<float>(n.samples);
+    }
+  }
+}
+#endif
+
 // one seed's features (W, N) from its windows (W, N_l, N_s)
 void SeedFeatures(const Shapes& n, const float* windows, const float* input_t, const float* values,
                   const uint8_t* lanes, const int32_t* offsets, float* features) {
+  int64_t w = 0;
+#if defined(COGMECH_AVX512)
+  for (; w + kSlice <= n.windows; w += kSlice) BlockFeatures(n, w, windows, input_t, values, lanes, offsets, features);
+#endif
   // h is padded to whole groups; the padding rows have no weights, so they stay tanh(0) = 0
   std::vector<float> h(kGroup * n.groups), h_next(kGroup * n.groups, 0.0f), total(n.padded);
   const int64_t slices = n.padded / kSlice;
-  for (int64_t w = 0; w < n.windows; ++w) {
+  for (; w < n.windows; ++w) {
     std::fill(h.begin(), h.end(), 0.0f);
     std::fill(total.begin(), total.end(), 0.0f);
     for (int64_t l = 0; l < n.samples; ++l) {
       const float* sample = windows + (w * n.samples + l) * n.sensors;
       for (int64_t s = 0; s < slices; ++s) {
-        SliceStep(n, s, values, lanes, offsets, input_t, sample, h.data(), h_next.data());
+        SliceStep(n, s, values, lanes, offsets, input_t, sample, h.data(), h_next.data(), RecurrentGroups(n, l));
       }
       for (int64_t i = 0; i < n.padded; ++i) {
         h[i] = h_next[i];

@@ -6,7 +6,9 @@ product). W_r is 10 % dense, so ``esn_kernel.cc`` keeps only its nonzeros, packe
 ``pack`` in slices of 16 rows by groups of 32 columns (the layout is described there),
 and runs the recurrence of every seed inside the jitted pipeline as an XLA FFI call. The
 sums are W_r h over the same nonzeros as XLA's dense product, in another order: features
-agree to float32 rounding (``tests/test_agent_reservoir.py``).
+agree to float32 rounding (``tests/test_agent_reservoir.py``). Pre-learning's many windows
+per seed go 16 at a time (the same features, bit for bit, as one at a time), so that the
+centroids are fitted on the features ``act()`` computes, at about half the dense cost.
 
 The kernel is compiled with the machine's C++ compiler on first use (``$CXX``, else
 ``g++``), for this CPU (``-march=native``), into ``<cache>/kernels``

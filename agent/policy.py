@@ -136,6 +136,8 @@ class ActiveInferencePolicy:
 
     def prelearn(self, windows: np.ndarray, actions: np.ndarray) -> None:
         """Fit the standardiser, reservoirs, clusters and signal-norm percentiles on ``(T, B, N_l, N_s)``."""
+        import jax.numpy as jnp
+
         windows = np.asarray(windows, dtype=float)
         expected = (len(self.seeds), self.samples_per_window, self.n_sensors)
         if windows.ndim != 4 or windows.shape[1:] != expected:
@@ -156,7 +158,8 @@ class ActiveInferencePolicy:
         self.reservoir = EchoStateReservoir(
             encoder.reservoir_size, encoder.spectral_radius, encoder.density, random_state=self.seeds
         ).fit(standardized)
-        features = self.reservoir.transform(standardized)
+        reservoir = self._device_reservoir()
+        features = self._prelearning_features(reservoir, standardized)
         slots = self.settings.agent.context_slots
         self.clusters = ContextClusters(
             slots, encoder.kmeans_batch_size, encoder.kmeans_n_init, random_state=self.seeds
@@ -165,19 +168,29 @@ class ActiveInferencePolicy:
         self.signal_norm = SignalNormLevels(
             encoder.signal_levels, encoder.lower_percentile, encoder.upper_percentile
         ).fit(signal_energy(per_seed), assigned, slots)
-        self._encoder = self._device_encoder()
+        self._encoder = Encoder(reservoir, jnp.asarray(self.clusters.centroids_, jnp.float32))
         self._prelearned = True
 
-    def _device_encoder(self) -> Encoder:
-        """The fitted reservoirs and centroids as device arrays, in the native kernel's layout where it runs."""
+    def _device_reservoir(self) -> esn_kernel.PackedReservoir | DenseReservoir:
+        """The fitted reservoirs as device arrays, in the native kernel's layout where it runs."""
         import jax.numpy as jnp
 
         w_in, w_rec = self.reservoir.input_weights_, self.reservoir.recurrent_weights_
         if esn_kernel.available():
-            reservoir: esn_kernel.PackedReservoir | DenseReservoir = esn_kernel.on_device(esn_kernel.pack(w_in, w_rec))
-        else:
-            reservoir = DenseReservoir(jnp.asarray(w_in), jnp.asarray(w_rec))
-        return Encoder(reservoir, jnp.asarray(self.clusters.centroids_, jnp.float32))
+            return esn_kernel.on_device(esn_kernel.pack(w_in, w_rec))
+        return DenseReservoir(jnp.asarray(w_in), jnp.asarray(w_rec))
+
+    def _prelearning_features(
+        self, reservoir: esn_kernel.PackedReservoir | DenseReservoir, standardized: np.ndarray
+    ) -> np.ndarray:
+        """Features ``(B, T, N)`` of the pre-learning's windows, by the arithmetic ``act()`` uses.
+
+        The native kernel where it runs (16 windows at a time, the same bits as one by one),
+        so that the centroids are fitted on the very features they are later compared with.
+        """
+        if isinstance(reservoir, esn_kernel.PackedReservoir):
+            return np.asarray(esn_kernel.features(np.asarray(standardized, np.float32), reservoir))
+        return self.reservoir.transform(standardized)
 
     def act(self, windows: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         if not self._prelearned:

@@ -141,6 +141,26 @@ def test_native_kernel_features_match_the_recurrence_written_out(neurons):
     np.testing.assert_allclose(native, _recurrence_float64(reservoir, windows), rtol=1e-5, atol=1e-6)
 
 
+@pytest.mark.parametrize("neurons", [400, 37])
+def test_native_kernel_computes_many_windows_as_it_computes_each_alone(neurons):
+    """Pre-learning's many windows go 16 at a time (one per vector lane), act()'s one at a time:
+    the same sums in the same order, so the same features bit for bit."""
+    import jax.numpy as jnp
+
+    from agent import esn_kernel
+
+    if not esn_kernel.available():
+        pytest.skip(f"native reservoir kernel unavailable: {esn_kernel._state.get('reason')}")
+    rng = np.random.default_rng(neurons + 1)
+    windows = rng.standard_normal((2, 37, 10, 3)).astype(np.float32)  # two blocks of 16 and 5 windows more
+    reservoir = EchoStateReservoir(n_neurons=neurons, random_state=[2, 3]).fit(windows)
+    packed = esn_kernel.on_device(esn_kernel.pack(reservoir.input_weights_, reservoir.recurrent_weights_))
+    together = np.asarray(esn_kernel.features(jnp.asarray(windows), packed))
+    alone = [np.asarray(esn_kernel.features(jnp.asarray(windows[:, w : w + 1]), packed)) for w in range(37)]
+    np.testing.assert_array_equal(together, np.concatenate(alone, axis=1))
+    np.testing.assert_allclose(together, _recurrence_float64(reservoir, windows), rtol=1e-5, atol=1e-6)
+
+
 @pytest.mark.slow
 def test_the_portable_kernel_build_computes_the_same_features():
     import jax
