@@ -27,7 +27,9 @@ user + system time (``resource.getrusage(RUSAGE_CHILDREN)``, worker processes in
   ``active = 0``: the difference of two runs, as noisy as both together.)
 
 Each is divided by seeds x interactions (of the phase) and the ratio baseline / cogmech
-printed, with the load average at the start of each round. ``cogmech run`` uses the JAX
+printed, with the load average at the start of each round. Every round runs ``cogmech run``
+once before and once after the baseline and takes their mean: the baseline's minutes and
+cogmech's seconds then sample the host's speed over the same stretch of time. ``cogmech run`` uses the JAX
 compilation cache as a repeated run does (``--cold-cache`` points it at an empty one).
 """
 
@@ -282,22 +284,32 @@ def compare(args) -> None:
         baseline_command += ["--prelearning", str(args.prelearning), "--active", str(args.active)]
         for r in range(args.rounds):
             load = os.getloadavg()[0]
-            ours, ours_active = cogmech_cpu(full, args.seeds, scratch / f"run{r}", env)
+            # cogmech's run is seconds, the baseline minutes: one run on each side of it, so that
+            # both sides sample the host over the same stretch (its speed drifts 20-30 % an hour)
+            before = cogmech_cpu(full, args.seeds, scratch / f"run{r}a", env)
             theirs, printed = child_cpu(baseline_command, env)
+            after = cogmech_cpu(full, args.seeds, scratch / f"run{r}b", env)
+            ours, ours_active = ((a + b) / 2 for a, b in zip(before, after))
             phases = json.loads(printed.strip().splitlines()[-1])
             rows.append((load, ours, ours_active, theirs, phases["active"]))
-            print(f"round {r}: load {load:.2f}; cogmech {ours:.1f} s (active {ours_active:.1f} s), "
-                  f"paper-style {theirs:.1f} s (fixed {phases['fixed']:.1f}, pre-learning "
-                  f"{phases['prelearning']:.1f}, active {phases['active']:.1f})", flush=True)  # fmt: skip
+            print(f"round {r}: load {load:.2f}; cogmech {before[0]:.1f} and {after[0]:.1f} s (active {before[1]:.1f} "
+                  f"and {after[1]:.1f} s), paper-style {theirs:.1f} s (fixed {phases['fixed']:.1f}, pre-learning "
+                  f"{phases['prelearning']:.1f}, active {phases['active']:.1f}): whole run {theirs / ours:.1f}x, "
+                  f"active {phases['active'] / ours_active:.1f}x", flush=True)  # fmt: skip
     load, ours, ours_active, theirs, theirs_active = (float(np.median(column)) for column in zip(*rows))
+    whole_ratios = [row[3] / row[1] for row in rows]
+    active_ratios = [row[4] / row[2] for row in rows]
     per = 1e3 / (len(seeds) * interactions)
     per_active = 1e3 / (len(seeds) * args.active)
     print(f"{len(seeds)} seeds x ({args.prelearning} + {args.active}) interactions, CPU ms per seed-interaction "
           f"(medians of {args.rounds} rounds, load {load:.2f}):")  # fmt: skip
-    print(f"  whole run:    cogmech {ours * per:.3f}, paper-style {theirs * per:.3f}, ratio {theirs / ours:.1f}x")
+    print(
+        f"  whole run:    cogmech {ours * per:.3f}, paper-style {theirs * per:.3f}, ratio {theirs / ours:.1f}x "
+        f"(median of the rounds' ratios {np.median(whole_ratios):.1f}x)"
+    )
     print(
         f"  active phase: cogmech {ours_active * per_active:.3f}, paper-style {theirs_active * per_active:.3f}, "
-        f"ratio {theirs_active / ours_active:.1f}x"
+        f"ratio {theirs_active / ours_active:.1f}x (median of the rounds' ratios {np.median(active_ratios):.1f}x)"
     )
 
 
