@@ -5,6 +5,7 @@ Run by hand (not a test):
     PYTHONPATH=. .venv/bin/python benchmarks/agent_step.py [--batches 1,8,32,64] [--repeats 30]
     PYTHONPATH=. .venv/bin/python benchmarks/agent_step.py --layouts   # the reservoir's batch layouts
     PYTHONPATH=. .venv/bin/python benchmarks/agent_step.py --first-call [--processes 3]  # a process's first act()
+    PYTHONPATH=. .venv/bin/python benchmarks/agent_step.py --prelearning-features [--batches 32] [--repeats 5]
 
 For each case and batch, after a warm-up call that compiles, the calls below are timed in
 turn, round after round (interleaved, so that a change of load on the shared cores hits
@@ -27,6 +28,11 @@ the processes alternating.
 native kernel (``agent/esn_kernel.py``), XLA's dense recurrence one seed at a time
 (``agent/reservoir.py``, the fallback), all seeds per sample (one batched matrix-vector
 product per sample, every W_r streamed each sample), and blocks of 4 seeds per sample.
+
+``--prelearning-features`` times the features of pre-learning's windows (``--prelearning``
+of them per seed, 1000 unless given), as ``prelearn`` computes them: the native kernel, 16
+windows at a time, against XLA's dense recurrence (``EchoStateReservoir.transform``, all
+of a seed's windows in one product per sample), beside the same dense floor.
 
 Beam: 1 action factor of 10 levels, 3 context slots, 3 sensors, 10 samples per window.
 Frame: 2 action factors of 5 levels, 3 slots, 3 sensors, 100 samples, identity observations.
@@ -195,6 +201,25 @@ def layouts(case: str, batch: int, repeats: int) -> dict[str, float]:
     return medians
 
 
+def prelearning_features(case: str, batch: int, windows: int, repeats: int) -> dict[str, float]:
+    """Median CPU seconds of ``windows`` pre-learning windows' features per seed, native kernel and dense."""
+    from agent import esn_kernel
+    from agent.reservoir import EchoStateReservoir
+
+    samples = CASES[case]["samples"]
+    standardized = np.random.default_rng(3).standard_normal((batch, windows, samples, SENSORS)).astype(np.float32)
+    reservoir = EchoStateReservoir(NEURONS, random_state=list(range(batch))).fit(standardized[:, :1])
+    calls = {"dense (XLA)": lambda: reservoir.transform(standardized)}
+    if esn_kernel.available():
+        packed = esn_kernel.on_device(esn_kernel.pack(reservoir.input_weights_, reservoir.recurrent_weights_))
+        calls["native kernel"] = lambda: np.asarray(esn_kernel.features(standardized, packed))
+    sgemm, flops = sgemm_call()
+    calls["sgemm"] = sgemm
+    medians = interleaved(calls, repeats)
+    medians["floor"] = windows * recurrence_flops(batch, samples) / (flops / medians.pop("sgemm"))
+    return medians
+
+
 FIRST_CALL = """
 import sys, time
 sys.path.insert(0, sys.argv[1])
@@ -228,11 +253,14 @@ def first_call(processes: int) -> dict[str, list[float]]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=30)
-    parser.add_argument("--prelearning", type=int, default=100, help="pre-learning windows to fit the encoder")
+    parser.add_argument(
+        "--prelearning", type=int, default=None, help="pre-learning windows (100; 1000 for --prelearning-features)"
+    )
     parser.add_argument("--batches", default="1,8,32,64")
     parser.add_argument("--cases", default="beam,frame")
     parser.add_argument("--layouts", action="store_true", help="time the reservoir's batch layouts instead")
     parser.add_argument("--first-call", action="store_true", help="time a fresh process's first act() instead")
+    parser.add_argument("--prelearning-features", action="store_true", help="time pre-learning's features instead")
     parser.add_argument("--processes", type=int, default=3, help="for --first-call: processes of each kind")
     args = parser.parse_args()
     if args.first_call:
@@ -241,6 +269,15 @@ def main() -> None:
             print(f"{name:10} " + " ".join(f"{t:.3f}" for t in seconds) + f"  median {np.median(seconds):.3f}")
         return
     print(f"load average {os.getloadavg()[0]:.2f} (1 min); CPU ms per call, medians of {args.repeats} interleaved")
+    if args.prelearning_features:
+        windows = args.prelearning or 1000
+        for case in args.cases.split(","):
+            for batch in (int(b) for b in args.batches.split(",")):
+                medians = prelearning_features(case, batch, windows, args.repeats)
+                floor = medians.pop("floor")
+                cells = "  ".join(f"{name} {1e3 * t:.1f} ({t / floor:.2f}x)" for name, t in medians.items())
+                print(f"{case:6} {batch:3d} x {windows} windows  floor {1e3 * floor:.1f}  {cells}", flush=True)
+        return
     if args.layouts:
         for case in args.cases.split(","):
             for batch in (int(b) for b in args.batches.split(",")):
@@ -253,7 +290,7 @@ def main() -> None:
     print(f" {'act/floor':>9} {'sgemm GF/s':>10}")
     for case in args.cases.split(","):
         for batch in (int(b) for b in args.batches.split(",")):
-            t = bench(case, batch, args.repeats, args.prelearning)
+            t = bench(case, batch, args.repeats, args.prelearning or 100)
             print(
                 f"{case:6} {batch:5d} {1e3 * t['act']:8.3f} {1e3 * t['encode']:8.3f} {1e3 * t['step']:8.3f} "
                 f"{1e3 * t['floor']:8.3f} {t['act'] / t['floor']:9.2f} {t['gflops']:10.1f}",
