@@ -184,7 +184,8 @@ void BlockFeatures(const Shapes& n, int64_t w0, const float* windows, const floa
     }
     for (int64_t s = 0; s < slices; ++s) {
       for (int64_t r0 = 0; r0 < kSlice; r0 += 4) {
-        RowsStep(n, s, r0, values, lanes, offsets, input_t, samples.data(), h.data(), h_next.data(), RecurrentGroups(n, l));
+        RowsStep(n, s, r0, values, lanes, offsets, input_t, samples.data(), h.data(), h_next.data(),
+                 RecurrentGroups(n, l));
       }
     }
     for (int64_t i = 0; i < n.padded; ++i) {

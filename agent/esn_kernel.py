@@ -8,7 +8,8 @@ and runs the recurrence of every seed inside the jitted pipeline as an XLA FFI c
 sums are W_r h over the same nonzeros as XLA's dense product, in another order: features
 agree to float32 rounding (``tests/test_agent_reservoir.py``). Pre-learning's many windows
 per seed go 16 at a time (the same features, bit for bit, as one at a time), so that the
-centroids are fitted on the features ``act()`` computes, at about half the dense cost.
+centroids are fitted on the features ``act()`` computes (on the beam at 0.6 of the cost of
+XLA's dense recurrence over all of a seed's windows at once, docs/performance.md).
 
 The kernel is compiled with the machine's C++ compiler on first use (``$CXX``, else
 ``g++``), for this CPU (``-march=native``), into ``<cache>/kernels``
