@@ -13,7 +13,7 @@ from scipy import stats
 
 from cosim.master.hidden_context import HiddenContext
 from cosim.master.run import run_experiment
-from cosim.master.sensor_noise import add_batch_sensor_noise, add_sensor_noise
+from cosim.master.sensor_noise import NoiseDraws, add_sensor_noise, with_noise
 from cosim.study.results import read_step_log, windows
 
 
@@ -128,10 +128,17 @@ def test_noise_scales_with_the_window_rms_of_the_clean_channel(tmp_path, drain_t
 
 @pytest.mark.parametrize("samples", [1, 10, 100, 1000])
 def test_the_batch_noise_is_each_seeds_noise_bit_for_bit(samples):
-    """The master draws a batch's noise at once; every seed must get what it got alone."""
+    """The master draws a batch's noise in blocks of windows; every seed must get, window
+    after window, what it got drawing one window at a time alone, whichever seeds a window
+    goes to (a seed whose FMU failed is left out of later windows)."""
     rng = np.random.default_rng(samples)
-    clean = rng.normal(size=(5, samples, 3)) * rng.uniform(1e-6, 1e3, (5, 1, 3))
     levels = np.array([0.05, 0.0, 0.2])
-    alone = np.stack([add_sensor_noise(clean[i], levels, np.random.default_rng([7, i])) for i in range(5)])
-    batch = add_batch_sensor_noise(clean, levels, [np.random.default_rng([7, i]) for i in range(5)])
-    np.testing.assert_array_equal(batch, alone)
+    streams = [np.random.default_rng([7, i]) for i in range(5)]
+    draws = NoiseDraws(streams, (samples, 3), values_per_block=4 * 3 * samples)  # blocks of 4 windows
+    alone = [np.random.default_rng([7, i]) for i in range(5)]
+    rows_by_window = [np.arange(5)] * 7 + [np.array([0, 2, 3, 4])] * 5 + [np.array([4, 1])] * 3
+    for rows in rows_by_window:
+        clean = rng.normal(size=(len(rows), samples, 3)) * rng.uniform(1e-6, 1e3, (len(rows), 1, 3))
+        batch = with_noise(clean, levels, draws.take(rows))
+        expected = np.stack([add_sensor_noise(c, levels, alone[b]) for c, b in zip(clean, rows)])
+        np.testing.assert_array_equal(batch, expected)

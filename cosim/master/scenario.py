@@ -15,7 +15,7 @@ from cosim.experiment.bindings import Assignment, Bindings
 from cosim.experiment.schema import ContextSection
 from cosim.master.hidden_context import HiddenContext
 from cosim.master.seeding import SeedStreams
-from cosim.master.sensor_noise import add_batch_sensor_noise, add_sensor_noise
+from cosim.master.sensor_noise import NoiseDraws, with_noise
 
 
 class Scenario:
@@ -29,7 +29,7 @@ class Scenario:
             [s.context for s in streams],
         )
         self.noise_levels = np.array([s.noise for s in bindings.sensors])
-        self._noise_streams = [s.noise for s in streams]
+        self._noise = NoiseDraws([s.noise for s in streams], (bindings.samples, len(bindings.sensors)))
 
     @property
     def current(self) -> np.ndarray:
@@ -57,8 +57,8 @@ class Scenario:
 
     def observe(self, b: int, clean: np.ndarray) -> np.ndarray:
         """Seed ``b``'s clean window ``(N_l, N_s)`` as its sensors report it, with noise."""
-        return add_sensor_noise(clean, self.noise_levels, self._noise_streams[b])
+        return with_noise(clean[None], self.noise_levels, self._noise.take(np.array([b])))[0]
 
     def observe_seeds(self, seeds: np.ndarray, clean: np.ndarray) -> np.ndarray:
         """``observe`` of the seeds at batch rows ``seeds``, their clean windows ``clean`` ``(n, N_l, N_s)``."""
-        return add_batch_sensor_noise(clean, self.noise_levels, [self._noise_streams[b] for b in seeds])
+        return with_noise(clean, self.noise_levels, self._noise.take(seeds))
