@@ -35,9 +35,8 @@ class NoiseDraws:
     k windows' draws holds the numbers of k one-window draws, in order: a seed gets the
     noise it would get window by window, at one NumPy call per seed and block (with a call
     per seed and window the noise of 32 seeds cost 93-103 us an interaction, 40 us now).
-    The blocks hold about 4096 values
-    per seed; what is drawn and not used when the run ends changes nothing, the stream
-    being the noise's alone (``seeding.SeedStreams``).
+    The blocks hold about 4096 values per seed; what is drawn and not used when the run
+    ends changes nothing, the stream being the noise's alone (``seeding.SeedStreams``).
     """
 
     def __init__(self, rngs: list[np.random.Generator], window: tuple[int, ...], values_per_block: int = 4096):
