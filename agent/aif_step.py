@@ -39,6 +39,7 @@ from pymdp.agent import Agent
 from pymdp.maths import factor_dot, spm_wnorm
 
 from agent.action_selection import select_action, uniform_action
+from agent.device_arrays import to_device
 from agent.state_inference import infer_states
 from agent.variants import Variant
 
@@ -77,7 +78,7 @@ def build_agent(
     """
 
     def as_jax(xs):
-        return [jnp.asarray(x, dtype=dtype) for x in xs]
+        return [to_device(x, dtype) for x in xs]
 
     return Agent(
         A=as_jax(A),

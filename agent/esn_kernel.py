@@ -37,6 +37,7 @@ import jax
 import numpy as np
 
 from agent.compilation_cache import cache_directory, switched_off
+from agent.device_arrays import to_device
 
 SOURCE = Path(__file__).with_name("esn_kernel.cc")
 TARGET = "cogmech_esn_features"
@@ -98,13 +99,11 @@ def pack(input_weights: np.ndarray, recurrent_weights: np.ndarray) -> PackedRese
 
 
 def on_device(packed: PackedReservoir) -> PackedReservoir:
-    import jax.numpy as jnp
-
     return PackedReservoir(
-        jnp.asarray(packed.input_weights_t),
-        jnp.asarray(packed.values),
-        jnp.asarray(packed.lanes),
-        jnp.asarray(packed.offsets),
+        to_device(packed.input_weights_t),
+        to_device(packed.values),
+        to_device(packed.lanes),
+        to_device(packed.offsets),
         packed.neurons,
     )
 

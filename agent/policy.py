@@ -22,6 +22,7 @@ from agent import esn_kernel
 from agent.clustering import ContextClusters
 from agent.compilation_cache import enable_compilation_cache
 from agent.cpu_threads import start_cpu_backend
+from agent.device_arrays import to_device
 from agent.exported_step import WindowStep
 from agent.generative_model import GenerativeModel
 from agent.levels import RetainedLevels
@@ -136,8 +137,6 @@ class ActiveInferencePolicy:
 
     def prelearn(self, windows: np.ndarray, actions: np.ndarray) -> None:
         """Fit the standardiser, reservoirs, clusters and signal-norm percentiles on ``(T, B, N_l, N_s)``."""
-        import jax.numpy as jnp
-
         windows = np.asarray(windows, dtype=float)
         expected = (len(self.seeds), self.samples_per_window, self.n_sensors)
         if windows.ndim != 4 or windows.shape[1:] != expected:
@@ -168,17 +167,16 @@ class ActiveInferencePolicy:
         self.signal_norm = SignalNormLevels(
             encoder.signal_levels, encoder.lower_percentile, encoder.upper_percentile
         ).fit(signal_energy(per_seed), assigned, slots)
-        self._encoder = Encoder(reservoir, jnp.asarray(self.clusters.centroids_, jnp.float32))
+        self._encoder = Encoder(reservoir, to_device(self.clusters.centroids_, np.float32))
         self._prelearned = True
 
     def _device_reservoir(self) -> esn_kernel.PackedReservoir | DenseReservoir:
         """The fitted reservoirs as device arrays, in the native kernel's layout where it runs."""
-        import jax.numpy as jnp
 
         w_in, w_rec = self.reservoir.input_weights_, self.reservoir.recurrent_weights_
         if esn_kernel.available():
             return esn_kernel.on_device(esn_kernel.pack(w_in, w_rec))
-        return DenseReservoir(jnp.asarray(w_in), jnp.asarray(w_rec))
+        return DenseReservoir(to_device(w_in), to_device(w_rec))
 
     def _prelearning_features(
         self, reservoir: esn_kernel.PackedReservoir | DenseReservoir, standardized: np.ndarray
@@ -267,7 +265,6 @@ class ActiveInferencePolicy:
     def _build(self, arrays: dict, qs: list, pD: list, keys: np.ndarray, first: bool) -> None:
         """The pymdp agent and its carry on the device, and the level map of the current (reduced) levels."""
         import jax
-        import jax.numpy as jnp
 
         from agent.aif_step import build_agent
 
@@ -288,17 +285,17 @@ class ActiveInferencePolicy:
         carry = Carry(
             self._agent.A,
             self._agent.pA,
-            [jnp.asarray(q, jnp.float32) for q in qs],
-            [jnp.asarray(p, jnp.float32) for p in pD],
-            jnp.asarray(keys),
-            jnp.asarray(first),
+            [to_device(q, np.float32) for q in qs],
+            [to_device(p, np.float32) for p in pD],
+            to_device(keys),
+            to_device(first),
         )
         # committed to the device, as every later carry (the step's output) is: jit keys its
         # compilations on that too, and an uncommitted first carry cost a second one (0.13 s)
         self._carry = jax.device_put(carry, jax.devices()[0])
         self._level_map = LevelMap(
-            tuple(jnp.asarray(kept, jnp.int32) for kept in self.levels.kept),
-            jnp.asarray(self.levels.policy_index(self._policies()), jnp.int32),
+            tuple(to_device(kept, np.int32) for kept in self.levels.kept),
+            to_device(self.levels.policy_index(self._policies()), np.int32),
         )
 
     def _planning_arguments(self) -> dict[str, Any]:
