@@ -172,7 +172,6 @@ class ActiveInferencePolicy:
 
     def _device_reservoir(self) -> esn_kernel.PackedReservoir | DenseReservoir:
         """The fitted reservoirs as device arrays, in the native kernel's layout where it runs."""
-
         w_in, w_rec = self.reservoir.input_weights_, self.reservoir.recurrent_weights_
         if esn_kernel.available():
             return esn_kernel.on_device(esn_kernel.pack(w_in, w_rec))
