@@ -40,6 +40,7 @@ from agent.window_pipeline import (
     PipelineConfig,
     WindowInputs,
     encode,
+    prelearning_features,
     with_learned,
 )
 
@@ -185,9 +186,7 @@ class ActiveInferencePolicy:
         The native kernel where it runs (16 windows at a time, the same bits as one by one),
         so that the centroids are fitted on the very features they are later compared with.
         """
-        if isinstance(reservoir, esn_kernel.PackedReservoir):
-            return np.asarray(esn_kernel.features(np.asarray(standardized, np.float32), reservoir))
-        return self.reservoir.transform(standardized)
+        return np.asarray(prelearning_features(reservoir, np.asarray(standardized, np.float32)))
 
     def act(self, windows: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         if not self._prelearned:

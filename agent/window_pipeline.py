@@ -105,14 +105,25 @@ class PipelineConfig:
     inference_tolerance: float  # 0: pymdp 1.x's fixed iterations; > 0: legacy's stop
 
 
-def features(encoder: Encoder, standardized: np.ndarray | jnp.ndarray) -> jnp.ndarray:
-    """Reservoir features ``(B, N)`` of standardised windows ``(B, N_l, N_s)``."""
-    if isinstance(encoder.reservoir, esn_kernel.PackedReservoir):
-        return esn_kernel.features(standardized[:, None], encoder.reservoir)[:, 0]
+def window_features(
+    reservoir: esn_kernel.PackedReservoir | DenseReservoir, windows: np.ndarray | jnp.ndarray
+) -> jnp.ndarray:
+    """Reservoir features ``(B, W, N)`` of standardised windows ``(B, W, N_l, N_s)`` f32: the
+    native kernel for a packed reservoir, XLA's dense recurrence for a dense one."""
+    if isinstance(reservoir, esn_kernel.PackedReservoir):
+        return esn_kernel.features(windows, reservoir)
     from agent.reservoir import dense_features
 
-    reservoir = encoder.reservoir
-    return dense_features(standardized[:, None], reservoir.input_weights, reservoir.recurrent_weights)[:, 0]
+    return dense_features(windows, reservoir.input_weights, reservoir.recurrent_weights)
+
+
+def features(encoder: Encoder, standardized: np.ndarray | jnp.ndarray) -> jnp.ndarray:
+    """Reservoir features ``(B, N)`` of standardised windows ``(B, N_l, N_s)``."""
+    return window_features(encoder.reservoir, standardized[:, None])[:, 0]
+
+
+# pre-learning's features, outside the window pipeline: every window of every seed at once
+prelearning_features = jax.jit(window_features)
 
 
 def observe(encoder: Encoder, inputs: WindowInputs) -> tuple[jnp.ndarray, jnp.ndarray]:

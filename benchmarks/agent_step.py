@@ -269,22 +269,18 @@ def main() -> None:
             print(f"{name:10} " + " ".join(f"{t:.3f}" for t in seconds) + f"  median {np.median(seconds):.3f}")
         return
     print(f"load average {os.getloadavg()[0]:.2f} (1 min); CPU ms per call, medians of {args.repeats} interleaved")
-    if args.prelearning_features:
+    if args.prelearning_features or args.layouts:
         windows = args.prelearning or 1000
         for case in args.cases.split(","):
             for batch in (int(b) for b in args.batches.split(",")):
-                medians = prelearning_features(case, batch, windows, args.repeats)
+                if args.layouts:
+                    medians, label = layouts(case, batch, args.repeats), f"{batch:3d}"
+                else:
+                    medians = prelearning_features(case, batch, windows, args.repeats)
+                    label = f"{batch:3d} x {windows} windows"
                 floor = medians.pop("floor")
-                cells = "  ".join(f"{name} {1e3 * t:.1f} ({t / floor:.2f}x)" for name, t in medians.items())
-                print(f"{case:6} {batch:3d} x {windows} windows  floor {1e3 * floor:.1f}  {cells}", flush=True)
-        return
-    if args.layouts:
-        for case in args.cases.split(","):
-            for batch in (int(b) for b in args.batches.split(",")):
-                medians = layouts(case, batch, args.repeats)
-                floor = medians.pop("floor")
-                cells = "  ".join(f"{name} {1e3 * t:.2f} ({t / floor:.1f}x)" for name, t in medians.items())
-                print(f"{case:6} {batch:3d}  floor {1e3 * floor:.2f}  {cells}", flush=True)
+                cells = "  ".join(f"{name} {1e3 * t:.2f} ({t / floor:.2f}x)" for name, t in medians.items())
+                print(f"{case:6} {label}  floor {1e3 * floor:.2f}  {cells}", flush=True)
         return
     print(f"{'case':6} {'batch':>5}" + "".join(f"{h:>9}" for h in ("act", "encode", "step", "floor")), end="")
     print(f" {'act/floor':>9} {'sgemm GF/s':>10}")
