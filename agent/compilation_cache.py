@@ -8,8 +8,9 @@ else ``~/.cache/cogmech``):
   starts one process per worker, and every run of ``cogmech run`` is a new process).
   ``COGMECH_JAX_CACHE=0`` turns it off; a cache directory the user gave JAX
   (``JAX_COMPILATION_CACHE_DIR``) is left as it is.
-- ``kernels/``: the native reservoir kernel (``agent/esn_kernel.py``), built once per
-  source, CPU and jaxlib version.
+- ``kernels/``: native code compiled on first use (``compiled_library``): the reservoir
+  kernel (``agent/esn_kernel.py``), once per source, CPU and jaxlib version, and the
+  master's loop of FMI calls over a batch of seeds (``cosim/fmi/batch_stepping.py``).
 - ``spectral_radius/``: W_r's spectral radius per matrix (``agent/spectral_radius.py``).
 - ``pipelines/``: the traced window pipeline as an exported module (``agent/exported_step.py``).
 
@@ -20,8 +21,11 @@ compiled window pipeline is about 0.2 MB, one per batch size, variant and settin
 
 from __future__ import annotations
 
+import hashlib
 import os
+import subprocess
 import tempfile
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 _OFF = {"0", "off", "false", "no"}
@@ -51,6 +55,28 @@ def write_entry(path: Path, data: bytes) -> None:
         os.replace(scratch.name, path)
     except OSError:
         pass
+
+
+def compiled_library(name: str, command: Callable[[Path], Sequence[str]], key: Sequence[bytes]) -> Path:
+    """The shared library ``<cache>/kernels/<name>-<hash of key>.so``, compiled by ``command(output)``
+    unless it exists. ``key`` holds whatever the build depends on (source, flags, versions).
+    Raises ``CalledProcessError`` with the compiler's message."""
+    digest = hashlib.sha256()
+    for part in key:
+        digest.update(part)
+    path = cache_directory() / "kernels" / f"{name}-{digest.hexdigest()[:16]}.so"
+    if path.exists():
+        return path
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # compiled beside its final name and renamed: processes building at once never see half a file
+    with tempfile.TemporaryDirectory(dir=path.parent) as scratch:
+        partial = Path(scratch) / path.name
+        arguments = list(command(partial))
+        done = subprocess.run(arguments, capture_output=True, text=True)
+        if done.returncode != 0:
+            raise subprocess.CalledProcessError(done.returncode, arguments, done.stdout, done.stderr)
+        os.replace(partial, path)
+    return path
 
 
 def enable_compilation_cache() -> Path | None:

@@ -22,12 +22,10 @@ recurrence (``agent/reservoir.py``), slower but the same to float32 rounding.
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import os
 import platform
 import shutil
 import subprocess
-import tempfile
 import warnings
 from dataclasses import dataclass
 from functools import partial
@@ -36,7 +34,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from agent.compilation_cache import cache_directory, switched_off
+from agent.compilation_cache import compiled_library, switched_off
 from agent.device_arrays import to_device
 
 SOURCE = Path(__file__).with_name("esn_kernel.cc")
@@ -164,36 +162,20 @@ def _cpu_flags() -> str:
         return platform.processor()
 
 
-def library_path(portable: bool) -> Path:
-    """Where the build for this source, CPU, jaxlib and flavour lives (or will)."""
+def build(portable: bool = False) -> Path:
+    """The kernel's build for this source, CPU, jaxlib and flavour, compiled unless it exists.
+    Raises CalledProcessError with g++'s message."""
     import jaxlib
 
-    key = hashlib.sha256()
-    for part in (SOURCE.read_bytes(), " ".join(FLAGS + (PORTABLE if portable else ())).encode()):
-        key.update(part)
-    key.update(f"{jaxlib.__version__} {_cpu_flags()}".encode())
-    flavour = "portable" if portable else "native"
-    return cache_directory() / "kernels" / f"esn_kernel-{flavour}-{key.hexdigest()[:16]}.so"
-
-
-def build(portable: bool = False) -> Path:
-    """Compile the kernel unless this exact build exists; its path. Raises CalledProcessError with g++'s message."""
-    path = library_path(portable)
-    if path.exists():
-        return path
-    path.parent.mkdir(parents=True, exist_ok=True)
-    compiler = _compiler() or "g++"
     flags = FLAGS + PORTABLE if portable else FLAGS
     libraries = ["-lm"] if portable else ["-lmvec", "-lm"]
-    # written beside its final name and renamed: processes building at once never see half a file
-    with tempfile.TemporaryDirectory(dir=path.parent) as scratch:
-        partial = Path(scratch) / path.name
-        command = [compiler, *flags, f"-I{jax.ffi.include_dir()}", str(SOURCE), "-o", str(partial), *libraries]
-        done = subprocess.run(command, capture_output=True, text=True)
-        if done.returncode != 0:
-            raise subprocess.CalledProcessError(done.returncode, command, done.stdout, done.stderr)
-        os.replace(partial, path)
-    return path
+    compiler = _compiler() or "g++"
+
+    def command(output: Path) -> list[str]:
+        return [compiler, *flags, f"-I{jax.ffi.include_dir()}", str(SOURCE), "-o", str(output), *libraries]
+
+    key = (SOURCE.read_bytes(), " ".join(flags).encode(), f"{jaxlib.__version__} {_cpu_flags()}".encode())
+    return compiled_library(f"esn_kernel-{'portable' if portable else 'native'}", command, key)
 
 
 def _load() -> ctypes.CDLL:

@@ -273,6 +273,9 @@ class _Lookup:
     def __init__(self, descriptions: dict[str, ModelDescription], source: str):
         self.descriptions = descriptions
         self.source = source
+        # one object per variable, however often it is named (an action and every context value):
+        # the master compares the refs of every window, and identity is the fast path
+        self._interned: dict[VariableRef, VariableRef] = {}
 
     def ref(
         self, text: str, where: str, causalities: set[str], whole_array: bool = False, strings: bool = False
@@ -302,7 +305,7 @@ class _Lookup:
                 f"{self.source}: {where}: {instance}.{name} is an array of shape {list(variable.shape)}; "
                 f"name one element, e.g. {element_names(variable)[0]!r}"
             )
-        return VariableRef(
+        ref = VariableRef(
             instance,
             name,
             call_type(variable, major),
@@ -314,6 +317,7 @@ class _Lookup:
             tuple(enumeration_items(variable).items()),
             _declared_limits(variable),
         )
+        return self._interned.setdefault(ref, ref)
 
     def elements(self, ref: VariableRef, where: str) -> list[VariableRef]:
         """Every element of the array ``ref`` names, as refs of their own."""

@@ -10,6 +10,8 @@ fmpy's public functions (``read_model_description``, ``extract``, ``validate_fmu
 - the raw ``fmi2DoStep`` and ``fmi2GetReal`` of an ``FMU2Slave`` and the raw
   ``fmi3Get<Type>`` of an ``FMU3Slave``, with fmpy's ctypes types: its methods build
   ctypes arrays on every call, and the master reads the same sensors every sample;
+- an ``FMU2Slave``'s component and the addresses of its library's ``fmi2*`` functions, for
+  the native loop over a batch of instances (``batch_stepping``);
 - from ``fmpy.ssp.ssd``: the SSP 1.0 schema check of a SystemStructure.ssd and the
   parameter-set reader, of an ``.ssv`` file or of an inline ``ssv:ParameterSet``.
 
@@ -19,6 +21,7 @@ fmpy release that moves one fails there, with its name (pyproject pins fmpy < 0.
 
 from __future__ import annotations
 
+import ctypes
 import os
 from collections.abc import Callable
 from contextlib import contextmanager
@@ -93,6 +96,18 @@ def _working_directory_kept():
 def do_step(slave: FMU2Slave, current_communication_point: float, communication_step_size: float) -> None:
     """``fmi2DoStep`` with noSetFMUStatePriorToCurrentPoint = true: the master never rolls back."""
     slave.fmi2DoStep(slave.component, current_communication_point, communication_step_size, 1)
+
+
+def component_address(slave: FMU2Slave) -> int:
+    """The instance's ``fmi2Component`` as an address (fmpy keeps it as ``slave.component``)."""
+    component = slave.component
+    return int(component.value if hasattr(component, "value") else component)
+
+
+def function_addresses(slave: FMU2Slave, names: tuple[str, ...]) -> list[int]:
+    """The addresses of the FMU library's functions ``names`` (fmpy's loaded ``slave.dll``)."""
+    addresses = [ctypes.cast(getattr(slave.dll, name), ctypes.c_void_p).value for name in names]
+    return [int(address or 0) for address in addresses]
 
 
 def real_reader(slave: FMU2Slave, value_references: list[int]) -> Callable[[], np.ndarray]:

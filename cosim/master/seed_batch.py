@@ -18,6 +18,7 @@ import numpy as np
 from cosim.experiment.bindings import Assignment, Bindings
 from cosim.fmi.instance import FMUCallError
 from cosim.master.connected_system import ConnectedSystem
+from cosim.master.native_windows import native_windows
 from cosim.master.worker import WorkerSystem
 
 
@@ -80,6 +81,9 @@ class SeedBatch:
         self.systems = [kind(bindings, f"seed{seed}") for seed in self.seeds]
         self.alive = np.ones(len(self.seeds), dtype=bool)
         self.failures: list[SeedFailure] = []
+        # in-process seeds' windows in one native call where the system allows (native_windows.py)
+        local = [s.system for s in self.systems if isinstance(s, _LocalSystem)]
+        self._native = native_windows(bindings, local) if len(local) == len(self.systems) else None
 
     @property
     def fmu_seconds(self) -> float:
@@ -90,8 +94,15 @@ class SeedBatch:
 
     def record_windows(self, assignments: list[list[Assignment]]) -> tuple[np.ndarray, list[SeedFailure]]:
         """Clean windows ``(B, N_l, N_s)``, NaN for dead seeds, and the failures of this window."""
-        values, failed = self._all("record_window", assignments)
         windows = np.full((len(self.seeds), self.bindings.samples, len(self.bindings.sensors)), np.nan)
+        live = np.flatnonzero(self.alive)
+        native = self._native.record_windows(live, assignments) if self._native is not None and live.size else None
+        if native is not None:
+            windows[live], errors = native
+            _, failed = self._settle(live, errors)
+            windows[~self.alive] = np.nan
+            return windows, failed
+        values, failed = self._all("record_window", assignments)
         for b, value in enumerate(values):
             if value is not None:
                 windows[b] = value
@@ -101,16 +112,27 @@ class SeedBatch:
         live = np.flatnonzero(self.alive)
         for b in live:  # send everything first: worker processes then run in parallel
             self.systems[b].request(method, assignments[b])
-        values: list = [None] * len(self.seeds)
-        failed = []
+        outcomes = []
         for b in live:
             try:
-                values[b] = self.systems[b].result()
+                outcomes.append(self.systems[b].result())
             except (FMUCallError, RuntimeError) as error:
+                outcomes.append(error)
+        return self._settle(live, outcomes)
+
+    def _settle(self, live: np.ndarray, outcomes: list):
+        """Values by batch row (None where dead) and this call's failures, from each live seed's
+        result or error; a seed that failed is marked dead."""
+        values: list = [None] * len(self.seeds)
+        failed = []
+        for b, outcome in zip(live, outcomes):
+            if isinstance(outcome, (FMUCallError, RuntimeError)):
                 self.alive[b] = False
-                failure = SeedFailure(self.seeds[b], error)
+                failure = SeedFailure(self.seeds[b], outcome)
                 self.failures.append(failure)
                 failed.append(failure)
+            else:
+                values[b] = outcome
         return values, failed
 
     def close(self) -> None:

@@ -60,8 +60,8 @@ static int interval(const double *xs, int K, double x) {
     return lo;
 }
 
-static double antiderivative(const double *xs, const double *ys, const double *cumulative, int K, double x) {
-    int k = interval(xs, K, x);
+/* A_i(x) on interval k of x (every mode shares the breakpoints, so k is found once per x). */
+static double antiderivative(const double *xs, const double *ys, const double *cumulative, int k, double x) {
     double s = x - xs[k];
     double slope = (ys[k + 1] - ys[k]) / (xs[k + 1] - xs[k]);
     return cumulative[k] + ys[k] * s + 0.5 * slope * s * s;
@@ -81,18 +81,22 @@ static fmi2Status refresh(cm_instance *instance) {
     const double gravity = instance->reals[model->slot_gravity];
     const double half = model->patch_length / 2;
     double *modal_load = instance->workspace + (size_t)model->n_supports * n * K;
-    int i, j;
+    const double *xs = model->load_breakpoints;
+    const double right = position + half, left = position - half;
+    int i, j, k_right, k_left;
     /* the variable table's ranges guarantee these; a corrupted FMU state would not */
     if (support < 0 || support >= model->n_supports)
         return cm_fail(instance, "support %d is not one of 0..%d", support, model->n_supports - 1);
     if (!(young_modulus > 0.0)) return cm_fail(instance, "young_modulus %g Pa must be positive", young_modulus);
     if (!(gravity >= 0.0)) return cm_fail(instance, "gravity %g m/s^2 must not be negative", gravity);
+    k_right = interval(xs, K, right);
+    k_left = interval(xs, K, left);
     for (i = 0; i < n; i++) {
         size_t row = (size_t)support * n + i;
         const double *ys = model->modal_load_density + row * K;
         const double *cumulative = instance->workspace + row * K;
-        double integral = antiderivative(model->load_breakpoints, ys, cumulative, K, position + half) -
-                          antiderivative(model->load_breakpoints, ys, cumulative, K, position - half);
+        double integral =
+            antiderivative(xs, ys, cumulative, k_right, right) - antiderivative(xs, ys, cumulative, k_left, left);
         modal_load[i] = force / model->patch_length * integral / model->omega2[row];
     }
     for (j = 0; j < m; j++) {
