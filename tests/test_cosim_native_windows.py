@@ -55,7 +55,8 @@ def windows_of(path, seeds, n_windows, native, shuffled_at=()):
 
 def assert_same_runs(native, python):
     (native_windows, native_steps, native_written), (python_windows, python_steps, python_written) = native, python
-    for t, ((clean, alive, failed), (clean_ref, alive_ref, failed_ref)) in enumerate(zip(native_windows, python_windows)):
+    for t, (window, reference) in enumerate(zip(native_windows, python_windows)):
+        (clean, alive, failed), (clean_ref, alive_ref, failed_ref) = window, reference
         assert np.array_equal(clean, clean_ref, equal_nan=True), f"window {t}"
         assert np.array_equal(alive, alive_ref), f"window {t}"
         assert failed == failed_ref, f"window {t}"
