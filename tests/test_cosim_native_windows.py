@@ -47,7 +47,7 @@ def windows_of(path, seeds, n_windows, native, shuffled_at=()):
             out.append((clean, batch.alive.copy(), {f.seed: str(f.error) for f in failed}))
         if native and batch._native is not None:
             batch._native._hand_back()
-        written = [dict(s.system._written) for s in batch.systems]
+        written = [dict(s.system.written) for s in batch.systems]
         return out, [s.system.steps for s in batch.systems], written
     finally:
         batch.close()

@@ -125,3 +125,19 @@ def test_a_library_that_fails_to_load_leaves_the_working_directory_as_it_was(tmp
     with pytest.raises(Exception, match="Failed to load shared library"):
         fmpy_bridge.new_slave(str(directory), "{guid}", "drain_tank", "broken")
     assert os.getcwd() == before
+
+
+def test_the_component_and_function_addresses_call_the_fmu_as_fmpy_does(tank):
+    import ctypes
+
+    slave, _ = tank
+    component = fmpy_bridge.component_address(slave)
+    set_real, get_real = fmpy_bridge.function_addresses(slave, ("fmi2SetReal", "fmi2GetReal"))
+    double_array = ctypes.POINTER(ctypes.c_double)
+    refs = ctypes.POINTER(ctypes.c_uint)
+    setter = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, refs, ctypes.c_size_t, double_array)(set_real)
+    getter = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, refs, ctypes.c_size_t, double_array)(get_real)
+    assert setter(component, (ctypes.c_uint * 1)(VR_INFLOW), 1, (ctypes.c_double * 1)(0.25)) == 0
+    assert slave.getReal([VR_INFLOW]) == [0.25]  # written through the raw address, read back through fmpy
+    value = (ctypes.c_double * 1)()
+    assert getter(component, (ctypes.c_uint * 1)(VR_INFLOW), 1, value) == 0 and value[0] == 0.25

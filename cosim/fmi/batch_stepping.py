@@ -9,9 +9,9 @@ of the batch in one loop: it is compiled with the machine's C compiler on first 
 a compiler, or with ``COGMECH_NATIVE_FMI=0``, ``available()`` is False and the master
 keeps its Python path (cosim/master/lockstep_windows.py decides).
 
-The instances are fmpy's ``FMU2Slave``s under ``FMUInstance`` (their ``fmi2*`` function
-pointers and components, from ``fmpy_bridge``); a failing call becomes the same
-``FMUCallError`` the Python path raises, with the FMU's log.
+The loop calls each ``FMUInstance``'s own ``fmi2*`` functions on its component
+(``FMUInstance.native_handles``); a failing call becomes the same ``FMUCallError`` the
+Python path raises, with the FMU's log.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from cosim.fmi import fmpy_bridge, fmu_log
+from cosim.fmi import fmu_log
 from cosim.fmi.instance import FMUCallError, FMUInstance
 from cosim.fmi.value_slots import ValueSlot
 
@@ -115,9 +115,9 @@ class InstanceBatch:
             for kind, columns in self.columns.items()
         }
         self._outputs = np.array([slot.value_reference for slot in outputs], np.uint32)
-        slaves = [instance._slave for instance in instances]
-        self._components = np.array([fmpy_bridge.component_address(s) for s in slaves], np.uintp)
-        self._functions = np.array([fmpy_bridge.function_addresses(s, STAGES) for s in slaves], np.uintp).reshape(n, 5)
+        handles = [instance.native_handles(STAGES) for instance in instances]
+        self._components = np.array([component for component, _ in handles], np.uintp)
+        self._functions = np.array([functions for _, functions in handles], np.uintp).reshape(n, len(STAGES))
         self._status = np.zeros(n, np.int32)
         self._stage = np.zeros(n, np.int32)
         self._done = np.zeros(n, np.int32)

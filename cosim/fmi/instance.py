@@ -177,6 +177,11 @@ class FMUInstance(TimedCalls):
     def get_call(kind: str) -> str:
         return f"fmi2Get{kind}"
 
+    def native_handles(self, functions: tuple[str, ...]) -> tuple[int, list[int]]:
+        """The instance's ``fmi2Component`` and the addresses of its library's ``functions``, for
+        native code that calls them itself (``batch_stepping``): valid while the instance lives."""
+        return fmpy_bridge.component_address(self._slave), fmpy_bridge.function_addresses(self._slave, functions)
+
     # creation, initialization, destruction
 
     def instantiate(self, logging_on: bool = False) -> None:

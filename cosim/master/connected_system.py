@@ -49,8 +49,9 @@ class ConnectedSystem:
             (self.instances[fmu.instance], bool(fmu.description.coSimulation.canHandleVariableCommunicationStepSize))
             for fmu in bindings.fmus
         ]
-        self._constant_checked = False  # the first window was read sample by sample and was constant
-        self._written: dict[tuple[str, str], object] = {}  # (instance, variable) -> the value last written
+        self.constant_checked = False  # the first window was read sample by sample and was constant
+        # (instance, variable) -> the value last written, by this system or by NativeWindows for it
+        self.written: dict[tuple[str, str], object] = {}
 
     @property
     def time(self) -> float:
@@ -65,12 +66,12 @@ class ConnectedSystem:
         for fmu in self.bindings.fmus:
             own = [a for a in list(fmu.parameters) + list(assignments) if a[0].instance == fmu.instance]
             self.instances[fmu.instance].start(0.0, [ref.slot for ref, _ in own], [value for _, value in own])
-            self._written.update(((ref.instance, ref.name), value) for ref, value in own)
+            self.written.update(((ref.instance, ref.name), value) for ref, value in own)
 
     def set(self, assignments: list[Assignment]) -> None:
         """Write the inputs whose value differs from the one last written: an FMU's input keeps
         its value until it is set again (FMI 2.0 and 3.0), so writing it again changes nothing."""
-        written = self._written
+        written = self.written
         changed = [(ref, value) for ref, value in assignments if written.get((ref.instance, ref.name), _NONE) != value]
         if not changed:
             return
@@ -89,7 +90,7 @@ class ConnectedSystem:
     def record_window(self, assignments: list[Assignment]) -> np.ndarray:
         """Apply ``assignments``, advance one window; the clean sensor samples ``(N_l, N_s)``."""
         self.set(assignments)
-        if self._constant_checked:
+        if self.constant_checked:
             return self._constant_window()
         samples = np.full((self.bindings.samples, len(self.bindings.sensors)), np.nan)
         first, read = self.steps, 0
@@ -99,12 +100,12 @@ class ConnectedSystem:
                 samples[k] = self._sensor_reads.read(self.instances)
                 read += 1
         except FMUCallError:
-            self._check_finite(samples[:read], first)  # a NaN before the failure is the first problem
+            self.check_finite(samples[:read], first)  # a NaN before the failure is the first problem
             raise
-        self._check_finite(samples, first)  # once per window: the check is off the per-sample path
+        self.check_finite(samples, first)  # once per window: the check is off the per-sample path
         if self.bindings.constant_outputs:
             self._check_constant(samples, first)
-            self._constant_checked = True
+            self.constant_checked = True
         return samples
 
     def _constant_window(self) -> np.ndarray:
@@ -119,7 +120,7 @@ class ConnectedSystem:
                     instance.doStep((first + k) * h, h)
         self.steps += n
         reading = self._sensor_reads.read(self.instances)
-        self._check_finite(reading[None], self.steps - 1)
+        self.check_finite(reading[None], self.steps - 1)
         window = np.empty((n, len(reading)))
         window[:] = reading
         return window
@@ -150,7 +151,8 @@ class ConnectedSystem:
         values = self._connection_reads.read(self.instances)
         self.set([(target, _typed(target, v)) for target, v in zip(self._connection_targets, values)])
 
-    def _check_finite(self, samples: np.ndarray, first_step: int) -> None:
+    def check_finite(self, samples: np.ndarray, first_step: int) -> None:
+        """Raise the FMUCallError of the first non-finite sample of ``samples``, read from ``first_step`` on."""
         if np.isfinite(samples).all():
             return
         bad = ~np.isfinite(samples)

@@ -61,7 +61,7 @@ class NativeWindows:
         assert self._inputs is not None and self._batch is not None  # planned by _takes
         if self._written is None:  # (again) in use: start from what ConnectedSystem wrote
             self._written = np.asarray(
-                [[s._written.get((r.instance, r.name), _NOT_WRITTEN) for r in self._inputs] for s in self.systems],
+                [[s.written.get((r.instance, r.name), _NOT_WRITTEN) for r in self._inputs] for s in self.systems],
                 dtype=np.float64,
             ).reshape(len(self.systems), len(self._inputs))
         values = np.asarray([[value for _, value in assignments[b]] for b in rows], dtype=np.float64).reshape(
@@ -92,15 +92,15 @@ class NativeWindows:
         try:
             if window.read_each:
                 read = system.steps - first - (error is not None and error.call == batch_stepping.STAGES[-1])
-                system._check_finite(reading[:read], first)
+                system.check_finite(reading[:read], first)
             elif error is None:
-                system._check_finite(reading, system.steps - 1)
+                system.check_finite(reading, system.steps - 1)
         except FMUCallError as non_finite:
             return non_finite
         return error
 
     def _takes(self, rows: np.ndarray, assignments: list[list[Assignment]]) -> bool:
-        if self.bindings.constant_outputs and not all(self.systems[b]._constant_checked for b in rows):
+        if self.bindings.constant_outputs and not all(self.systems[b].constant_checked for b in rows):
             return False  # a first window: read sample by sample and checked, by ConnectedSystem
         if self._unsupported:
             return False
@@ -124,7 +124,7 @@ class NativeWindows:
         for system, written in zip(self.systems, self._written):
             for ref, value in zip(self._inputs, written):
                 if not np.isnan(value):
-                    system._written[(ref.instance, ref.name)] = _typed_like(ref, value)
+                    system.written[(ref.instance, ref.name)] = _typed_like(ref, value)
         self._written = None
 
 
