@@ -9,6 +9,8 @@ inputs (its record of what was written, handed back when a window leaves the nat
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from test_cosim_constant_outputs import constant
@@ -21,6 +23,7 @@ from cosim.master.scenario import Scenario
 from cosim.master.seed_batch import SeedBatch
 from cosim.master.seeding import SeedStreams, random_levels
 
+REPO = Path(__file__).resolve().parent.parent
 pytestmark = pytest.mark.skipif(not batch_stepping.available(), reason="no C compiler for the native loop")
 
 
@@ -96,3 +99,15 @@ def test_windows_the_native_path_does_not_take_go_through_the_python_path_with_w
     shuffled = (5, 6, 20)  # the same inputs named in another order: not the native path's plan
     native = windows_of(path, seeds, 30, native=True, shuffled_at=shuffled)
     assert_same_runs(native, windows_of(path, seeds, 30, native=False, shuffled_at=shuffled))
+
+
+def test_real_integer_and_boolean_inputs_reach_the_fmu_as_on_the_python_path(tmp_path, drain_tank_fmu):
+    # the foreign example: the valve an Integer input, the pump a Boolean, the supply a Real (the context)
+    text = (REPO / "examples" / "foreign" / "drain_tank.toml").read_text()
+    path = tmp_path / "drain_tank.toml"
+    path.write_text(text.replace('path = "drain_tank.fmu"', f'path = "{drain_tank_fmu}"'))
+    seeds = list(range(5))
+    native = windows_of(path, seeds, 40, native=True)
+    assert_same_runs(native, windows_of(path, seeds, 40, native=False))
+    written = {value for record in native[2] for key, value in record.items() if key[1] == "pump_on"}
+    assert written == {False, True}  # both of the pump's levels were written
