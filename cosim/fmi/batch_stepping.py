@@ -41,8 +41,10 @@ _state: dict[str, Any] = {}  # "library", or "reason" it is not available
 
 def available() -> bool:
     """Whether the native loop is built and loaded in this process (decided once)."""
+    from agent.compilation_cache import switched_off
+
     if "library" not in _state and "reason" not in _state:
-        if os.environ.get("COGMECH_NATIVE_FMI", "").strip().lower() in ("0", "off", "false", "no"):
+        if switched_off("COGMECH_NATIVE_FMI"):
             _state["reason"] = "COGMECH_NATIVE_FMI is off"
         elif _compiler() is None:
             _state["reason"] = "no C compiler: set CC or install gcc"

@@ -43,7 +43,13 @@ class NativeWindows:
         self.systems = systems
         self.instances = instances
         (fmu,) = bindings.fmus
-        self.whole_window = bool(fmu.description.coSimulation.canHandleVariableCommunicationStepSize)
+        n, h = bindings.samples, bindings.step
+        if not bindings.constant_outputs:  # read after every step
+            self.window = batch_stepping.WindowCalls(n, 1, h, read_each=True)
+        elif fmu.description.coSimulation.canHandleVariableCommunicationStepSize:  # one step of N_l h, one read
+            self.window = batch_stepping.WindowCalls(1, n, h, read_each=False)
+        else:  # N_l steps of h, one read
+            self.window = batch_stepping.WindowCalls(n, 1, h, read_each=False)
         self._inputs: list[VariableRef] | None = None  # the plan's inputs, in the assignments' order
         self._unsupported = False  # the inputs are not all distinct scalars of the 2.0 types
         self._batch: batch_stepping.InstanceBatch | None = None
@@ -69,18 +75,12 @@ class NativeWindows:
         )
         changed = values != self._written[rows]
         first = np.array([self.systems[b].steps for b in rows], np.int64)
-        n, h = self.bindings.samples, self.bindings.step
-        if not self.bindings.constant_outputs:
-            window = batch_stepping.WindowCalls(n, 1, h, read_each=True)
-        elif self.whole_window:
-            window = batch_stepping.WindowCalls(1, n, h, read_each=False)
-        else:
-            window = batch_stepping.WindowCalls(n, 1, h, read_each=False)
+        window = self.window
         readings, errors, done = self._batch.step(rows, values, changed, first, window)
         self._written[rows] = np.where(changed, values, self._written[rows])
         for b, steps in zip(rows.tolist(), done.tolist()):
             self.systems[b].steps += steps
-        windows = readings if window.read_each else np.repeat(readings, n, axis=1)
+        windows = readings if window.read_each else np.repeat(readings, self.bindings.samples, axis=1)
         # the errors ConnectedSystem would raise: a non-finite output before (or instead of) a failed call
         suspect = ~np.isfinite(readings).all(axis=(1, 2))
         for i in np.flatnonzero(suspect | np.array([e is not None for e in errors])):
