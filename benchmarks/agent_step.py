@@ -13,6 +13,10 @@ them alike), in CPU seconds of this process (``time.process_time``), and their m
 printed:
 
 - ``act``: ``policy.act(window, actions)``, everything the master waits for;
+- ``in a row``: ``IN_A_ROW`` calls of act() one after another, per call, as a run makes
+  them (each window's encoding finds the reservoir's weights where the last one left
+  them). In the interleaved ``act``, the sgemm before it has streamed 7 MB through the
+  caches: at batch 64 the encoding then reads its 10 MB of weights from farther away;
 - ``encode``: the host's float64 part (energy, standardisation, level per cluster) and the
   jitted encoding (reservoir features, nearest centroid, the cluster's level);
 - ``step``: the jitted AIF step alone (inference, EFE, action, learning) on the same state;
@@ -52,6 +56,7 @@ from threadpoolctl import threadpool_limits
 from agent import ActiveInferencePolicy
 
 NEURONS, SENSORS = 400, 3
+IN_A_ROW = 10  # act() calls timed together for the "in a row" column
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
@@ -121,6 +126,10 @@ def bench(case: str, batch: int, repeats: int, prelearning: int) -> dict[str, fl
     def act():
         state["action"], _ = policy.act(window, state["action"])
 
+    def in_a_row():
+        for _ in range(IN_A_ROW):
+            act()
+
     def encoding():
         energy = signal_energy(window)
         inputs = policy._inputs(window, energy, state["action"], state["action"])
@@ -141,7 +150,10 @@ def bench(case: str, batch: int, repeats: int, prelearning: int) -> dict[str, fl
         jax.block_until_ready(result.action)
 
     sgemm, flops = sgemm_call()
-    medians = interleaved({"act": act, "encode": encoding, "step": aif_step, "sgemm": sgemm}, repeats)
+    medians = interleaved(
+        {"act": act, "in a row": in_a_row, "encode": encoding, "step": aif_step, "sgemm": sgemm}, repeats
+    )
+    medians["in a row"] /= IN_A_ROW
     medians["floor"] = recurrence_flops(batch, samples) / (flops / medians["sgemm"])
     medians["gflops"] = flops / medians["sgemm"] / 1e9
     return medians
@@ -282,16 +294,14 @@ def main() -> None:
                 cells = "  ".join(f"{name} {1e3 * t:.2f} ({t / floor:.2f}x)" for name, t in medians.items())
                 print(f"{case:6} {label}  floor {1e3 * floor:.2f}  {cells}", flush=True)
         return
-    print(f"{'case':6} {'batch':>5}" + "".join(f"{h:>9}" for h in ("act", "encode", "step", "floor")), end="")
-    print(f" {'act/floor':>9} {'sgemm GF/s':>10}")
+    heads = ("act", "in a row", "encode", "step", "floor", "act/floor", "row/floor")
+    print(f"{'case':6} {'batch':>5}" + "".join(f"{h:>10}" for h in heads) + f" {'sgemm GF/s':>10}")
     for case in args.cases.split(","):
         for batch in (int(b) for b in args.batches.split(",")):
             t = bench(case, batch, args.repeats, args.prelearning or 100)
-            print(
-                f"{case:6} {batch:5d} {1e3 * t['act']:8.3f} {1e3 * t['encode']:8.3f} {1e3 * t['step']:8.3f} "
-                f"{1e3 * t['floor']:8.3f} {t['act'] / t['floor']:9.2f} {t['gflops']:10.1f}",
-                flush=True,
-            )
+            times = "".join(f"{1e3 * t[name]:10.3f}" for name in ("act", "in a row", "encode", "step", "floor"))
+            ratios = f"{t['act'] / t['floor']:10.2f}{t['in a row'] / t['floor']:10.2f}"
+            print(f"{case:6} {batch:5d}{times}{ratios} {t['gflops']:10.1f}", flush=True)
 
 
 if __name__ == "__main__":
