@@ -15,8 +15,8 @@ printed:
 - ``act``: ``policy.act(window, actions)``, everything the master waits for;
 - ``in a row``: ``IN_A_ROW`` calls of act() one after another, per call, as a run makes
   them (each window's encoding finds the reservoir's weights where the last one left
-  them). In the interleaved ``act``, the sgemm before it has streamed 7 MB through the
-  caches: at batch 64 the encoding then reads its 10 MB of weights from farther away;
+  them). The interleaved ``act`` follows the sgemm, which streams 7 MB through the
+  caches, so its encoding probably reads its weights (10 MB at batch 64) from farther away;
 - ``encode``: the host's float64 part (energy, standardisation, level per cluster) and the
   jitted encoding (reservoir features, nearest centroid, the cluster's level);
 - ``step``: the jitted AIF step alone (inference, EFE, action, learning) on the same state;
