@@ -124,6 +124,11 @@ class InstanceBatch:
         self._stage = np.zeros(n, np.int32)
         self._done = np.zeros(n, np.int32)
         self._seconds = np.zeros(n)
+        # the addresses of the arrays every window passes unchanged, taken once (a window
+        # passes a prefix of the per-instance results, which starts at the same address)
+        self._input_refs = [(len(self._refs[kind]), self._refs[kind].ctypes.data) for kind in SETTERS]
+        self._output_refs = (len(self._outputs), self._outputs.ctypes.data)
+        self._results = tuple(a.ctypes.data for a in (self._status, self._stage, self._done, self._seconds))
 
     def step(
         self, rows: np.ndarray, values: np.ndarray, changed: np.ndarray, first: np.ndarray, window: WindowCalls
@@ -160,21 +165,17 @@ class InstanceBatch:
             flags.ctypes.data,
             *(
                 part
-                for kind in SETTERS
-                for part in (len(self._refs[kind]), self._refs[kind].ctypes.data, typed[kind].ctypes.data)
+                for kind, (count, references) in zip(SETTERS, self._input_refs)
+                for part in (count, references, typed[kind].ctypes.data)
             ),
             first.ctypes.data,
             window.calls,
             window.steps_per_call,
             window.h,
             int(window.read_each),
-            len(self._outputs),
-            self._outputs.ctypes.data,
+            *self._output_refs,
             readings.ctypes.data,
-            status.ctypes.data,
-            stage.ctypes.data,
-            done.ctypes.data,
-            seconds.ctypes.data,
+            *self._results,
         )
         errors: list[FMUCallError | None] = [None] * n
         ends = ((first + done) * window.h).tolist()
