@@ -18,7 +18,7 @@ utility ``E_q(o)[C]`` with C = ln softmax(log-preferences); state information ga
 "spm"``, the default: the paper's reference implementation), or pymdp 1.x's exact
 Dirichlet novelty ``E_q(o) q(s)[ln a0 - ln a + psi(a + 1) - psi(a0 + 1)]`` (``"exact"``;
 Da Costa et al. 2020, eq. D.15), the KL divergence between the Dirichlet after one more
-count of (o, s) and the current one (see tests/test_agent_legacy_crosscheck.py).
+count of (o, s) and the current one (see tests/agent/test_legacy_crosscheck.py).
 
 Compiled once per (variant, novelty formula, action selection, shapes): the agent's static
 fields (shapes, flags, policies) are part of the jit cache key, its arrays (gamma and the

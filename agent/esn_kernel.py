@@ -6,7 +6,7 @@ product). W_r is 10 % dense, so ``esn_kernel.cc`` keeps only its nonzeros, packe
 ``pack`` in slices of 16 rows by groups of 32 columns (the layout is described there),
 and runs the recurrence of every seed inside the jitted pipeline as an XLA FFI call. The
 sums are W_r h over the same nonzeros as XLA's dense product, in another order: features
-agree to float32 rounding (``tests/test_agent_reservoir.py``). Pre-learning's many windows
+agree to float32 rounding (``tests/agent/test_reservoir.py``). Pre-learning's many windows
 per seed go 16 at a time (the same features, bit for bit, as one at a time), so that the
 centroids are fitted on the features ``act()`` computes (on the beam at 0.6 of the cost of
 XLA's dense recurrence over all of a seed's windows at once, docs/performance.md).

@@ -6,7 +6,7 @@ the EFE of every policy and the learning for the batch, about 0.9 s of CPU in ea
 each sweep task. ``WindowStep`` exports the traced function once (``jax.export``), writes it
 under ``<cache>/pipelines/``, and in later processes reads it back and calls it (0.2 s,
 its compilation a hit in JAX's cache). The exported module is the same program: the
-results are those of ``window_step`` bit for bit (``tests/test_agent_exported_step.py``).
+results are those of ``window_step`` bit for bit (``tests/agent/test_exported_step.py``).
 
 A file is named by everything that shapes the traced program: the agent package's source,
 the versions of JAX, jaxlib, pymdp and equinox, the pipeline's static configuration, and the

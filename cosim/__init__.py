@@ -1,7 +1,7 @@
 """The master: FMI co-simulation of structures driven by a decision maker.
 
 Layers, each a sub-package; imports run one way, from the top of this list down
-(tests/test_architecture.py enforces it):
+(tests/system/test_architecture.py enforces it):
 
 - ``cli``        the ``cogmech`` commands, one module each
 - ``study``      results of runs and sweeps: reading, sweeps on Dask, metrics, reports, figures

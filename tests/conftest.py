@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[1]  # conftest sits in tests/
 FMU_DIR = REPO / "build" / "fmus"
 sys.path.insert(0, str(Path(__file__).parent))  # the tests' helper modules
 

@@ -15,7 +15,7 @@ fmpy's public functions (``read_model_description``, ``extract``, ``validate_fmu
 - from ``fmpy.ssp.ssd``: the SSP 1.0 schema check of a SystemStructure.ssd and the
   parameter-set reader, of an ``.ssv`` file or of an inline ``ssv:ParameterSet``.
 
-tests/test_fmpy_bridge.py checks each of them against the installed fmpy, so that an
+tests/cosim/fmi/test_fmpy_bridge.py checks each of them against the installed fmpy, so that an
 fmpy release that moves one fails there, with its name (pyproject pins fmpy < 0.4).
 """
 

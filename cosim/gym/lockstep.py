@@ -4,7 +4,7 @@
 it hands in the next actions and gets the window back. The parts are the master's own
 (``SeedBatch``, ``Scenario``, ``SeedStreams``), composed in the order ``Run`` uses, so that
 a seed's episode is the run of that seed: the same pre-learning actions, context chain,
-sensor noise and windows, row for row (tests/test_gym_env.py holds the two together).
+sensor noise and windows, row for row (tests/cosim/gym/test_env.py holds the two together).
 
 - Pre-learning (``schedule.prelearning`` interactions) is the master's: random actions
   from each seed's ``prelearning_actions`` stream, the hidden context switching as usual.

@@ -5,7 +5,7 @@
 Three runs through the policy seam alone (so any version of the agent runs it): the beam's
 shape with 400 neurons (3 seeds), the beam with 5 slots and model reduction (2 seeds),
 and the frame's shape (2 seeds, 100 samples per window). ``main_0fdb84f.npz`` was recorded
-with the agent of commit 0fdb84f, before the window pipeline; tests/test_agent_window_pipeline.py
+with the agent of commit 0fdb84f, before the window pipeline; tests/agent/test_window_pipeline.py
 compares the current agent with it.
 """
 

@@ -6,19 +6,18 @@ reservoir, clusters, signal-norm levels) composed with the jitted AIF step, each
 tested on its own against independent computations.
 """
 
-from pathlib import Path
-
 import jax.numpy as jnp
 import numpy as np
 import pytest
 from agent_synthetic_environment import SyntheticContexts
+from repo_paths import TESTS
 
 from agent import ActiveInferencePolicy
 from agent.aif_step import split_keys, step
 from agent.signal_norm import signal_energy
 from agent.window_pipeline import DenseReservoir, Encoder
 
-REFERENCE = Path(__file__).parent / "agent_reference"
+REFERENCE = TESTS / "agent_reference"
 
 
 def _agent_record():

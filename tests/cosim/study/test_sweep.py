@@ -19,11 +19,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from repo_paths import EXPERIMENTS
 
 from cosim.study.results import read_step_log
 from cosim.study.sweep import plan, read_sweep, run_sweep
-
-EXPERIMENTS = Path(__file__).parent / "experiments"
 
 
 def _experiment(tmp_path: Path, beam_fmu: Path, prelearning: int, active: int) -> Path:

@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import tomli_w
+from repo_paths import EXAMPLES
 
 from cosim.experiment.bindings import bind
 from cosim.experiment.schema import ExperimentError, load_experiment, parse_experiment
@@ -23,7 +24,6 @@ from cosim.study import case_metrics
 from cosim.study.report import build_report
 from cosim.study.sweep import read_sweep, run_sweep
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 CASES = ["pinball_beam.toml", "pinball_beam_reserve_bmr.toml", "pinball_beam_strain.toml", "portal_frame.toml"]
 
 

@@ -12,8 +12,9 @@ import ast
 from pathlib import Path
 
 import pytest
+import repo_paths
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = repo_paths.REPO
 
 # cosim's sub-packages by rank: a layer may import layers of lower rank, never its peers or above
 COSIM_LAYERS = {"fmi": 0, "policy": 0, "experiment": 1, "master": 2, "study": 3, "gym": 3, "cli": 4}

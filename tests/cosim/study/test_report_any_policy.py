@@ -16,14 +16,12 @@ import numpy as np
 import pandas as pd
 import pytest
 import tomli_w
+from repo_paths import EXAMPLES, EXPERIMENTS
 
 from cosim.cli import main
 from cosim.study import case_metrics
 from cosim.study.report_markdown import markdown
 from cosim.study.results import read_step_log
-
-EXPERIMENTS = Path(__file__).parent / "experiments"
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 def _beam(tmp_path: Path, beam_fmu: Path, source: Path, prelearning: int, active: int) -> Path:

@@ -5,9 +5,10 @@ Each check runs in a fresh interpreter: whether pyplot was imported is process s
 
 import subprocess
 import sys
-from pathlib import Path
 
-ROOT = Path(__file__).parents[1]
+from repo_paths import REPO
+
+ROOT = REPO
 
 # after the agent's modules (and so pymdp.utils) are imported, has pyplot's code run?
 DEFERRED = """

@@ -9,13 +9,10 @@ inputs (its record of what was written, handed back when a window leaves the nat
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
-from test_cosim_constant_outputs import constant
-from test_cosim_failures import experiment as drain_tank_experiment
-from test_cosim_project_fmus import shortened
+from experiment_files import constant_outputs, failing_tank_experiment, shortened
+from repo_paths import REPO
 
 from cosim.fmi import batch_stepping
 from cosim.master.prepare import prepare
@@ -23,7 +20,6 @@ from cosim.master.scenario import Scenario
 from cosim.master.seed_batch import SeedBatch
 from cosim.master.seeding import SeedStreams, random_levels
 
-REPO = Path(__file__).resolve().parent.parent
 pytestmark = pytest.mark.skipif(not batch_stepping.available(), reason="no C compiler for the native loop")
 
 
@@ -68,7 +64,7 @@ def assert_same_runs(native, python):
 
 
 def test_the_beams_static_windows_are_those_of_the_python_path(tmp_path, beam_fmu):
-    path = constant(shortened(tmp_path, "pinball_beam_random.toml", beam_fmu, prelearning=1, active=1))
+    path = constant_outputs(shortened(tmp_path, "pinball_beam_random.toml", beam_fmu, prelearning=1, active=1))
     seeds = list(range(6))
     native = windows_of(path, seeds, 60, native=True)
     assert_same_runs(native, windows_of(path, seeds, 60, native=False))
@@ -83,7 +79,7 @@ def test_the_frames_windows_read_every_sample_are_those_of_the_python_path(tmp_p
 
 
 def test_failing_seeds_fail_in_the_same_window_with_the_same_error(tmp_path, drain_tank_fmu):
-    path = drain_tank_experiment(tmp_path, drain_tank_fmu)
+    path = failing_tank_experiment(tmp_path, drain_tank_fmu)
     seeds = list(range(8))
     native = windows_of(path, seeds, 50, native=True)
     assert_same_runs(native, windows_of(path, seeds, 50, native=False))
@@ -94,7 +90,7 @@ def test_failing_seeds_fail_in_the_same_window_with_the_same_error(tmp_path, dra
 
 
 def test_windows_the_native_path_does_not_take_go_through_the_python_path_with_what_was_written(tmp_path, beam_fmu):
-    path = constant(shortened(tmp_path, "pinball_beam_random.toml", beam_fmu, prelearning=1, active=1))
+    path = constant_outputs(shortened(tmp_path, "pinball_beam_random.toml", beam_fmu, prelearning=1, active=1))
     seeds = list(range(4))
     shuffled = (5, 6, 20)  # the same inputs named in another order: not the native path's plan
     native = windows_of(path, seeds, 30, native=True, shuffled_at=shuffled)

@@ -5,13 +5,12 @@ import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
+from repo_paths import REPO
 
 from agent.cpu_threads import requested_threads
 
-REPO = Path(__file__).resolve().parents[1]
 PROBE = """
 import json, os
 import jax, jax.numpy as jnp

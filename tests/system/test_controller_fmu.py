@@ -18,12 +18,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 from controller_replay import TERMS, float64_reference, fmu_replay
+from repo_paths import EXPERIMENTS, TESTS
 
 from fmu_build.controller_codegen import ControllerSpec, check_spec
 from fmu_build.package import fmi2_headers_dir
 
-TESTS = Path(__file__).parent
-EXPERIMENTS = TESTS / "experiments"
 BEAM_SEEDS = (0, 1, 2)
 POSITIONS = (0.05, 0.15, 0.25, 0.35, 0.45, 0.55, 0.65, 0.75, 0.85, 0.95)  # m, the levels of the experiment
 ARGMAX_LEARNING = {"action_selection": 1, "learning": 1}

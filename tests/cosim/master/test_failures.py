@@ -10,55 +10,21 @@ from __future__ import annotations
 
 import pandas as pd
 import pytest
+from experiment_files import FAILING_TANK_SAMPLES as SAMPLES
+from experiment_files import FAILING_TANK_STEPS as STEPS
+from experiment_files import failing_tank_experiment
 
 from cosim.master.run import run_experiment
 from cosim.study.results import read_step_log, read_summary
 
 SEEDS = list(range(8))
-STEPS, SAMPLES, STEP = 50, 4, 0.05
-
-
-def experiment(tmp_path, fmu):
-    path = tmp_path / f"{fmu.stem}.toml"
-    path.write_text(f"""
-[[fmu]]
-path = "{fmu}"
-instance = "tank"
-
-[context]
-switching_probability = 0.02
-[context.values]
-healthy = {{ fail_time = -1.0, nan_time = -1.0 }}
-jammed = {{ fail_time = 0.0, nan_time = -1.0 }}
-broken_sensor = {{ fail_time = -1.0, nan_time = 0.0 }}
-
-[[action]]
-name = "valve"
-input = "valve_setting"
-levels = [1, 2]
-
-[[action]]
-name = "inflow"
-input = "inflow"
-levels = [0.1]
-
-[[sensor]]
-output = "level"
-
-[window]
-samples = {SAMPLES}
-
-[schedule]
-prelearning = 10
-active = {STEPS - 10}
-""")
-    return path
+STEP = 0.05  # s, the tank's communication step
 
 
 @pytest.fixture(scope="module")
 def local_run(tmp_path_factory, drain_tank_fmu):
     tmp_path = tmp_path_factory.mktemp("failures")
-    run_dir = run_experiment(experiment(tmp_path, drain_tank_fmu), SEEDS, out=tmp_path / "run")
+    run_dir = run_experiment(failing_tank_experiment(tmp_path, drain_tank_fmu), SEEDS, out=tmp_path / "run")
     return run_dir, drain_tank_fmu
 
 
@@ -96,7 +62,7 @@ def test_each_failure_stops_only_its_seed_and_says_what_where_and_when(local_run
 @pytest.mark.slow
 def test_worker_processes_give_the_same_run_for_an_only_once_per_process_fmu(tmp_path, local_run, drain_tank_once_fmu):
     local_dir, _ = local_run
-    run_dir = run_experiment(experiment(tmp_path, drain_tank_once_fmu), SEEDS, out=tmp_path / "run")
+    run_dir = run_experiment(failing_tank_experiment(tmp_path, drain_tank_once_fmu), SEEDS, out=tmp_path / "run")
     summary = read_summary(run_dir)
     assert summary["fmu_in_worker_processes"]
     pd.testing.assert_frame_equal(read_step_log(run_dir), read_step_log(local_dir))

@@ -15,13 +15,13 @@ import numpy as np
 import pytest
 from foreign.pump_reference import ECO, flows_after
 from foreign.tank_reference import level_after
+from repo_paths import REPO
 
 from cosim.experiment.bindings import bind
 from cosim.experiment.schema import ExperimentError, load_experiment
 from cosim.master.run import run_experiment
 from cosim.study.results import read_step_log, read_summary, windows
 
-REPO = Path(__file__).resolve().parents[1]
 EXAMPLE = REPO / "examples" / "ssp"
 COGMECH = [sys.executable, "-m", "cosim.cli"]
 

@@ -10,8 +10,8 @@ import sys
 from pathlib import Path
 
 import pytest
+from repo_paths import REPO
 
-REPO = Path(__file__).resolve().parents[1]
 PROBE = """
 import atexit, ctypes, gc, json, subprocess, sys
 from cosim.master.process_memory import run_process, run_is_set_up

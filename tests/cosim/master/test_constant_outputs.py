@@ -13,23 +13,13 @@ from collections import Counter
 import numpy as np
 import pandas as pd
 import pytest
-from test_cosim_connections import CASCADE
-from test_cosim_project_fmus import beam_response, shortened
+from experiment_files import CASCADE, beam_response, constant_outputs, shortened
 
 from cosim.experiment.schema import ExperimentError
 from cosim.master.connected_system import ConnectedSystem
 from cosim.master.prepare import prepare
 from cosim.master.run import run_experiment
 from cosim.study.results import read_step_log
-
-
-def constant(path):
-    """The experiment at ``path`` with ``constant_outputs = true`` in its [window]."""
-    text = path.read_text().replace("[window]\n", "[window]\nconstant_outputs = true\n")
-    assert "constant_outputs = true" in text
-    declared = path.with_name(f"constant_{path.name}")
-    declared.write_text(text)
-    return declared
 
 
 class CountingWatch:
@@ -46,13 +36,13 @@ class CountingWatch:
 def test_the_beam_read_once_per_window_logs_what_reading_every_sample_logs(tmp_path, beam_fmu):
     path = shortened(tmp_path, "pinball_beam_random.toml", beam_fmu, prelearning=15, active=15)
     every_sample = read_step_log(run_experiment(path, [0, 3], out=tmp_path / "every"))
-    read_once = read_step_log(run_experiment(constant(path), [0, 3], out=tmp_path / "once"))
+    read_once = read_step_log(run_experiment(constant_outputs(path), [0, 3], out=tmp_path / "once"))
     assert len(read_once) == 2 * 30
     pd.testing.assert_frame_equal(read_once, every_sample)  # noise included: drawn per sample as before
 
 
 def test_a_static_window_is_one_step_and_one_read_after_the_first(tmp_path, beam_fmu, beam_rom):
-    path = constant(shortened(tmp_path, "pinball_beam_random.toml", beam_fmu, prelearning=1, active=1))
+    path = constant_outputs(shortened(tmp_path, "pinball_beam_random.toml", beam_fmu, prelearning=1, active=1))
     _, bindings = prepare(path)
     watch = CountingWatch()
     system = ConnectedSystem(bindings, "seed0", [watch])
@@ -105,7 +95,7 @@ def test_outputs_that_move_within_the_first_window_are_refused_naming_the_output
     path = tmp_path / "tank.toml"
     path.write_text(TANK.format(fmu=drain_tank_fmu))
     with pytest.raises(ExperimentError, match=r"constant_outputs is true, but tank\.level \(seed0\) changed") as error:
-        run_experiment(constant(path), [0], policy="random", out=tmp_path / "run")
+        run_experiment(constant_outputs(path), [0], policy="random", out=tmp_path / "run")
     assert "set constant_outputs = false" in str(error.value)
 
 
@@ -113,4 +103,4 @@ def test_constant_outputs_of_connected_fmus_are_refused_when_the_file_is_read(tm
     path = tmp_path / "cascade.toml"
     path.write_text(CASCADE.format(fmu=drain_tank_fmu))
     with pytest.raises(ExperimentError, match=r"window\.constant_outputs: the experiment connects FMUs"):
-        prepare(constant(path))
+        prepare(constant_outputs(path))

@@ -3,69 +3,13 @@
 from __future__ import annotations
 
 import pytest
+from experiment_files import CASCADE
 from foreign.tank_reference import level_after
 
 from cosim.master.run import run_experiment
 from cosim.study.results import read_step_log, windows
 
 C = 0.1  # m^2/s per valve setting, the tank's default valve_coefficient
-
-# two tanks, the upper one's outflow feeding the lower one; each sensor noise-free
-CASCADE = """[[fmu]]
-path = "{fmu}"
-instance = "upper"
-parameters = {{ initial_level = 0.4 }}
-
-[[fmu]]
-path = "{fmu}"
-instance = "lower"
-parameters = {{ area = 0.8 }}
-
-[[connection]]
-from = "upper.outflow"
-to = "lower.inflow"
-
-[context]
-switching_probability = 0.3
-[context.values]
-pumping = {{ "upper.pump_on" = true }}
-stopped = {{ "upper.pump_on" = false }}
-
-[[action]]
-name = "upper_valve"
-input = "upper.valve_setting"
-levels = [1, 2, 3]
-
-[[action]]
-name = "lower_valve"
-input = "lower.valve_setting"
-levels = [0, 1, 3]
-
-[[action]]
-name = "supply"
-input = "upper.inflow"
-levels = [0.05, 0.2]
-
-[[sensor]]
-output = "upper.level"
-noise = 0.0
-
-[[sensor]]
-output = "lower.level"
-noise = 0.0
-
-[[sensor]]
-output = "lower.outflow"
-noise = 0.0
-
-[window]
-step = 0.1
-samples = 5
-
-[schedule]
-prelearning = 10
-active = 30
-"""
 
 
 def test_a_cascade_of_two_tanks_follows_the_jacobi_coupled_reference(tmp_path, drain_tank_fmu):

@@ -2,7 +2,7 @@
 
 The reference is the same agent with the exported pipelines switched off
 (``COGMECH_EXPORT_CACHE=0``): ``window_pipeline.window_step`` traced and jitted as before,
-itself held to the encoder's pieces and the AIF step by tests/test_agent_window_pipeline.py.
+itself held to the encoder's pieces and the AIF step by tests/agent/test_window_pipeline.py.
 """
 
 import numpy as np

@@ -6,33 +6,12 @@ is fmu_build/rom.py (the FMU exporter's Python evaluation of the same ROM).
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
+from experiment_files import beam_response, shortened
 
 from cosim.master.run import run_experiment
 from cosim.study.results import read_step_log, read_summary, windows
-
-EXPERIMENTS = Path(__file__).parent / "experiments"
-DISPLACEMENTS = ("displacement_x025", "displacement_x050", "displacement_x075")
-
-
-def beam_response(rom, support, position):
-    """The ROM's outputs at the experiment's three sensors, by channel name."""
-    names = [channel.name for channel in rom.outputs]
-    return rom.response(support, position)[[names.index(n) for n in DISPLACEMENTS]]
-
-
-def shortened(tmp_path, name, fmu, prelearning, active, noise=True):
-    text = (EXPERIMENTS / name).read_text()
-    text = text.replace(f'"../../build/fmus/{fmu.name}"', f'"{fmu}"')
-    text = text.replace("prelearning = 50", f"prelearning = {prelearning}").replace("active = 50", f"active = {active}")
-    if not noise:
-        text = text.replace('[[sensor]]\noutput = "', '[[sensor]]\nnoise = 0.0\noutput = "')
-    path = tmp_path / name
-    path.write_text(text)
-    return path
 
 
 def test_beam_windows_are_the_static_rom_response_to_position_and_support(tmp_path, beam_fmu, beam_rom):

@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 import tomli_w
 from gymnasium.utils.env_checker import check_env
+from repo_paths import EXPERIMENTS
 
 from cosim.cli import main
 from cosim.experiment.schema import ExperimentError
@@ -26,8 +27,6 @@ from cosim.gym.lockstep import EpisodeFailure
 from cosim.policy.protocol import ActionFactor, PolicySpec
 from cosim.policy.random_policy import RandomPolicy
 from cosim.study.results import read_step_log, windows
-
-EXPERIMENTS = Path(__file__).parent / "experiments"
 
 
 def beam_experiment(tmp_path: Path, beam_fmu: Path, prelearning=12, active=8, samples=4, **metric) -> Path:

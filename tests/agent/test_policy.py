@@ -1,17 +1,15 @@
 """ActiveInferencePolicy through the seam the master uses: settings, shapes, report, variants, BMR."""
 
 import tomllib
-from pathlib import Path
 
 import numpy as np
 import pytest
 from agent_synthetic_environment import SyntheticContexts
+from repo_paths import EXAMPLES
 
 from agent import VARIANTS, ActiveInferencePolicy
 from agent.generative_model import GenerativeModel
 from agent.settings import SettingsError, parse_settings
-
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 def _example_agent(name: str) -> dict:

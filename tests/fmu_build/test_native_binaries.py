@@ -13,11 +13,10 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 from fmu_slave import open_fmu
+from repo_paths import TESTS
 
 from fmu_build.package import fmi2_headers_dir
 from fmu_build.rom import NewmarkState, simulate_window
-
-TESTS = Path(__file__).parent
 
 
 def _close(actual, reference, relative=1e-10):

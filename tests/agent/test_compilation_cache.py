@@ -4,6 +4,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from repo_paths import REPO
+
 from agent.compilation_cache import cache_directory, switched_off
 
 PROGRAM = (
@@ -26,7 +28,7 @@ def test_the_cache_lives_under_the_users_cache_directory(monkeypatch, tmp_path):
 
 
 def _run(tmp_path: Path, **environment: str) -> str:
-    env = {"PATH": "/usr/bin:/bin", "PYTHONPATH": str(Path(__file__).parents[1]), "HOME": str(tmp_path), **environment}
+    env = {"PATH": "/usr/bin:/bin", "PYTHONPATH": str(REPO), "HOME": str(tmp_path), **environment}
     done = subprocess.run([sys.executable, "-c", PROGRAM], env=env, capture_output=True, text=True, check=True)
     return done.stdout.strip()
 

@@ -15,11 +15,10 @@ import tomllib
 import pandas as pd
 import pytest
 import tomli_w
+from repo_paths import EXAMPLES
 
 from cosim.master.run import run_experiment
 from cosim.study.results import read_step_log, read_summary
-
-EXAMPLES = __import__("pathlib").Path(__file__).resolve().parents[1] / "examples"
 
 THERMAL = """
 [[fmu]]

@@ -6,14 +6,13 @@ import math
 import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
+from repo_paths import REPO
 
 from cosim.master.run import run_experiment
 from cosim.study.results import read_step_log, read_summary, windows
 
-REPO = Path(__file__).resolve().parents[1]
 COGMECH = [sys.executable, "-m", "cosim.cli"]
 
 
