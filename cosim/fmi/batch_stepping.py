@@ -9,8 +9,8 @@ of the batch in one loop: it is compiled with the machine's C compiler on first 
 a compiler, or with ``COGMECH_NATIVE_FMI=0``, ``available()`` is False and the master
 keeps its Python path (cosim/master/lockstep_windows.py decides).
 
-The loop calls each ``FMUInstance``'s own ``fmi2*`` functions on its component
-(``FMUInstance.native_handles``); a failing call becomes the same ``FMUCallError`` the
+The loop calls each ``FMU2Instance``'s own ``fmi2*`` functions on its component
+(``FMU2Instance.native_handles``); a failing call becomes the same ``FMUCallError`` the
 Python path raises, with the FMU's log.
 """
 
@@ -27,7 +27,8 @@ from typing import Any
 import numpy as np
 
 from cosim.fmi import fmu_log
-from cosim.fmi.instance import FMUCallError, FMUInstance
+from cosim.fmi.fmi2 import FMU2Instance
+from cosim.fmi.fmu_instance import FMUCallError
 from cosim.fmi.value_slots import ValueSlot
 
 SOURCE = Path(__file__).with_name("batch_stepping.c")
@@ -105,7 +106,7 @@ class InstanceBatch:
     one call, in the order given); ``outputs`` scalar Real slots read in one call.
     """
 
-    def __init__(self, instances: list[FMUInstance], inputs: list[ValueSlot], outputs: list[ValueSlot]):
+    def __init__(self, instances: list[FMU2Instance], inputs: list[ValueSlot], outputs: list[ValueSlot]):
         if not available():
             raise RuntimeError(f"cosim.fmi.batch_stepping is not available: {_state.get('reason')}")
         self.instances = instances

@@ -1,8 +1,9 @@
 """An FMU instance as the master drives it, whatever its FMI version.
 
-``FMUInstance`` (FMI 2.0) and ``FMU3Instance`` (FMI 3.0) keep the standard's calls under
+``FMU2Instance`` (fmi2.py) and ``FMU3Instance`` (fmi3.py) keep the standard's calls under
 their own names; besides them both offer what ``Slave`` lists, which is all the master
-needs to start an instance, write and read its values and step it.
+needs to start an instance, write and read its values and step it. ``new_instance`` picks
+the version's class by the FMU's model description.
 """
 
 from __future__ import annotations
@@ -15,8 +16,9 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 
 from cosim.fmi.archive import DEFAULT_LIMIT
-from cosim.fmi.instance import CallWatch, FMUCallError, FMUInstance
-from cosim.fmi.instance3 import FMU3Instance
+from cosim.fmi.fmi2 import FMU2Instance
+from cosim.fmi.fmi3 import FMU3Instance
+from cosim.fmi.fmu_instance import CallWatch, FMUCallError, FMUInstance
 from cosim.fmi.model_description import fmi_major
 from cosim.fmi.value_slots import ValueSlot
 
@@ -52,6 +54,9 @@ def new_instance(
 ) -> Slave:
     """The FMI 2.0 or 3.0 instance for the FMU at ``path`` (its checked ``description``);
     ``watch`` is told of every call it makes; its archive may unpack to ``unpack_limit`` bytes."""
-    if fmi_major(description) == 3:
-        return FMU3Instance(path, instance_name, description, watch, unpack_limit)
-    return FMUInstance(path, instance_name, description, watch, unpack_limit)
+    version = VERSIONS[fmi_major(description)]
+    return version(path, instance_name, description, watch, unpack_limit)
+
+
+# the FMI major version -> its instance (read_model_description refuses the others)
+VERSIONS: dict[int, type[FMUInstance]] = {2: FMU2Instance, 3: FMU3Instance}

@@ -24,7 +24,7 @@ import numpy as np
 
 from cosim.experiment.bindings import Assignment, Bindings, VariableRef
 from cosim.experiment.schema import ExperimentError
-from cosim.fmi.instance import CallWatch, FMUCallError
+from cosim.fmi.fmu_instance import CallWatch, FMUCallError
 from cosim.fmi.slave import Slave, new_instance
 
 

@@ -17,7 +17,8 @@ import numpy as np
 
 from cosim.experiment.bindings import Assignment, Bindings, VariableRef
 from cosim.fmi import batch_stepping
-from cosim.fmi.instance import FMUCallError, FMUInstance
+from cosim.fmi.fmi2 import FMU2Instance as FMUInstance  # the native loop drives FMI 2.0 only
+from cosim.fmi.fmu_instance import FMUCallError
 from cosim.master.connected_system import ConnectedSystem
 
 _NOT_WRITTEN = np.nan  # compares unequal to every value: written at the next window

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cosim.experiment.bindings import Assignment, Bindings
-from cosim.fmi.instance import FMUCallError
+from cosim.fmi.fmu_instance import FMUCallError
 from cosim.master.connected_system import ConnectedSystem
 from cosim.master.native_windows import native_windows
 from cosim.master.worker import WorkerSystem

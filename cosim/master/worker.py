@@ -23,7 +23,7 @@ from multiprocessing.sharedctypes import RawArray
 
 from cosim.experiment.bindings import Bindings
 from cosim.fmi import archive
-from cosim.fmi.instance import FMUCallError
+from cosim.fmi.fmu_instance import FMUCallError
 from cosim.master.connected_system import ConnectedSystem
 
 FMI_CALLS = (

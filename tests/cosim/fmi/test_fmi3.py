@@ -13,8 +13,8 @@ from foreign.tank_reference import level_after
 
 from cosim.experiment.bindings import bind
 from cosim.experiment.schema import ExperimentError, load_experiment
-from cosim.fmi.instance import FMUCallError
-from cosim.fmi.instance3 import FMU3Instance
+from cosim.fmi.fmi3 import FMU3Instance
+from cosim.fmi.fmu_instance import FMUCallError
 from cosim.fmi.model_description import read_model_description
 from cosim.fmi.slave import new_instance
 from cosim.master.run import run_experiment

@@ -9,7 +9,8 @@ import zipfile
 import pytest
 from foreign.tank_reference import level_after
 
-from cosim.fmi.instance import FMUCallError, FMUCapabilityError, FMUInstance
+from cosim.fmi.fmi2 import FMU2Instance
+from cosim.fmi.fmu_instance import FMUCallError, FMUCapabilityError
 from cosim.fmi.model_description import FMUDescriptionError, FMUValidationWarning, read_model_description
 from cosim.fmi.value_slots import ValueSlot
 
@@ -19,7 +20,7 @@ VR_PUMP_ON, VR_OVERFLOWING = 0, 1
 
 
 def started(path, name="tank"):
-    instance = FMUInstance(path, name, read_model_description(path))
+    instance = FMU2Instance(path, name, read_model_description(path))
     instance.instantiate()
     instance.setupExperiment(0.0)
     instance.enterInitializationMode()
@@ -71,7 +72,7 @@ def test_fmu_state_restores_the_trajectory(drain_tank_fmu):
 def test_state_calls_are_refused_when_the_fmu_does_not_declare_them(thermal_mass_fmu):
     with pytest.warns(FMUValidationWarning):
         description = read_model_description(thermal_mass_fmu)
-    instance = FMUInstance(thermal_mass_fmu, "thermal", description)
+    instance = FMU2Instance(thermal_mass_fmu, "thermal", description)
     with pytest.raises(FMUCapabilityError, match="canGetAndSetFMUstate"):
         instance.getFMUstate()
 
@@ -147,7 +148,7 @@ def test_model_exchange_and_other_versions_are_refused_by_name(drain_tank_fmu, t
 def test_validation_problems_are_warnings_and_the_fmu_still_runs(thermal_mass_fmu):
     with pytest.warns(FMUValidationWarning, match="InitialUnknowns"):
         description = read_model_description(thermal_mass_fmu)
-    thermal = FMUInstance(thermal_mass_fmu, "thermal", description)
+    thermal = FMU2Instance(thermal_mass_fmu, "thermal", description)
     thermal.instantiate()
     thermal.setupExperiment(0.0)
     thermal.enterInitializationMode()
@@ -166,7 +167,7 @@ def test_only_once_per_process_fmu_refuses_a_second_instance_here(drain_tank_onc
     description = read_model_description(drain_tank_once_fmu)
     assert description.coSimulation.canBeInstantiatedOnlyOncePerProcess
     first = started(drain_tank_once_fmu, "first")
-    second = FMUInstance(drain_tank_once_fmu, "second", description)
+    second = FMU2Instance(drain_tank_once_fmu, "second", description)
     with pytest.raises(FMUCallError, match="only one instance per process"):
         second.instantiate()
     first.freeInstance()
