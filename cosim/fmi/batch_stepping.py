@@ -5,9 +5,11 @@ write, one ``fmi2DoStep`` and one read per seed, and with fmpy's and the master'
 around each FMI call those cost several times what the FMU does. ``batch_stepping.c``
 makes the same calls, with the same arguments and in the same order, for every instance
 of the batch in one loop: it is compiled with the machine's C compiler on first use
-(``$CC``, else ``gcc``) into ``<cache>/kernels`` (``agent/compilation_cache.py``). Without
-a compiler, or with ``COGMECH_NATIVE_FMI=0``, ``available()`` is False and the master
-keeps its Python path (cosim/master/lockstep_windows.py decides).
+(``$CC``, else ``gcc``) into ``<cache>/kernels``, by the compile-and-cache helper the
+reservoir kernel uses too (``agent/compilation_cache.py``: cogmech's one cache of compiled
+native code, imported here across packages on purpose). Without a compiler, or with
+``COGMECH_NATIVE_FMI=0``, ``available()`` is False and the master keeps its Python path
+(``native_windows`` in cosim/master/native_windows.py decides).
 
 The loop calls each ``FMU2Instance``'s own ``fmi2*`` functions on its component
 (``FMU2Instance.native_handles``); a failing call becomes the same ``FMUCallError`` the
@@ -26,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from agent.compilation_cache import compiled_library, switched_off
 from cosim.fmi import fmu_log
 from cosim.fmi.fmi2 import FMU2Instance
 from cosim.fmi.fmu_instance import FMUCallError
@@ -42,8 +45,6 @@ _state: dict[str, Any] = {}  # "library", or "reason" it is not available
 
 def available() -> bool:
     """Whether the native loop is built and loaded in this process (decided once)."""
-    from agent.compilation_cache import switched_off
-
     if "library" not in _state and "reason" not in _state:
         if switched_off("COGMECH_NATIVE_FMI"):
             _state["reason"] = "COGMECH_NATIVE_FMI is off"
@@ -59,8 +60,6 @@ def available() -> bool:
 
 def build() -> Path:
     """The loop's build for this source and compiler flags, compiled unless it exists."""
-    from agent.compilation_cache import compiled_library
-
     compiler = _compiler() or "gcc"
 
     def command(output: Path) -> list[str]:
