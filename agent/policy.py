@@ -158,8 +158,8 @@ class ActiveInferencePolicy:
         self.reservoir = EchoStateReservoir(
             encoder.reservoir_size, encoder.spectral_radius, encoder.density, random_state=self.seeds
         ).fit(standardized)
-        reservoir = self._device_reservoir()
-        features = self._prelearning_features(reservoir, standardized)
+        reservoir = self.device_reservoir()
+        features = self.prelearning_features(reservoir, standardized)
         slots = self.settings.agent.context_slots
         self.clusters = ContextClusters(
             slots, encoder.kmeans_batch_size, encoder.kmeans_n_init, random_state=self.seeds
@@ -171,14 +171,14 @@ class ActiveInferencePolicy:
         self._encoder = Encoder(reservoir, to_device(self.clusters.centroids_, np.float32))
         self._prelearned = True
 
-    def _device_reservoir(self) -> esn_kernel.PackedReservoir | DenseReservoir:
+    def device_reservoir(self) -> esn_kernel.PackedReservoir | DenseReservoir:
         """The fitted reservoirs as device arrays, in the native kernel's layout where it runs."""
         w_in, w_rec = self.reservoir.input_weights_, self.reservoir.recurrent_weights_
         if esn_kernel.available():
             return esn_kernel.on_device(esn_kernel.pack(w_in, w_rec))
         return DenseReservoir(to_device(w_in), to_device(w_rec))
 
-    def _prelearning_features(
+    def prelearning_features(
         self, reservoir: esn_kernel.PackedReservoir | DenseReservoir, standardized: np.ndarray
     ) -> np.ndarray:
         """Features ``(B, T, N)`` of the pre-learning's windows, by the arithmetic ``act()`` uses.
@@ -308,6 +308,12 @@ class ActiveInferencePolicy:
     def _static_step_arguments(self) -> dict[str, Any]:
         """The jitted step's static arguments: planning's and inference's stopping tolerance."""
         return self._planning_arguments() | {"inference_tolerance": self.settings.agent.inference_tolerance}
+
+    def step_arguments(self) -> tuple[Agent, Carry, dict[str, Any]]:
+        """pymdp's agent with the learned A and pA, the carry and the static arguments: what
+        ``agent.aif_step.step`` takes now besides a window's observations, actions and learning
+        rates (benchmarks/agent_step.py times the step alone with them)."""
+        return with_learned(self._agent, self._carry), self._carry, self._static_step_arguments()
 
     def _replan(self) -> np.ndarray:
         """The next action (reduced levels) of the agent just reduced, from the current beliefs."""
