@@ -1,8 +1,8 @@
 """Paired-seed ablation of the three paper-fidelity choices (issue 8), and case studies on other FMUs.
 
-    .venv/bin/python benchmarks/ablation.py run examples/pinball_beam.toml --seeds 40 \\
+    .venv/bin/python -m benchmarks.ablation run examples/pinball_beam.toml --seeds 40 \\
         --out results/ablation/pinball_beam --all-from results/pinball_beam
-    .venv/bin/python benchmarks/ablation.py table results/ablation/pinball_beam
+    .venv/bin/python -m benchmarks.ablation table results/ablation/pinball_beam
 
 The three choices, each either as the paper most likely ran it (pymdp.legacy, a beam that
 carries its own weight: today's defaults) or as cogmech ran it before (pymdp 1.x):

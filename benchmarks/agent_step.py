@@ -2,10 +2,10 @@
 
 Run by hand (not a test):
 
-    PYTHONPATH=. .venv/bin/python benchmarks/agent_step.py [--batches 1,8,32,64] [--repeats 30]
-    PYTHONPATH=. .venv/bin/python benchmarks/agent_step.py --layouts   # the reservoir's batch layouts
-    PYTHONPATH=. .venv/bin/python benchmarks/agent_step.py --first-call [--processes 3]  # a process's first act()
-    PYTHONPATH=. .venv/bin/python benchmarks/agent_step.py --prelearning-features [--batches 32] [--repeats 5]
+    .venv/bin/python -m benchmarks.agent_step [--batches 1,8,32,64] [--repeats 30]
+    .venv/bin/python -m benchmarks.agent_step --layouts   # the reservoir's batch layouts
+    .venv/bin/python -m benchmarks.agent_step --first-call [--processes 3]  # a process's first act()
+    .venv/bin/python -m benchmarks.agent_step --prelearning-features [--batches 32] [--repeats 5]
 
 For each case and batch, after a warm-up call that compiles, the calls below are timed in
 turn, round after round (interleaved, so that a change of load on the shared cores hits
@@ -17,9 +17,11 @@ printed:
   them (each window's encoding finds the reservoir's weights where the last one left
   them). The interleaved ``act`` follows the sgemm, which streams 7 MB through the
   caches, so its encoding probably reads its weights (10 MB at batch 64) from farther away;
-- ``encode``: the host's float64 part (energy, standardisation, level per cluster) and the
-  jitted encoding (reservoir features, nearest centroid, the cluster's level);
-- ``step``: the jitted AIF step alone (inference, EFE, action, learning) on the same state;
+- ``encode``: ``policy.encode(window)``, the host's float64 part (energy, standardisation,
+  level per cluster) and the jitted encoding (reservoir features, nearest centroid, the
+  cluster's level);
+- ``step``: the jitted AIF step alone (inference, EFE, action, learning) on the same state
+  (``policy.step_arguments()``);
 - ``floor``: the dense floor, the FLOPs of the window's recurrence, B N_l (2 N^2 + 2 N N_s)
   for N = 400 neurons, at the single-thread sgemm rate measured in the same rounds
   (NumPy's OpenBLAS, float32, (N x N) times (N x 2000), one thread).
@@ -57,7 +59,8 @@ from agent import ActiveInferencePolicy
 
 NEURONS, SENSORS = 400, 3
 IN_A_ROW = 10  # act() calls timed together for the "in a row" column
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+REPO = Path(__file__).resolve().parents[1]
+EXAMPLES = REPO / "examples"
 
 
 def _case(name: str) -> dict:
@@ -115,8 +118,6 @@ def bench(case: str, batch: int, repeats: int, prelearning: int) -> dict[str, fl
     import jax.numpy as jnp
 
     from agent.aif_step import step
-    from agent.signal_norm import signal_energy
-    from agent.window_pipeline import encode, with_learned
 
     policy = prelearned_policy(case, batch, prelearning)
     samples = CASES[case]["samples"]
@@ -131,12 +132,9 @@ def bench(case: str, batch: int, repeats: int, prelearning: int) -> dict[str, fl
             act()
 
     def encoding():
-        energy = signal_energy(window)
-        inputs = policy._inputs(window, energy, state["action"], state["action"])
-        jax.block_until_ready(encode(policy._encoder, inputs))
+        policy.encode(window)  # its arrays come back to the host, so the device's work is done
 
-    carry = policy._carry
-    agent = with_learned(policy._agent, carry)
+    agent, carry, static_arguments = policy.step_arguments()
     observations = [jnp.zeros(batch, jnp.int32), jnp.zeros(batch, jnp.int32)] + [
         jnp.zeros(batch, jnp.int32) for _ in policy.model.modalities[2:]
     ]
@@ -146,7 +144,7 @@ def bench(case: str, batch: int, repeats: int, prelearning: int) -> dict[str, fl
 
     def aif_step():
         result = step(agent, carry.qs, full_actions, carry.first, observations, carry.pD, keys, *rates,
-                      **policy._static_step_arguments())  # fmt: skip
+                      **static_arguments)  # fmt: skip
         jax.block_until_ready(result.action)
 
     sgemm, flops = sgemm_call()
@@ -233,10 +231,9 @@ def prelearning_features(case: str, batch: int, windows: int, repeats: int) -> d
 
 
 FIRST_CALL = """
-import sys, time
-sys.path.insert(0, sys.argv[1])
+import time
 import numpy as np
-from agent_step import SENSORS, prelearned_policy
+from benchmarks.agent_step import SENSORS, prelearned_policy
 policy = prelearned_policy("beam", 32, 1000)
 window = np.random.default_rng(1).standard_normal((32, 10, SENSORS))
 start = time.process_time()
@@ -250,12 +247,12 @@ def first_call(processes: int) -> dict[str, list[float]]:
     import subprocess
     import sys
 
-    here = str(Path(__file__).resolve().parent)
     times: dict[str, list[float]] = {"traced": [], "read back": []}
     for _ in range(processes):
         for name, switch in (("traced", "0"), ("read back", "1")):
             env = {**os.environ, "COGMECH_EXPORT_CACHE": switch}
-            done = subprocess.run([sys.executable, "-c", FIRST_CALL, here], env=env, capture_output=True, text=True)
+            # from the repository's root, whose benchmarks package the child imports
+            done = subprocess.run([sys.executable, "-c", FIRST_CALL], env=env, capture_output=True, text=True, cwd=REPO)
             if done.returncode != 0:
                 raise SystemExit(done.stderr)
             times[name].append(float(done.stdout.split()[-1]))

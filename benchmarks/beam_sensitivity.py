@@ -1,9 +1,9 @@
 """Sensitivity of the Pinball-beam results to choices the paper leaves open.
 
-    .venv/bin/python benchmarks/beam_sensitivity.py samples 1 10 30      # N_l, samples per window
-    .venv/bin/python benchmarks/beam_sensitivity.py novelty exact spm    # parameter-info-gain formula
-    .venv/bin/python benchmarks/beam_sensitivity.py precision 1 4 16     # action precision alpha
-    .venv/bin/python benchmarks/beam_sensitivity.py samples 1 30 --seeds 100 --agents aif,utility_learning
+    .venv/bin/python -m benchmarks.beam_sensitivity samples 1 10 30      # N_l, samples per window
+    .venv/bin/python -m benchmarks.beam_sensitivity novelty exact spm    # parameter-info-gain formula
+    .venv/bin/python -m benchmarks.beam_sensitivity precision 1 4 16     # action precision alpha
+    .venv/bin/python -m benchmarks.beam_sensitivity samples 1 30 --seeds 100 --agents aif,utility_learning
 
 Each value gets a copy of examples/pinball_beam.toml with that one setting changed,
 written under results/sensitivity/<setting>-<value>/, swept with `cogmech sweep` (the

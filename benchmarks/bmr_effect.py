@@ -1,7 +1,7 @@
 """What Bayesian model reduction changes: the same agent and seeds with and without it, after the reduction.
 
-    .venv/bin/python benchmarks/beam_sensitivity.py slots 5 --agents aif --seeds 100
-    .venv/bin/python benchmarks/bmr_effect.py results/pinball_beam_reserve_bmr \\
+    .venv/bin/python -m benchmarks.beam_sensitivity slots 5 --agents aif --seeds 100
+    .venv/bin/python -m benchmarks.bmr_effect results/pinball_beam_reserve_bmr \\
         results/sensitivity/pinball_beam-slots-5/sweep
 
 Both sweeps run the AIF agent with 5 context slots on the same seeds (hence the same

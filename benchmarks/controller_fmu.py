@@ -2,9 +2,9 @@
 
 Run by hand (not a test):
 
-    PYTHONPATH=. .venv/bin/python benchmarks/controller_fmu.py [--windows 200] [--repeats 15]
+    .venv/bin/python -m benchmarks.controller_fmu [--windows 200] [--repeats 15]
 
-For the beam- and frame-shaped agents of benchmarks/agent_step.py (aif, 400 neurons, 3
+For the beam- and frame-shaped agents of ``benchmarks.agent_step`` (aif, 400 neurons, 3
 sensors; beam 10 levels and 10 samples per window, frame 5 x 5 levels and 100 samples),
 pre-learned on synthetic windows at batch 1:
 
@@ -30,9 +30,9 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
-from agent_step import CASES, SENSORS, prelearned_policy
 from threadpoolctl import threadpool_limits
 
+from benchmarks.agent_step import CASES, SENSORS, prelearned_policy
 from fmu_build.controller_codegen import ControllerSpec
 from fmu_build.controller_fmu import build_controller_fmu
 from fmu_build.package import fmi2_headers_dir

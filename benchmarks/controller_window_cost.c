@@ -1,4 +1,4 @@
-/* CPU time of the controller FMU per window, in a plain C host (benchmarks/controller_fmu.py runs it).
+/* CPU time of the controller FMU per window, in a plain C host (python -m benchmarks.controller_fmu runs it).
  *
  * usage: controller_window_cost LIBRARY GUID SAMPLES_PER_WINDOW WINDOW_LENGTH_VR WINDOWS REPEATS
  *            MEAN_1 SCALE_1 ... MEAN_Ns SCALE_Ns

@@ -3,7 +3,7 @@
 Run by hand after a change to fmu_build that must not change behaviour, with the FMUs of
 the old code in one directory and those of the new code in another:
 
-    .venv/bin/python benchmarks/fmu_equivalence.py OLD_DIR NEW_DIR [--new-start NAME=VALUE ...]
+    .venv/bin/python -m benchmarks.fmu_equivalence OLD_DIR NEW_DIR [--new-start NAME=VALUE ...]
 
 Both FMUs of each structure are driven through fmpy's FMU2Slave with the same input
 sequences and every output read is compared as raw bits:

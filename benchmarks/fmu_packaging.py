@@ -1,6 +1,6 @@
 """How long the FMU exporter takes: codegen + gcc + zip per FMU, and a full `cogmech build`.
 
-Run by hand: .venv/bin/python benchmarks/fmu_packaging.py [--repeats 5] [--full]
+Run by hand: .venv/bin/python -m benchmarks.fmu_packaging [--repeats 5] [--full]
 Packaging uses the ROMs that `cogmech build` left in build/fmus; --full also times
 `cogmech build beam` and `cogmech build frame` from scratch (DOLFINx FOM + ROM + FMU)
 into a temporary directory. Prints medians (the machine is shared: single runs are noisy).

@@ -1,6 +1,6 @@
 """How fast the FMUs step through fmpy's FMU2Slave: one window per interaction.
 
-Run by hand after `cogmech build`: .venv/bin/python benchmarks/fmu_stepping.py [--windows 50]
+Run by hand after `cogmech build`: .venv/bin/python -m benchmarks.fmu_stepping [--windows 50]
 Frame: 100 doSteps of 0.01 s (10 Newmark sub-steps each) plus getReal per window;
 beam: 10 doSteps plus getReal. Prints the median wall time per window.
 """

@@ -18,7 +18,7 @@ agent is then scored three ways, per seed over the active phase:
 - ``level``: the env's reward, o_E with percentiles over all pre-learning windows;
 - ``E(U)``: the mean squared sensor amplitude, the paper's mechanical objective (m^2).
 
-    .venv/bin/python benchmarks/gym_baselines.py [--seeds 5] [--prelearning 1000] [--active 1000] [--out DIR]
+    .venv/bin/python -m benchmarks.gym_baselines [--seeds 5] [--prelearning 1000] [--active 1000] [--out DIR]
 
 The paper's beam runs are 100 seeds of 1000 + 1000 interactions; this study is shorter.
 """

@@ -5,7 +5,7 @@ and the FMUs'), once with every FMU in the master's process and once with one wo
 process per seed (``--processes always``), interleaved, three times; it prints the
 median wall time per seed-interaction and the ratio.
 
-    .venv/bin/python benchmarks/isolation_cost.py [--seeds 8] [--steps 300]
+    .venv/bin/python -m benchmarks.isolation_cost [--seeds 8] [--steps 300]
 """
 
 from __future__ import annotations

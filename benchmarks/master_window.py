@@ -2,7 +2,7 @@
 
 Run by hand (not a test), with the FMUs built (`make fmus`):
 
-    PYTHONPATH=. .venv/bin/python benchmarks/master_window.py [EXPERIMENT] [--seeds 32] [--windows 1000]
+    .venv/bin/python -m benchmarks.master_window [EXPERIMENT] [--seeds 32] [--windows 1000]
 
 For the experiment's FMUs in this process (as cogmech's own FMUs run), ``--seeds`` seeds
 in lockstep, random levels each window as in pre-learning: the hidden contexts advanced,

@@ -2,7 +2,7 @@
 
 Run by hand (about five minutes on two cores, 2 GB):
 
-    .venv/bin/python benchmarks/mesh_convergence.py [--out results.json] [--quick]
+    .venv/bin/python -m benchmarks.mesh_convergence [--out results.json] [--quick]
 
 Beam: against Euler-Bernoulli (E I, L = 1 m, clamped at x = 0 unless stated): cantilever
 deflection at the tip and bottom-fibre strain at x = 0.5 m under the 1 kg patch at 0.95 m,

@@ -2,9 +2,9 @@
 
 Run by hand (not a test; the baseline at 32 seeds takes several CPU minutes):
 
-    PYTHONPATH=. .venv/bin/python benchmarks/paper_style_baseline.py [--seeds 0-31] [--rounds 1]
-    PYTHONPATH=. .venv/bin/python benchmarks/paper_style_baseline.py --prelearning 200 --active 200  # shorter
-    PYTHONPATH=. .venv/bin/python benchmarks/paper_style_baseline.py batch-sizes  # cogmech run per batch size
+    .venv/bin/python -m benchmarks.paper_style_baseline [--seeds 0-31] [--rounds 1]
+    .venv/bin/python -m benchmarks.paper_style_baseline --prelearning 200 --active 200  # shorter
+    .venv/bin/python -m benchmarks.paper_style_baseline batch-sizes  # cogmech run per batch size
 
 The paper-style pipeline is what the paper's authors would run (Methods): the same case as
 ``examples/pinball_beam.toml`` (contexts, positions, sensors, noise, schedule, agent
@@ -62,7 +62,7 @@ def child_cpu(command: list[str], env: dict[str, str] | None = None) -> tuple[fl
     return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime), done.stdout
 
 
-# ---- the paper-style pipeline (runs in a child: ``paper_style_baseline.py baseline ...``) --------
+# ---- the paper-style pipeline (runs in a child: ``-m benchmarks.paper_style_baseline baseline ...``) --------
 
 
 class BeamCase:
@@ -280,8 +280,9 @@ def compare(args) -> None:
         if args.cold_cache:
             env["COGMECH_CACHE_DIR"] = str(scratch / "cache")
         full = experiment_copy(scratch, args.prelearning, args.active)
-        baseline_command = [sys.executable, __file__, "baseline", "--seeds", args.seeds, "--experiment", str(EXAMPLE)]
-        baseline_command += ["--prelearning", str(args.prelearning), "--active", str(args.active)]
+        baseline_command = [sys.executable, "-m", "benchmarks.paper_style_baseline", "baseline", "--seeds", args.seeds]
+        baseline_command += ["--experiment", str(EXAMPLE), "--prelearning", str(args.prelearning)]
+        baseline_command += ["--active", str(args.active)]
         for r in range(args.rounds):
             load = os.getloadavg()[0]
             # cogmech's run is seconds, the baseline minutes: one run on each side of it, so that

@@ -7,7 +7,7 @@ time, the time inside FMI calls, in the policy, in step-log writing and in the m
 itself (everything else: FMI wrappers, noise, context, bookkeeping). The FMUs must exist:
 ``make fmus`` (or ``cogmech build beam|frame --out build/fmus``).
 
-    .venv/bin/python benchmarks/random_policy_runs.py [--repeats 5] [--seeds 0-7] [--out DIR]
+    .venv/bin/python -m benchmarks.random_policy_runs [--repeats 5] [--seeds 0-7] [--out DIR]
 
 Timings on a shared machine are noisy; read the medians and the spread.
 """

@@ -1,6 +1,6 @@
 """Fill docs/results.md with the numbers and figures of the case-study sweeps.
 
-    .venv/bin/python benchmarks/results_document.py results/   # after the four sweeps
+    .venv/bin/python -m benchmarks.results_document results/   # after the four sweeps
 
 For each case whose sweep directory exists under RESULTS (results/pinball_beam, ...),
 `cogmech report` is run, its Markdown table replaces the block between
@@ -87,8 +87,8 @@ def _replace_block(document: str, name: str, block: str, path: Path) -> str:
 
 
 def _studies(document: str, results: Path, path: Path) -> str:
-    """The ablation tables (benchmarks/ablation.py) and the degree-2 case studies, where they were run."""
-    from ablation import tabulate  # benchmarks/ablation.py, beside this script
+    """The ablation tables (benchmarks.ablation) and the degree-2 case studies, where they were run."""
+    from benchmarks.ablation import tabulate
 
     for case in ("pinball_beam", "portal_frame"):
         ablation = results / "ablation" / case

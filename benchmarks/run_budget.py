@@ -3,14 +3,14 @@ on the pre-learning windows, act(), the FMUs and the master, the step log.
 
 Run by hand (not a test), on the beam example with its FMUs built (`make fmus`):
 
-    PYTHONPATH=. .venv/bin/python benchmarks/run_budget.py [--seeds 0-31] [--prelearning 1000] [--active 1000]
+    .venv/bin/python -m benchmarks.run_budget [--seeds 0-31] [--prelearning 1000] [--active 1000]
 
 The run is the one `cogmech run` makes (``run_experiment``, in this process, set up as the CLI
 sets up its process: ``cosim.master.process_memory.run_process``); the parts are
 timed by wrapping the functions that do them, in CPU seconds of the whole process
 (``time.process_time``, so a part's count includes what JAX's and BLAS's threads do while it
 runs; NumPy's import, which the example's copy needs first, is not among the "imports").
-``benchmarks/paper_style_baseline.py`` compares whole runs against the paper-style
+``benchmarks.paper_style_baseline`` compares whole runs against the paper-style
 pipeline; this says which parts such a ratio is made of, and what it could be at best if a
 part cost nothing.
 """
@@ -26,8 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from paper_style_baseline import experiment_copy, parse_seeds  # the same copy of the example
+from benchmarks.paper_style_baseline import experiment_copy, parse_seeds  # the same copy of the example
 
 cpu: dict[str, list[float]] = {}  # part -> [calls, CPU seconds]
 
@@ -71,11 +70,11 @@ def main() -> None:
         timed(policy, "__init__", "agent build (pymdp)")
         timed(standardizer.ChannelStandardizer, "fit", "fit: standardiser")
         timed(reservoir.EchoStateReservoir, "fit", "fit: reservoir draw")
-        timed(policy, "_prelearning_features", "fit: reservoir features")
+        timed(policy, "prelearning_features", "fit: reservoir features")
         timed(clustering.ContextClusters, "fit", "fit: k-means (scikit-learn)")
         timed(clustering.ContextClusters, "predict", "fit: clusters, levels, device copy")
         timed(signal_norm.SignalNormLevels, "fit", "fit: clusters, levels, device copy")
-        timed(policy, "_device_reservoir", "fit: clusters, levels, device copy")
+        timed(policy, "device_reservoir", "fit: clusters, levels, device copy")
         timed(policy, "act", "act()")
         timed(seed_batch.SeedBatch, "record_windows", "FMU windows (FMI calls and their master code)")
         timed(step_log.StepLog, "flush", "step log (Parquet parts)")

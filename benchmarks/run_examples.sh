@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # Run every example experiment (seeds 0 and 1, the policy each file names) into OUT_DIR.
-# With same_step_logs.py it shows that a change leaves the runs value for value as they were:
+# With benchmarks.same_step_logs it shows that a change leaves the runs value for value as they were:
 #   git stash; bash benchmarks/run_examples.sh runs/before; git stash pop
 #   bash benchmarks/run_examples.sh runs/after
-#   .venv/bin/python benchmarks/same_step_logs.py runs/before runs/after
+#   .venv/bin/python -m benchmarks.same_step_logs runs/before runs/after
 # Needs the FMUs (make fmus); the foreign example's FMU is built into OUT_DIR.
 set -euo pipefail
 out=$(realpath -m "${1:?usage: run_examples.sh OUT_DIR}")

@@ -1,9 +1,9 @@
-"""Whether two sets of runs (OUT_DIR/<name>/ from run_examples.sh) hold the same step logs and snapshots.
+"""Whether two sets of runs (OUT_DIR/<name>/ from benchmarks/run_examples.sh) hold the same step logs and snapshots.
 
 Value for value, whatever the part files: a column a part lacks reads as missing, as does
 a row without the value. Prints one line per run; exits 1 if any differs.
 
-    .venv/bin/python benchmarks/same_step_logs.py BEFORE_DIR AFTER_DIR
+    .venv/bin/python -m benchmarks.same_step_logs BEFORE_DIR AFTER_DIR
 """
 
 from __future__ import annotations
