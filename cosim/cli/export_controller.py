@@ -59,7 +59,7 @@ def controller_file(run_dir: Path, seed: int | None) -> Path:
 def controller_spec(run_dir: Path, seed: int | None, identifier: str, capacity: int | None):
     """The ``ControllerSpec`` and the communication step (s) of the run's seed."""
     from cosim.experiment.bindings import bind
-    from cosim.experiment.schema import load_experiment
+    from cosim.experiment.loader import load_experiment
 
     path = run_dir / "experiment.toml"
     state_file = controller_file(run_dir, seed)

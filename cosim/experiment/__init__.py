@@ -1,1 +1,1 @@
-"""The experiment file: its schema (validated on load) and its names bound to FMU variables."""
+"""The experiment file: its schema, its loading (an SSP system flattened in) and its names bound to FMU variables."""

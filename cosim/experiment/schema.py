@@ -1,20 +1,18 @@
-"""The experiment file (TOML): its schema, validated on load, and its resolved copy.
+"""The experiment file's schema: one pydantic model per section, and the error they raise.
 
-Every section is documented with an example in ``docs/experiment.md``. Errors name the
-file, the key (``action[0].levels``) and what is expected. Names of FMU variables are
-checked later, against the FMUs themselves (``cosim.experiment.bindings``).
+Every section is documented with an example in ``docs/experiment.md``. Reading the file,
+resolving its paths and adding its SSP system is ``cosim.experiment.loader``'s job. Names
+of FMU variables are checked later, against the FMUs themselves (``cosim.experiment.bindings``).
 """
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator, model_validator
 
 from agent.metrics import EFFICIENCY_MAX, EFFICIENCY_MIN
-from agent.validation import problems
 
 Scalar = bool | int | float | str  # bool first: TOML true must stay a bool; str: an Enumeration item
 
@@ -39,6 +37,18 @@ class FMUEntry(_Section):
     max_unpacked_mib: float = Field(default=4096.0, gt=0.0)
     _system: str = PrivateAttr(default="")  # the SSP it comes from; "" for an [[fmu]] of the file
 
+    @classmethod
+    def of_system(cls, system: str, path: str, instance: str, parameters: dict[str, Scalar]) -> FMUEntry:
+        """A component of the SSP ``system``, already checked there (not validated again)."""
+        entry = cls.model_construct(path=path, instance=instance, parameters=parameters, timeout=60.0)
+        entry._system = system
+        return entry
+
+    @property
+    def system_path(self) -> str:
+        """The SSP the entry comes from; "" for an ``[[fmu]]`` of the file."""
+        return self._system
+
 
 class Connection(_Section):
     """``[[connection]]``: an output feeding an input, ``"instance.variable"`` on both sides."""
@@ -46,6 +56,18 @@ class Connection(_Section):
     source: str = Field(alias="from")
     to: str
     _system: str = PrivateAttr(default="")  # the SSP it comes from; "" for a [[connection]] of the file
+
+    @classmethod
+    def of_system(cls, system: str, source: str, to: str) -> Connection:
+        """A connection of the SSP ``system``, already checked there (not validated again)."""
+        link = cls.model_construct(source=source, to=to)
+        link._system = system
+        return link
+
+    @property
+    def system_path(self) -> str:
+        """The SSP the connection comes from; "" for a ``[[connection]]`` of the file."""
+        return self._system
 
 
 class ContextSection(_Section):
@@ -199,64 +221,3 @@ class Experiment(_Section):
             "schedule": self.schedule.model_dump(),
             "metric": self.metric.model_dump(mode="json", exclude_unset=True),
         }
-
-
-def load_experiment(path: str | Path) -> tuple[Experiment, Path]:
-    """Parse and validate the experiment file; FMU paths become absolute.
-
-    Returns the experiment and the file's directory.
-    """
-    path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ExperimentError(f"{path}: no such experiment file") from None
-    except IsADirectoryError:
-        raise ExperimentError(f"{path}: a directory, not an experiment file") from None
-    except UnicodeDecodeError as error:
-        raise ExperimentError(f"{path}: not UTF-8 text (byte {error.start}); TOML files are UTF-8") from None
-    except tomllib.TOMLDecodeError as error:
-        raise ExperimentError(f"{path}: not valid TOML ({error})") from None
-    experiment = parse_experiment(raw, str(path))
-    for entry in experiment.fmu:
-        fmu_path = Path(entry.path)
-        if not fmu_path.is_absolute():
-            fmu_path = (path.parent / fmu_path).resolve()
-        entry.path = str(fmu_path)
-    return experiment, path.parent
-
-
-def parse_experiment(raw: dict[str, Any], source: str) -> Experiment:
-    """Validate ``raw``; a ``system`` (relative to ``source``'s directory) adds its instances and connections."""
-    try:
-        experiment = Experiment.model_validate(raw)
-    except ValidationError as error:
-        raise ExperimentError(_describe(error, source)) from None
-    if experiment.system is not None:
-        from cosim.experiment.system import add_system
-
-        system = Path(experiment.system)
-        experiment.system = str(system if system.is_absolute() else (Path(source).parent / system).resolve())
-        add_system(experiment, source)
-    return experiment
-
-
-def _describe(error: ValidationError, source: str) -> str:
-    lines = [f"{source}: {error.error_count()} problem(s) in the experiment file:"]
-    lines += [f"  {line}" for line in problems(error, Experiment)]
-    return "\n".join(lines)
-
-
-def resolved_document(experiment: Experiment) -> str:
-    """The experiment as TOML with every default filled in and absolute FMU paths.
-
-    What came from the ``system`` stays in it: reading the document again adds it again.
-    """
-    document = experiment.model_dump(by_alias=True, exclude_none=True)
-    document["fmu"] = [dumped for entry, dumped in zip(experiment.fmu, document["fmu"]) if not entry._system]
-    document["connection"] = [
-        dumped for entry, dumped in zip(experiment.connection, document["connection"]) if not entry._system
-    ]
-    import tomli_w
-
-    return tomli_w.dumps(document)

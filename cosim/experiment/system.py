@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from cosim.experiment.schema import Experiment, ExperimentError
+from cosim.experiment.schema import ExperimentError
 from cosim.experiment.ssd import Component, Connector, Parameter, System, SystemStructure
 
 Node = tuple[tuple[str, ...], str]  # (path of element names from the top-level system, connector name)
@@ -218,28 +218,3 @@ class _Parameters:
         if parameter.type == "Boolean":
             return parameter.value in ("true", "1")
         return parameter.value  # an Enumeration item's name, checked against the FMU's items when bound
-
-
-def add_system(experiment: Experiment, source: str) -> None:
-    """Put ``experiment.system``'s instances and connections before the file's own entries."""
-    from cosim.experiment.schema import Connection, FMUEntry
-    from cosim.experiment.ssd import read_system_structure
-
-    flat = flatten(read_system_structure(experiment.system or ""))
-    entries = []
-    for instance, component in flat.components.items():
-        entry = FMUEntry.model_construct(
-            path=str(component.source), instance=instance, parameters=flat.parameters.get(instance, {}), timeout=60.0
-        )
-        entry._system = str(experiment.system)
-        entries.append(entry)
-    clashes = sorted(set(flat.components) & {entry.instance for entry in experiment.fmu})
-    if clashes:
-        raise ExperimentError(f"{source}: [[fmu]] instances {clashes} are also components of {experiment.system}")
-    links = []
-    for output, target in flat.connections:
-        link = Connection.model_construct(source=output, to=target)
-        link._system = str(experiment.system)
-        links.append(link)
-    experiment.fmu = entries + experiment.fmu
-    experiment.connection = links + experiment.connection

@@ -10,7 +10,8 @@ import os
 from pathlib import Path
 
 from cosim.experiment.bindings import Bindings, bind
-from cosim.experiment.schema import Experiment, ExperimentError, load_experiment
+from cosim.experiment.loader import load_experiment
+from cosim.experiment.schema import Experiment, ExperimentError
 from cosim.fmi import archive
 from cosim.fmi.loadable import FMULoadError, check_loadable
 from cosim.policy.registry import POLICY_NAMES, PolicySettingsError, check_settings

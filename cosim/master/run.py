@@ -27,7 +27,8 @@ from typing import Any
 import numpy as np
 
 from cosim.experiment.bindings import Assignment, Bindings
-from cosim.experiment.schema import Experiment, resolved_document
+from cosim.experiment.loader import resolved_document
+from cosim.experiment.schema import Experiment
 from cosim.master.atomic_file import write_atomically
 from cosim.master.prepare import check_memory, prepare
 from cosim.master.process_memory import run_is_set_up

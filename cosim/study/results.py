@@ -9,10 +9,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cosim.experiment.schema import Experiment, parse_experiment
+from cosim.experiment.loader import parse_experiment
+from cosim.experiment.schema import Experiment
 from cosim.master.step_log import PART_PATTERN
 from cosim.policy.registry import POLICY_NAMES
 from cosim.study import sweep_layout
+from cosim.study.sweep_dataset import read_sweep, sweep_columns
 
 if TYPE_CHECKING:
     import pandas as pd

@@ -19,10 +19,12 @@ import tomli_w
 from repo_paths import EXAMPLES
 
 from cosim.experiment.bindings import bind
-from cosim.experiment.schema import ExperimentError, load_experiment, parse_experiment
+from cosim.experiment.loader import load_experiment, parse_experiment
+from cosim.experiment.schema import ExperimentError
 from cosim.study import case_metrics
 from cosim.study.report import build_report
-from cosim.study.sweep import read_sweep, run_sweep
+from cosim.study.sweep import run_sweep
+from cosim.study.sweep_dataset import read_sweep
 
 CASES = ["pinball_beam.toml", "pinball_beam_reserve_bmr.toml", "pinball_beam_strain.toml", "portal_frame.toml"]
 

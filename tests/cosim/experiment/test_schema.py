@@ -7,7 +7,8 @@ import tomllib
 import pytest
 
 from cosim.experiment.bindings import bind
-from cosim.experiment.schema import ExperimentError, load_experiment, parse_experiment, resolved_document
+from cosim.experiment.loader import load_experiment, parse_experiment, resolved_document
+from cosim.experiment.schema import ExperimentError
 
 TANK = """
 [[fmu]]

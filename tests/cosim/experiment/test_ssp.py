@@ -18,7 +18,8 @@ from foreign.tank_reference import level_after
 from repo_paths import REPO
 
 from cosim.experiment.bindings import bind
-from cosim.experiment.schema import ExperimentError, load_experiment
+from cosim.experiment.loader import load_experiment
+from cosim.experiment.schema import ExperimentError
 from cosim.master.run import run_experiment
 from cosim.study.results import read_step_log, read_summary, windows
 

@@ -9,7 +9,8 @@ import sys
 import pytest
 
 from cosim.experiment.bindings import bind
-from cosim.experiment.schema import ExperimentError, load_experiment
+from cosim.experiment.loader import load_experiment
+from cosim.experiment.schema import ExperimentError
 
 TANK = """
 [[fmu]]

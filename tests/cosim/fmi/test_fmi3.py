@@ -12,7 +12,8 @@ from foreign.pump_reference import BOOST, ECO, flows_after
 from foreign.tank_reference import level_after
 
 from cosim.experiment.bindings import bind
-from cosim.experiment.schema import ExperimentError, load_experiment
+from cosim.experiment.loader import load_experiment
+from cosim.experiment.schema import ExperimentError
 from cosim.fmi.instance import FMUCallError
 from cosim.fmi.instance3 import FMU3Instance
 from cosim.fmi.model_description import read_model_description
