@@ -111,8 +111,6 @@ class Results:
         import pyarrow.dataset as ds
 
         if self.sweep is not None:
-            from cosim.study.sweep import read_sweep
-
             return read_sweep(self.path, columns=columns, filters=None if seed is None else ds.field("seed") == seed)
         log = read_step_log(self.path)
         log["agent"] = self.agents[0]
@@ -122,8 +120,6 @@ class Results:
 
     def available_columns(self) -> list[str]:
         if self.sweep is not None:
-            from cosim.study.sweep import sweep_columns
-
             return sweep_columns(self.path)
         import pyarrow as pa
         import pyarrow.parquet as pq

@@ -2,8 +2,8 @@
 
 A batch of seeds (stepping in lockstep, as in ``cogmech run``) is the unit of work. Each
 batch runs in its own run directory and, once complete, its step log is published into
-one Parquet dataset partitioned by agent and batch (``sweep_layout``). Publishing is a
-directory rename, so the dataset only ever holds whole batches: a worker that dies
+one Parquet dataset partitioned by agent and batch (``sweep_layout``; read back by
+``sweep_dataset``). Publishing is a directory rename, so the dataset only ever holds whole batches: a worker that dies
 mid-batch leaves nothing there, Dask reruns the batch on another worker, and a rerun of
 the sweep skips every batch already published.
 """
@@ -22,10 +22,9 @@ from typing import TYPE_CHECKING, Any
 from cosim.master.atomic_file import write_atomically
 from cosim.master.seeding import check_seeds
 from cosim.study import sweep_layout
+from cosim.study.results import read_summary
 
 if TYPE_CHECKING:
-    import pandas as pd
-    import pyarrow.compute
     from distributed import LocalCluster
 
 
@@ -84,7 +83,6 @@ def is_published(task: BatchTask) -> bool:
 def run_batch(task: BatchTask) -> dict:
     """Run one batch (on a Dask worker) and publish its step log; returns its summary."""
     from cosim.master.run import run_experiment
-    from cosim.study.results import read_summary
 
     if is_published(task):
         return {"batch": task.name, "skipped": True, **read_summary(task.run_dir)}
@@ -269,40 +267,3 @@ def _load_record(path: Path, tasks: list[BatchTask], batch_size: int) -> dict:
 
 def _write_record(path: Path, record: dict) -> None:
     write_atomically(path, json.dumps(record, indent=2))
-
-
-def _dataset(sweep_dir: str | Path):
-    """The published parts as one pyarrow dataset, with the union of their columns.
-
-    Pre-learning parts have no policy-report columns, so every part's schema is read
-    and unified (DuckDB: ``read_parquet('steps/**/*.parquet', hive_partitioning=true,
-    union_by_name=true)``).
-    """
-    import pyarrow as pa
-    import pyarrow.dataset as ds
-    import pyarrow.parquet as pq
-
-    root = sweep_layout.steps_dir(sweep_dir)
-    files = sorted(str(p) for p in root.glob("agent=*/batch=*/*.parquet"))
-    if not files:
-        raise FileNotFoundError(f"{root}: no published batches (is {sweep_dir} a sweep directory?)")
-    partitions = pa.schema([("agent", pa.string()), ("batch", pa.int32())])
-    schema = pa.unify_schemas([pq.read_schema(f) for f in files] + [partitions])
-    return ds.dataset(
-        files,
-        schema=schema,
-        format="parquet",
-        partition_base_dir=str(root),
-        partitioning=ds.partitioning(partitions, flavor="hive"),
-    )
-
-
-def sweep_columns(sweep_dir: str | Path) -> list[str]:
-    return list(_dataset(sweep_dir).schema.names)
-
-
-def read_sweep(
-    sweep_dir: str | Path, columns: list[str] | None = None, filters: pyarrow.compute.Expression | None = None
-) -> pd.DataFrame:
-    """The published step logs of a sweep as one pandas DataFrame (with ``agent`` and ``batch`` columns)."""
-    return _dataset(sweep_dir).to_table(columns=columns, filter=filters).to_pandas()

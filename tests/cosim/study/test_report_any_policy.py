@@ -119,7 +119,8 @@ def test_markdown_marks_metrics_an_agent_lacks_as_not_available():
 
 @pytest.mark.slow
 def test_report_on_a_sweep_with_the_agent_and_the_random_policy(tmp_path, beam_fmu):
-    from cosim.study.sweep import read_sweep, run_sweep
+    from cosim.study.sweep import run_sweep
+    from cosim.study.sweep_dataset import read_sweep
 
     experiment = _beam(tmp_path, beam_fmu, EXAMPLES / "pinball_beam.toml", prelearning=20, active=10)
     sweep_dir = tmp_path / "sweep"

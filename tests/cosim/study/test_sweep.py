@@ -22,7 +22,8 @@ import pytest
 from repo_paths import EXPERIMENTS
 
 from cosim.study.results import read_step_log
-from cosim.study.sweep import plan, read_sweep, run_sweep
+from cosim.study.sweep import plan, run_sweep
+from cosim.study.sweep_dataset import read_sweep
 
 
 def _experiment(tmp_path: Path, beam_fmu: Path, prelearning: int, active: int) -> Path:
