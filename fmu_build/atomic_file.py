@@ -2,8 +2,13 @@
 
 Readers that look while a build runs (a test session waiting for the FMUs, a second
 build of the same structure) never see half a file: the content is written under a
-hidden name next to the target, then renamed onto it (``os.replace`` is atomic on one
-file system). A failed write leaves the target as it was.
+temporary name next to the target, then renamed onto it.
+
+The temporary file is ``.<target name>.<process id>.partial`` beside the target (the rule
+of ``cosim/master/atomic_file.py`` too): hidden, on the target's file system (``os.replace``
+is atomic there), and its own per process, so concurrent writers of one target do not
+write into each other's file; the last rename wins. A failed write leaves the target as
+it was and removes the temporary file; one a killed process left matches ``.*.partial``.
 """
 
 from __future__ import annotations
@@ -16,11 +21,7 @@ from pathlib import Path
 
 @contextmanager
 def atomic_path(target: str | Path) -> Iterator[Path]:
-    """A path to write ``target``'s content to; renamed onto ``target`` when the block succeeds.
-
-    The temporary name carries the process id, so that concurrent writers of the same
-    target do not write into each other's file; the last rename wins.
-    """
+    """A path to write ``target``'s content to; renamed onto ``target`` when the block succeeds."""
     target = Path(target)
     partial = target.with_name(f".{target.name}.{os.getpid()}.partial")
     try:
