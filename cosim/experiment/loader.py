@@ -68,13 +68,19 @@ def add_system(experiment: Experiment, source: str) -> None:
     system = str(experiment.system or "")
     flat = flatten(read_system_structure(system))
     entries = [
-        FMUEntry.of_system(system, str(component.source), instance, flat.parameters.get(instance, {}))
+        FMUEntry.of_system(
+            system,
+            path=str(component.source),
+            instance=instance,
+            parameters=flat.parameters.get(instance, {}),
+            timeout=60.0,
+        )
         for instance, component in flat.components.items()
     ]
     clashes = sorted(set(flat.components) & {entry.instance for entry in experiment.fmu})
     if clashes:
         raise ExperimentError(f"{source}: [[fmu]] instances {clashes} are also components of {experiment.system}")
-    links = [Connection.of_system(system, output, target) for output, target in flat.connections]
+    links = [Connection.of_system(system, source=output, to=target) for output, target in flat.connections]
     experiment.fmu = entries + experiment.fmu
     experiment.connection = links + experiment.connection
 

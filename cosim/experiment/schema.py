@@ -8,7 +8,7 @@ of FMU variables are checked later, against the FMUs themselves (``cosim.experim
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, Self
 
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator, model_validator
 
@@ -25,7 +25,25 @@ class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid", populate_by_name=True)
 
 
-class FMUEntry(_Section):
+class _FromSystem(_Section):
+    """An entry that the file's ``system`` (an SSP) may give instead of the file itself."""
+
+    _system: str = PrivateAttr(default="")  # the SSP it comes from; "" for an entry of the file
+
+    @classmethod
+    def of_system(cls, system: str, **fields: Any) -> Self:
+        """An entry of the SSP ``system``, already checked there (not validated again)."""
+        entry = cls.model_construct(**fields)
+        entry._system = system
+        return entry
+
+    @property
+    def system_path(self) -> str:
+        """The SSP the entry comes from; "" for an entry of the file."""
+        return self._system
+
+
+class FMUEntry(_FromSystem):
     """``[[fmu]]``: one FMU instance (per seed)."""
 
     path: str  # relative to the experiment file
@@ -35,39 +53,13 @@ class FMUEntry(_Section):
     timeout: float = Field(default=60.0, gt=0.0)
     # MiB the FMU archive may unpack to: refused above it, before anything is written
     max_unpacked_mib: float = Field(default=4096.0, gt=0.0)
-    _system: str = PrivateAttr(default="")  # the SSP it comes from; "" for an [[fmu]] of the file
-
-    @classmethod
-    def of_system(cls, system: str, path: str, instance: str, parameters: dict[str, Scalar]) -> FMUEntry:
-        """A component of the SSP ``system``, already checked there (not validated again)."""
-        entry = cls.model_construct(path=path, instance=instance, parameters=parameters, timeout=60.0)
-        entry._system = system
-        return entry
-
-    @property
-    def system_path(self) -> str:
-        """The SSP the entry comes from; "" for an ``[[fmu]]`` of the file."""
-        return self._system
 
 
-class Connection(_Section):
+class Connection(_FromSystem):
     """``[[connection]]``: an output feeding an input, ``"instance.variable"`` on both sides."""
 
     source: str = Field(alias="from")
     to: str
-    _system: str = PrivateAttr(default="")  # the SSP it comes from; "" for a [[connection]] of the file
-
-    @classmethod
-    def of_system(cls, system: str, source: str, to: str) -> Connection:
-        """A connection of the SSP ``system``, already checked there (not validated again)."""
-        link = cls.model_construct(source=source, to=to)
-        link._system = system
-        return link
-
-    @property
-    def system_path(self) -> str:
-        """The SSP the connection comes from; "" for a ``[[connection]]`` of the file."""
-        return self._system
 
 
 class ContextSection(_Section):
