@@ -21,6 +21,7 @@ compiled window pipeline is about 0.2 MB, one per batch size, variant and settin
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import subprocess
@@ -45,16 +46,18 @@ def cache_directory() -> Path:
 
 
 def write_entry(path: Path, data: bytes) -> None:
-    """Write a cache entry whole or not at all: beside its name, then renamed, so that processes
+    """Write a cache entry whole or not at all: to ``.<name>.<process id>.partial`` beside it (the
+    temporary-file rule of cosim's and fmu_build's atomic_file), then renamed, so that processes
     reading or writing it at the same time never see half of it. A directory that cannot be
     written leaves the entry out (the next process computes it again)."""
+    partial = path.with_name(f".{path.name}.{os.getpid()}.partial")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=path.parent, prefix=".", suffix=".partial", delete=False) as scratch:
-            scratch.write(data)
-        os.replace(scratch.name, path)
+        partial.write_bytes(data)
+        os.replace(partial, path)
     except OSError:
-        pass
+        with contextlib.suppress(OSError):
+            partial.unlink(missing_ok=True)
 
 
 def compiled_library(name: str, command: Callable[[Path], Sequence[str]], key: Sequence[bytes]) -> Path:

@@ -1,12 +1,13 @@
 """Where the agent keeps what it compiles, and the switch that turns JAX's persistent cache off."""
 
+import os
 import subprocess
 import sys
 from pathlib import Path
 
 from repo_paths import REPO
 
-from agent.compilation_cache import cache_directory, switched_off
+from agent.compilation_cache import cache_directory, switched_off, write_entry
 
 PROGRAM = (
     "import jax, jax.numpy as jnp; from agent.compilation_cache import enable_compilation_cache; "
@@ -39,3 +40,23 @@ def test_a_compilation_is_stored_for_the_next_process_unless_switched_off(tmp_pa
     assert any((on / "jax").iterdir())
     assert _run(tmp_path, COGMECH_CACHE_DIR=str(off), COGMECH_JAX_CACHE="off") == "None"
     assert not (off / "jax").exists()
+
+
+def test_an_entry_is_written_through_a_hidden_file_of_this_process(tmp_path, monkeypatch):
+    renamed, replace = [], os.replace
+
+    def spy(source, target):
+        renamed.append(Path(source).name)
+        replace(source, target)
+
+    monkeypatch.setattr(os, "replace", spy)
+    write_entry(tmp_path / "spectral_radius" / "abc", b"0x1.8p+0")
+    assert renamed == [f".abc.{os.getpid()}.partial"]
+    assert (tmp_path / "spectral_radius" / "abc").read_bytes() == b"0x1.8p+0"
+    assert [p.name for p in (tmp_path / "spectral_radius").iterdir()] == ["abc"]
+
+
+def test_an_entry_that_cannot_be_written_is_left_out(tmp_path):
+    (tmp_path / "kernels").write_text("a file where the cache wants a directory")
+    write_entry(tmp_path / "kernels" / "abc", b"data")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["kernels"]
