@@ -9,10 +9,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cosim.experiment.schema import Experiment, parse_experiment
+from cosim.experiment.loader import parse_experiment
+from cosim.experiment.schema import Experiment
 from cosim.master.step_log import PART_PATTERN
 from cosim.policy.registry import POLICY_NAMES
 from cosim.study import sweep_layout
+from cosim.study.sweep_dataset import read_sweep, sweep_columns
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -109,8 +111,6 @@ class Results:
         import pyarrow.dataset as ds
 
         if self.sweep is not None:
-            from cosim.study.sweep import read_sweep
-
             return read_sweep(self.path, columns=columns, filters=None if seed is None else ds.field("seed") == seed)
         log = read_step_log(self.path)
         log["agent"] = self.agents[0]
@@ -120,8 +120,6 @@ class Results:
 
     def available_columns(self) -> list[str]:
         if self.sweep is not None:
-            from cosim.study.sweep import sweep_columns
-
             return sweep_columns(self.path)
         import pyarrow as pa
         import pyarrow.parquet as pq
