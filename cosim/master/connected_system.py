@@ -11,6 +11,10 @@ every FMU takes the window as one step of ``N_l h`` (``N_l`` steps of ``h`` if i
 change its step size) and the sensors are read once, the reading standing for every sample;
 each seed's first window is stepped and read sample by sample, and refused if any output
 moved within it.
+
+What the system has done to its instances (the values written, the steps taken, whether
+the first window was checked) is its ``SeedState``, which the native path
+(``native_windows.py``) takes and updates for the windows it steps instead.
 """
 
 from __future__ import annotations
@@ -26,6 +30,8 @@ from cosim.experiment.bindings import Assignment, Bindings, VariableRef
 from cosim.experiment.schema import ExperimentError
 from cosim.fmi.instance import CallWatch, FMUCallError
 from cosim.fmi.slave import Slave, new_instance
+from cosim.master.non_finite import non_finite_output
+from cosim.master.seed_state import SeedState
 
 
 class ConnectedSystem:
@@ -40,7 +46,7 @@ class ConnectedSystem:
             )
             for i, fmu in enumerate(bindings.fmus)
         }
-        self.steps = 0
+        self.state = SeedState(self.instances)
         self._sensor_reads = _ReadPlan([s.output for s in bindings.sensors])
         self._connection_reads = _ReadPlan([source for source, _ in bindings.connections])
         self._connection_targets = [target for _, target in bindings.connections]
@@ -49,13 +55,10 @@ class ConnectedSystem:
             (self.instances[fmu.instance], bool(fmu.description.coSimulation.canHandleVariableCommunicationStepSize))
             for fmu in bindings.fmus
         ]
-        self.constant_checked = False  # the first window was read sample by sample and was constant
-        # (instance, variable) -> the value last written, by this system or by NativeWindows for it
-        self.written: dict[tuple[str, str], object] = {}
 
     @property
     def time(self) -> float:
-        return self.steps * self.bindings.step
+        return self.state.steps * self.bindings.step
 
     @property
     def fmu_seconds(self) -> float:
@@ -66,12 +69,12 @@ class ConnectedSystem:
         for fmu in self.bindings.fmus:
             own = [a for a in list(fmu.parameters) + list(assignments) if a[0].instance == fmu.instance]
             self.instances[fmu.instance].start(0.0, [ref.slot for ref, _ in own], [value for _, value in own])
-            self.written.update(((ref.instance, ref.name), value) for ref, value in own)
+            self.state.written.update(((ref.instance, ref.name), value) for ref, value in own)
 
     def set(self, assignments: list[Assignment]) -> None:
         """Write the inputs whose value differs from the one last written: an FMU's input keeps
         its value until it is set again (FMI 2.0 and 3.0), so writing it again changes nothing."""
-        written = self.written
+        written = self.state.written
         changed = [(ref, value) for ref, value in assignments if written.get((ref.instance, ref.name), _NONE) != value]
         if not changed:
             return
@@ -90,37 +93,38 @@ class ConnectedSystem:
     def record_window(self, assignments: list[Assignment]) -> np.ndarray:
         """Apply ``assignments``, advance one window; the clean sensor samples ``(N_l, N_s)``."""
         self.set(assignments)
-        if self.constant_checked:
+        state = self.state
+        if state.constant_checked:
             return self._constant_window()
         samples = np.full((self.bindings.samples, len(self.bindings.sensors)), np.nan)
-        first, read = self.steps, 0
+        first, read = state.steps, 0
         try:
             for k in range(self.bindings.samples):
                 self.step()
                 samples[k] = self._sensor_reads.read(self.instances)
                 read += 1
         except FMUCallError:
-            self.check_finite(samples[:read], first)  # a NaN before the failure is the first problem
+            self._check_finite(samples[:read], first)  # a NaN before the failure is the first problem
             raise
-        self.check_finite(samples, first)  # once per window: the check is off the per-sample path
+        self._check_finite(samples, first)  # once per window: the check is off the per-sample path
         if self.bindings.constant_outputs:
             self._check_constant(samples, first)
-            self.constant_checked = True
+            state.constant_checked = True
         return samples
 
     def _constant_window(self) -> np.ndarray:
         """The window of a static system: one step per FMU, one reading repeated ``N_l`` times."""
         n, h = self.bindings.samples, self.bindings.step
-        first = self.steps
+        first = self.state.steps
         for instance, whole_window in self._window_steppers:
             if whole_window:
                 instance.doStep(first * h, n * h)
             else:
                 for k in range(n):
                     instance.doStep((first + k) * h, h)
-        self.steps += n
+        self.state.steps += n
         reading = self._sensor_reads.read(self.instances)
-        self.check_finite(reading[None], self.steps - 1)
+        self._check_finite(reading[None], self.state.steps - 1)
         window = np.empty((n, len(reading)))
         window[:] = reading
         return window
@@ -143,7 +147,7 @@ class ConnectedSystem:
         self._pass_connections()  # outputs at t, with the inputs now in force (direct feedthrough)
         for instance in self.instances.values():
             instance.doStep(t, h)
-        self.steps += 1
+        self.state.steps += 1
 
     def _pass_connections(self) -> None:
         if not self._connection_targets:
@@ -151,23 +155,10 @@ class ConnectedSystem:
         values = self._connection_reads.read(self.instances)
         self.set([(target, _typed(target, v)) for target, v in zip(self._connection_targets, values)])
 
-    def check_finite(self, samples: np.ndarray, first_step: int) -> None:
-        """Raise the FMUCallError of the first non-finite sample of ``samples``, read from ``first_step`` on."""
-        if np.isfinite(samples).all():
-            return
-        bad = ~np.isfinite(samples)
-        k, index = (int(i[0]) for i in np.nonzero(bad))
-        ref = self.bindings.sensors[index].output
-        instance = self.instances[ref.instance]
-        raise FMUCallError(
-            instance.path,
-            instance.instance_name,
-            instance.get_call(ref.type),
-            (first_step + k + 1) * self.bindings.step,
-            "a non-finite output",
-            list(instance.log),
-            f"{ref.name} = {samples[k, index]}",
-        )
+    def _check_finite(self, samples: np.ndarray, first_step: int) -> None:
+        error = non_finite_output(samples, first_step, self.bindings, self.instances)
+        if error is not None:
+            raise error
 
     def close(self) -> None:
         """Terminate and free every instance; after a failure the FMU may refuse, which is fine."""

@@ -5,6 +5,9 @@ runs in a worker process per seed (``worker``): a crash or a hang in one seed's 
 fails that seed alone, and the seeds' instances step in parallel. cogmech's own FMUs run
 in this process unless told otherwise. A seed whose FMU fails is marked dead; its error
 is kept, the other seeds go on.
+
+Each window goes either to every seed's system, or, where ``WindowPath`` says so, to the
+native loop for every in-process seed at once.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ import numpy as np
 from cosim.experiment.bindings import Assignment, Bindings
 from cosim.fmi.instance import FMUCallError
 from cosim.master.connected_system import ConnectedSystem
-from cosim.master.native_windows import native_windows
+from cosim.master.window_path import WindowPath
 from cosim.master.worker import WorkerSystem
 
 
@@ -77,13 +80,16 @@ class SeedBatch:
                 stacklevel=2,
             )
             self.separate_processes = False
-        kind = WorkerSystem if self.separate_processes else _LocalSystem
-        self.systems = [kind(bindings, f"seed{seed}") for seed in self.seeds]
         self.alive = np.ones(len(self.seeds), dtype=bool)
         self.failures: list[SeedFailure] = []
-        # in-process seeds' windows in one native call where the system allows (native_windows.py)
-        local = [s.system for s in self.systems if isinstance(s, _LocalSystem)]
-        self._native = native_windows(bindings, local) if len(local) == len(self.systems) else None
+        labels = [f"seed{seed}" for seed in self.seeds]
+        if self.separate_processes:
+            self.systems: list[_LocalSystem | WorkerSystem] = [WorkerSystem(bindings, label) for label in labels]
+            self.window_path = WindowPath(bindings, None)
+        else:
+            local = [_LocalSystem(bindings, label) for label in labels]
+            self.systems = list(local)
+            self.window_path = WindowPath(bindings, [s.system.state for s in local])
 
     @property
     def fmu_seconds(self) -> float:
@@ -96,9 +102,9 @@ class SeedBatch:
         """Clean windows ``(B, N_l, N_s)``, NaN for dead seeds, and the failures of this window."""
         windows = np.full((len(self.seeds), self.bindings.samples, len(self.bindings.sensors)), np.nan)
         live = np.flatnonzero(self.alive)
-        native = self._native.record_windows(live, assignments) if self._native is not None and live.size else None
+        native = self.window_path.native(live, assignments)
         if native is not None:
-            windows[live], errors = native
+            windows[live], errors = native.record_windows(live, assignments)
             _, failed = self._settle(live, errors)
             windows[~self.alive] = np.nan
             return windows, failed

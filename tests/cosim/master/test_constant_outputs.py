@@ -62,7 +62,7 @@ def test_a_static_window_is_one_step_and_one_read_after_the_first(tmp_path, beam
     calls = watch.calls - before
     # the first window sample by sample (10 steps, 10 reads), then one of each per window
     assert calls["fmi2DoStep"] == 10 + 3 and calls["fmi2GetReal"] == 10 + 3
-    assert system.steps == reference.steps == 40
+    assert system.state.steps == reference.state.steps == 40
     system.close()
     reference.close()
 

@@ -3,8 +3,9 @@
 Two batches of the same seeds step through the same windows, one with the native loop of
 cosim/fmi/batch_stepping.c and one with ``ConnectedSystem.record_window`` seed by seed,
 which is the reference: the windows must be equal bit for bit, the same seeds must fail
-in the same window with the same error, and each FMU must have been given the same
-inputs (its record of what was written, handed back when a window leaves the native path).
+in the same window with the same error, and after every window each seed's state (the
+values written to its FMU, the steps taken, whether its first window was checked) must be
+the same, whichever path stepped it.
 """
 
 from __future__ import annotations
@@ -19,22 +20,24 @@ from cosim.master.prepare import prepare
 from cosim.master.scenario import Scenario
 from cosim.master.seed_batch import SeedBatch
 from cosim.master.seeding import SeedStreams, random_levels
+from cosim.master.window_path import WindowPath, native_instances
 
 pytestmark = pytest.mark.skipif(not batch_stepping.available(), reason="no C compiler for the native loop")
 
 
 def windows_of(path, seeds, n_windows, native, shuffled_at=()):
-    """Each window's (clean windows, alive mask, failure messages), the batch's FMU time and its
-    systems' records of what was written; windows ``shuffled_at`` give the inputs in reverse order."""
+    """Each window's (clean windows, alive mask, failure messages, seeds' states) and whether
+    the native path took it; windows ``shuffled_at`` give the inputs in reverse order."""
     experiment, bindings = prepare(path)
     streams = [SeedStreams.from_seed(seed) for seed in seeds]
     scenario = Scenario(bindings, experiment.context, streams)
     levels = [len(action.levels) for action in bindings.actions]
     batch = SeedBatch(bindings, seeds, separate_processes=False)
-    assert batch._native is not None, "this system is one the native path takes"
+    states = batch.window_path.states
+    assert native_instances(bindings, states) is not None, "this system is one the native path takes"
     if not native:
-        batch._native = None
-    out = []
+        batch.window_path = WindowPath(bindings, None)  # every window seed by seed, through ConnectedSystem
+    out, took_native = [], []
     try:
         batch.start(scenario.inputs(bindings, random_levels(streams, levels)))
         for t in range(n_windows):
@@ -42,25 +45,25 @@ def windows_of(path, seeds, n_windows, native, shuffled_at=()):
             assignments = scenario.inputs(bindings, random_levels(streams, levels))
             if t in shuffled_at:
                 assignments = [list(reversed(seed_assignments)) for seed_assignments in assignments]
+            took_native.append(batch.window_path.native(np.flatnonzero(batch.alive), assignments) is not None)
             clean, failed = batch.record_windows(assignments)
-            out.append((clean, batch.alive.copy(), {f.seed: str(f.error) for f in failed}))
-        if native and batch._native is not None:
-            batch._native._hand_back()
-        written = [dict(s.system.written) for s in batch.systems]
-        return out, [s.system.steps for s in batch.systems], written
+            seed_states = [(dict(s.written), s.steps, s.constant_checked) for s in states]
+            out.append((clean, batch.alive.copy(), {f.seed: str(f.error) for f in failed}, seed_states))
+        return out, took_native
     finally:
         batch.close()
 
 
 def assert_same_runs(native, python):
-    (native_windows, native_steps, native_written), (python_windows, python_steps, python_written) = native, python
+    (native_windows, _), (python_windows, took_native) = native, python
+    assert not any(took_native)
+    assert len(native_windows) == len(python_windows)
     for t, (window, reference) in enumerate(zip(native_windows, python_windows)):
-        (clean, alive, failed), (clean_ref, alive_ref, failed_ref) = window, reference
+        (clean, alive, failed, states), (clean_ref, alive_ref, failed_ref, states_ref) = window, reference
         assert np.array_equal(clean, clean_ref, equal_nan=True), f"window {t}"
         assert np.array_equal(alive, alive_ref), f"window {t}"
         assert failed == failed_ref, f"window {t}"
-    assert native_steps == python_steps
-    assert native_written == python_written
+        assert states == states_ref, f"window {t}"
 
 
 def test_the_beams_static_windows_are_those_of_the_python_path(tmp_path, beam_fmu):
@@ -68,14 +71,19 @@ def test_the_beams_static_windows_are_those_of_the_python_path(tmp_path, beam_fm
     seeds = list(range(6))
     native = windows_of(path, seeds, 60, native=True)
     assert_same_runs(native, windows_of(path, seeds, 60, native=False))
-    clean = np.stack([window for window, _, _ in native[0]])
+    clean = np.stack([window for window, *_ in native[0]])
     assert np.isfinite(clean).all() and np.ptp(clean[:, 0], axis=0).max() > 0  # the inputs did change the response
+    assert native[1] == [False] + [True] * 59  # the first window read sample by sample, then natively
+    _, _, _, states = native[0][-1]
+    assert [steps for _, steps, _ in states] == [60 * 10] * len(seeds)  # 10 samples a window
 
 
 def test_the_frames_windows_read_every_sample_are_those_of_the_python_path(tmp_path, frame_fmu):
     path = shortened(tmp_path, "portal_frame_random.toml", frame_fmu, prelearning=1, active=1)
     seeds = [0, 1, 2]
-    assert_same_runs(windows_of(path, seeds, 4, native=True), windows_of(path, seeds, 4, native=False))
+    native = windows_of(path, seeds, 4, native=True)
+    assert_same_runs(native, windows_of(path, seeds, 4, native=False))
+    assert all(native[1])  # without constant_outputs even the first window
 
 
 def test_failing_seeds_fail_in_the_same_window_with_the_same_error(tmp_path, drain_tank_fmu):
@@ -83,9 +91,9 @@ def test_failing_seeds_fail_in_the_same_window_with_the_same_error(tmp_path, dra
     seeds = list(range(8))
     native = windows_of(path, seeds, 50, native=True)
     assert_same_runs(native, windows_of(path, seeds, 50, native=False))
-    _, alive, _ = native[0][-1]
+    _, alive, _, _ = native[0][-1]
     assert 0 < alive.sum() < len(seeds), "these seeds have both failing and surviving chains"
-    errors = " ".join(message for _, _, failed in native[0] for message in failed.values())
+    errors = " ".join(message for _, _, failed, _ in native[0] for message in failed.values())
     assert "fmi2DoStep returned Error" in errors and "non-finite output" in errors
 
 
@@ -95,6 +103,7 @@ def test_windows_the_native_path_does_not_take_go_through_the_python_path_with_w
     shuffled = (5, 6, 20)  # the same inputs named in another order: not the native path's plan
     native = windows_of(path, seeds, 30, native=True, shuffled_at=shuffled)
     assert_same_runs(native, windows_of(path, seeds, 30, native=False, shuffled_at=shuffled))
+    assert [t for t, took in enumerate(native[1]) if not took] == [0, *shuffled]
 
 
 def test_real_integer_and_boolean_inputs_reach_the_fmu_as_on_the_python_path(tmp_path, drain_tank_fmu):
@@ -105,5 +114,6 @@ def test_real_integer_and_boolean_inputs_reach_the_fmu_as_on_the_python_path(tmp
     seeds = list(range(5))
     native = windows_of(path, seeds, 40, native=True)
     assert_same_runs(native, windows_of(path, seeds, 40, native=False))
-    written = {value for record in native[2] for key, value in record.items() if key[1] == "pump_on"}
+    _, _, _, states = native[0][-1]
+    written = {value for record, _, _ in states for key, value in record.items() if key[1] == "pump_on"}
     assert written == {False, True}  # both of the pump's levels were written
