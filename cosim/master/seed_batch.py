@@ -6,14 +6,15 @@ fails that seed alone, and the seeds' instances step in parallel. cogmech's own 
 in this process unless told otherwise. A seed whose FMU fails is marked dead; its error
 is kept, the other seeds go on.
 
-Each window goes either to every seed's system, or, where ``WindowPath`` says so, to the
-native loop for every in-process seed at once.
+Each window goes either to every seed's system as a request (``system_requests.py``),
+or, where ``WindowPath`` says so, to the native loop for every in-process seed at once.
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,6 +22,7 @@ import numpy as np
 from cosim.experiment.bindings import Assignment, Bindings
 from cosim.fmi.instance import FMUCallError
 from cosim.master.connected_system import ConnectedSystem
+from cosim.master.system_requests import RecordWindow, Start, SystemRequest
 from cosim.master.window_path import WindowPath
 from cosim.master.worker import WorkerSystem
 
@@ -43,9 +45,9 @@ class _LocalSystem:
         self.system = ConnectedSystem(bindings, label)
         self._outcome: tuple = ("ok", None)
 
-    def request(self, method: str, *args) -> None:
+    def request(self, request: SystemRequest) -> None:
         try:
-            self._outcome = ("ok", getattr(self.system, method)(*args))
+            self._outcome = ("ok", request.apply(self.system))
         except FMUCallError as error:
             self._outcome = ("error", error)
 
@@ -96,7 +98,7 @@ class SeedBatch:
         return sum(system.fmu_seconds for system in self.systems)
 
     def start(self, assignments: list[list[Assignment]]) -> list[SeedFailure]:
-        return self._all("start", assignments)[1]
+        return self._all(Start, assignments)[1]
 
     def record_windows(self, assignments: list[list[Assignment]]) -> tuple[np.ndarray, list[SeedFailure]]:
         """Clean windows ``(B, N_l, N_s)``, NaN for dead seeds, and the failures of this window."""
@@ -108,16 +110,16 @@ class SeedBatch:
             _, failed = self._settle(live, errors)
             windows[~self.alive] = np.nan
             return windows, failed
-        values, failed = self._all("record_window", assignments)
+        values, failed = self._all(RecordWindow, assignments)
         for b, value in enumerate(values):
             if value is not None:
                 windows[b] = value
         return windows, failed
 
-    def _all(self, method: str, assignments: list[list[Assignment]]):
+    def _all(self, request: Callable[[list[Assignment]], SystemRequest], assignments: list[list[Assignment]]):
         live = np.flatnonzero(self.alive)
         for b in live:  # send everything first: worker processes then run in parallel
-            self.systems[b].request(method, assignments[b])
+            self.systems[b].request(request(assignments[b]))
         outcomes = []
         for b in live:
             try:

@@ -1,11 +1,11 @@
 """One seed's FMU system in a worker process of its own, so that its FMUs cannot take the run down.
 
-The master sends one request per window (``start``, ``record_window``, ``close``) and
-waits for the answer. The worker writes the FMI call it is in, and since when, to shared
-memory; so the master can tell a call that does not return (the FMU's ``timeout``, s, set
-per ``[[fmu]]``) or a crash (the process died, of which signal) apart from an answer, name
-the call, the instance and the simulation time, kill the worker if it still runs, and mark
-that seed alone as failed.
+The master sends one request per window (``Start``, ``RecordWindow``, ``Close``, from
+``system_requests``) and waits for the answer. The worker writes the FMI call it is in,
+and since when, to shared memory; so the master can tell a call that does not return
+(the FMU's ``timeout``, s, set per ``[[fmu]]``) or a crash (the process died, of which
+signal) apart from an answer, name the call, the instance and the simulation time, kill
+the worker if it still runs, and mark that seed alone as failed.
 
 Workers are forked from a fork server that has imported this module once: starting one
 costs milliseconds, and none inherits the master's JAX threads.
@@ -25,6 +25,7 @@ from cosim.experiment.bindings import Bindings
 from cosim.fmi import archive
 from cosim.fmi.instance import FMUCallError
 from cosim.master.connected_system import ConnectedSystem
+from cosim.master.system_requests import Close, SystemRequest
 
 FMI_CALLS = (
     "fmi2Instantiate",
@@ -101,8 +102,8 @@ class WorkerSystem:
         self.fmu_seconds = 0.0
         self._pending = False
 
-    def request(self, method: str, *args) -> None:
-        self._connection.send((method, args))
+    def request(self, request: SystemRequest) -> None:
+        self._connection.send(request)
         self._pending = True
 
     def result(self):
@@ -166,7 +167,7 @@ class WorkerSystem:
             self._process.kill()
         else:
             try:
-                self._connection.send(("close", ()))
+                self._connection.send(Close())
                 if self._connection.poll(10.0):
                     self._connection.recv()
             except (OSError, EOFError):  # gone in the meantime: nothing left to release
@@ -185,17 +186,17 @@ def _serve(connection: Connection, bindings: Bindings, label: str, record) -> No
     system = ConnectedSystem(bindings, label, watches)
     while True:
         try:
-            method, args = connection.recv()
+            request: SystemRequest = connection.recv()
         except (EOFError, ConnectionError):  # the master is gone (killed): release the FMUs and leave
             system.close()
             archive.remove_directory_of(os.getpid())
             return
         try:
-            value = getattr(system, method)(*args)
+            value = request.apply(system)
             connection.send(("ok", value, system.fmu_seconds))
         except Exception as error:  # sent back whole; the master decides what it means
             connection.send(("error", _portable(error), system.fmu_seconds))
-        if method == "close":
+        if isinstance(request, Close):
             archive.remove_directory_of(os.getpid())  # a forked process runs no atexit handlers
             return
 
