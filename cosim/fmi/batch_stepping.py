@@ -9,7 +9,7 @@ of the batch in one loop: it is compiled with the machine's C compiler on first 
 reservoir kernel uses too (``agent/compilation_cache.py``: cogmech's one cache of compiled
 native code, imported here across packages on purpose). Without a compiler, or with
 ``COGMECH_NATIVE_FMI=0``, ``available()`` is False and the master keeps its Python path
-(``native_windows`` in cosim/master/native_windows.py decides).
+(cosim/master/window_path.py decides).
 
 The loop calls each ``FMU2Instance``'s own ``fmi2*`` functions on its component
 (``FMU2Instance.native_handles``); a failing call becomes the same ``FMUCallError`` the
