@@ -12,6 +12,7 @@ action. The report's keys are in docs/agent.md (``agent/step_report.py``).
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -21,6 +22,16 @@ from pymdp.agent import Agent
 from agent import esn_kernel
 from agent.clustering import ContextClusters
 from agent.compilation_cache import enable_compilation_cache
+from agent.controller_description import (
+    AgentArrays,
+    AgentProgress,
+    ControllerDescription,
+    ControllerSettings,
+    ControllerSizes,
+    EncoderArrays,
+    FactorArrays,
+    ModalityArrays,
+)
 from agent.cpu_threads import start_cpu_backend
 from agent.device_arrays import to_device
 from agent.exported_step import WindowStep
@@ -73,51 +84,27 @@ class ActiveInferencePolicy:
         seeds: Sequence[int],
     ):
         self.action_levels = tuple(int(n) for n in action_levels)
-        if not self.action_levels or any(n < 2 for n in self.action_levels):
-            raise ValueError(
-                f"ActiveInferencePolicy: action_levels must list >= 2 levels per factor, got {action_levels}"
-            )
-        if n_sensors < 1 or samples_per_window < 1:
-            raise ValueError(
-                f"ActiveInferencePolicy: expected n_sensors, samples_per_window >= 1, "
-                f"got {n_sensors}, {samples_per_window}"
-            )
         self.seeds = [int(s) for s in seeds]
-        if not self.seeds:
-            raise ValueError("ActiveInferencePolicy: seeds is empty; expected one seed per batch row")
         self.n_sensors, self.samples_per_window = int(n_sensors), int(samples_per_window)
+        _check_shapes(self.action_levels, self.n_sensors, self.samples_per_window, self.seeds)
         self.variant = find_variant(variant)
         self.settings = parse_settings(settings, self.action_levels)
         self.model = GenerativeModel.from_settings(
             self.settings.agent, self.action_levels, self.settings.encoder.signal_levels
         )
-        batch = len(self.seeds)
-        n_controlled = len(self.action_levels)
-        self.levels = RetainedLevels(self.action_levels, batch)
+        self.levels = RetainedLevels(self.action_levels, len(self.seeds))
         self.steps_done = 0
         self.reduced = False
         self._before_reduction: dict[str, np.ndarray] = {}  # A just before model reduction, once done
         self._prelearned = False
-        self._n_controlled = n_controlled
+        self._n_controlled = len(self.action_levels)
         self._identity_factors = [self.model.factor_index(m.name) for m in self.model.modalities[2:]]
         enable_compilation_cache()  # before the process's first compilation
         start_cpu_backend()  # one compute thread (agent/cpu_threads.py), before JAX's first use
-        A = self.model.observation_model(self.seeds)
-        arrays = {
-            "A": A,
-            "pA": self.model.observation_prior(A),
-            "B": [np.broadcast_to(b, (batch,) + b.shape).copy() for b in self.model.transition_model()],
-            "C": [np.broadcast_to(c, (batch,) + c.shape).copy() for c in self.model.preferences()],
-            "D": [np.broadcast_to(d, (batch,) + d.shape).copy() for d in self.model.initial_beliefs()],
-        }
-        reduction = self.settings.schedule.model_reduction
-        concentration = reduction.prior_concentration if reduction else 1.0
-        pD = [np.full((batch, f.n_states), concentration) for f in self.model.factors]
-        import jax.random as jr
-
-        keys = np.stack([np.asarray(jr.PRNGKey(s)) for s in self.seeds])
+        arrays, pD, keys = self._initial_model()
         self._build(arrays, [np.array(d) for d in arrays["D"]], pD, keys, first=True)
         self._columns = columns(self.model, self.action_levels)  # the report's float columns, as packed
+        reduction = self.settings.schedule.model_reduction
         self._config = PipelineConfig(
             self.model,
             self.variant,
@@ -129,6 +116,25 @@ class ActiveInferencePolicy:
             self.settings.agent.inference_tolerance,
         )
         self._window_step = WindowStep(self._config)  # read back from disk instead of traced, where it can be
+
+    def _initial_model(self) -> tuple[dict[str, list[np.ndarray]], list[np.ndarray], np.ndarray]:
+        """A, pA, B, C, D per seed (noise drawn per seed), the initial-state counts pD and the seeds' keys."""
+        import jax.random as jr
+
+        batch = len(self.seeds)
+        A = self.model.observation_model(self.seeds)
+        arrays = {
+            "A": A,
+            "pA": self.model.observation_prior(A),
+            "B": [np.broadcast_to(b, (batch,) + b.shape).copy() for b in self.model.transition_model()],
+            "C": [np.broadcast_to(c, (batch,) + c.shape).copy() for c in self.model.preferences()],
+            "D": [np.broadcast_to(d, (batch,) + d.shape).copy() for d in self.model.initial_beliefs()],
+        }
+        reduction = self.settings.schedule.model_reduction
+        concentration = reduction.prior_concentration if reduction else 1.0
+        pD = [np.full((batch, f.n_states), concentration) for f in self.model.factors]
+        keys = np.stack([np.asarray(jr.PRNGKey(s)) for s in self.seeds])
+        return arrays, pD, keys
 
     # ---- the seam ---------------------------------------------------------------------
 
@@ -233,11 +239,91 @@ class ActiveInferencePolicy:
         out.update(self._before_reduction)
         return out
 
-    def controller_state(self) -> dict[int, dict[str, np.ndarray]]:
-        """Each seed's fitted encoder, generative model and settings as named arrays (agent/controller_state.py)."""
-        from agent.controller_state import controller_state
+    def controller_descriptions(self) -> list[ControllerDescription]:
+        """Each seed's fitted encoder, generative model, settings and sizes (agent/controller_description.py)."""
+        import jax
 
-        return controller_state(self)
+        if not self._prelearned:
+            raise RuntimeError("controller_descriptions: call prelearn(windows, actions) first; nothing is fitted yet")
+        carry = jax.device_get(self._carry)
+        learned = self.steps_done > 0 or self.reduced
+        A = [np.asarray(a) for a in (carry.A if learned else self._arrays["A"])]
+        pA = [np.asarray(p) for p in (carry.pA if learned else self._arrays["pA"])]
+        settings = self._controller_settings()
+        progress = AgentProgress(self.steps_done, self.reduced, bool(carry.first))
+        return [
+            ControllerDescription(
+                ControllerSizes(seed, self.n_sensors, self.samples_per_window, self.action_levels),
+                settings,
+                progress,
+                self._encoder_arrays(b),
+                self._agent_arrays(b, carry, A, pA),
+            )
+            for b, seed in enumerate(self.seeds)
+        ]
+
+    def _controller_settings(self) -> ControllerSettings:
+        agent, variant = self.settings.agent, self.variant
+        return ControllerSettings(
+            variant=variant.name,
+            use_utility=variant.use_utility,
+            use_state_info_gain=variant.use_states_info_gain,
+            use_parameter_info_gain=variant.use_param_info_gain,
+            learn=variant.learn,
+            random_actions=variant.random_actions,
+            gamma=agent.gamma,
+            action_precision=agent.action_precision,
+            learning_rate=agent.learning_rate,
+            inference_iterations=agent.inference_iterations,
+            inference_tolerance=agent.inference_tolerance,
+            parameter_info_gain=agent.parameter_info_gain,
+            action_selection=agent.action_selection,
+            initial_levels=tuple(agent.initial_levels or ()),  # parse_settings fills them
+            model_reduction=self.settings.schedule.model_reduction is not None,
+            experiment_settings=json.dumps(self.settings.model_dump(mode="json"), sort_keys=True),
+        )
+
+    def _encoder_arrays(self, b: int) -> EncoderArrays:
+        """Row ``b``'s fitted encoder."""
+        norm = self.signal_norm
+        return EncoderArrays(
+            standardizer_mean=self.standardizer.mean_[b],
+            standardizer_scale=self.standardizer.scale_[b],
+            reservoir_input_weights=self.reservoir.input_weights_[b],
+            reservoir_recurrent_weights=self.reservoir.recurrent_weights_[b],
+            cluster_centroids=self.clusters.centroids_[b],
+            signal_levels=norm.n_levels,
+            signal_lower=norm.lower_[b],
+            signal_upper=norm.upper_[b],
+            signal_overall_lower=float(norm.overall_lower_[b]),
+            signal_overall_upper=float(norm.overall_upper_[b]),
+        )
+
+    def _agent_arrays(self, b: int, carry: Carry, A: list[np.ndarray], pA: list[np.ndarray]) -> AgentArrays:
+        """Row ``b``'s generative model and beliefs, factors and modalities in pymdp's order."""
+        arrays = self._arrays
+        factors = tuple(
+            FactorArrays(
+                factor.name,
+                np.asarray(arrays["B"][f][b]),
+                np.asarray(arrays["D"][f][b]),
+                np.asarray(carry.pD[f][b]),
+                np.asarray(carry.qs[f][b]),
+            )
+            for f, factor in enumerate(self.model.factors)
+        )
+        modalities = tuple(
+            ModalityArrays(
+                modality.name,
+                modality.learned,
+                tuple(modality.factors),
+                A[m][b],
+                pA[m][b],
+                np.asarray(arrays["C"][m][b]),
+            )
+            for m, modality in enumerate(self.model.modalities)
+        )
+        return AgentArrays(factors, modalities, self._policies())
 
     # ---- encoding ---------------------------------------------------------------------
 
@@ -368,3 +454,14 @@ class ActiveInferencePolicy:
     def _policies(self) -> np.ndarray:
         """The agent's policies as reduced levels of the controlled factors, ``(P, F)``."""
         return np.asarray(self._agent.policies.policy_arr)[:, 0, : self._n_controlled]
+
+
+def _check_shapes(action_levels: tuple[int, ...], n_sensors: int, samples_per_window: int, seeds: list[int]) -> None:
+    if not action_levels or any(n < 2 for n in action_levels):
+        raise ValueError(f"ActiveInferencePolicy: action_levels must list >= 2 levels per factor, got {action_levels}")
+    if n_sensors < 1 or samples_per_window < 1:
+        raise ValueError(
+            f"ActiveInferencePolicy: expected n_sensors, samples_per_window >= 1, got {n_sensors}, {samples_per_window}"
+        )
+    if not seeds:
+        raise ValueError("ActiveInferencePolicy: seeds is empty; expected one seed per batch row")

@@ -48,11 +48,11 @@ def host_program(folder: Path) -> Path:
 
 
 def export(case: str, policy, folder: Path) -> tuple[Path, float, dict]:
-    state = policy.controller_state()[0]
+    controller = policy.controller_descriptions()[0]
     levels = CASES[case]["action_levels"]
     spec = ControllerSpec(
         model_identifier=f"{case}_controller",
-        state=state,
+        controller=controller,
         sensor_inputs=tuple(f"sensor_{i}" for i in range(SENSORS)),
         action_outputs=tuple(f"action_{f}" for f in range(len(levels))),
         level_values=tuple(tuple(float(k) for k in range(n)) for n in levels),
@@ -60,10 +60,10 @@ def export(case: str, policy, folder: Path) -> tuple[Path, float, dict]:
     )
     start = time.perf_counter()
     fmu = build_controller_fmu(spec, folder / f"{case}_controller.fmu", 0.01)
-    return fmu, time.perf_counter() - start, state
+    return fmu, time.perf_counter() - start, controller
 
 
-def fmu_cost(program: Path, fmu: Path, state: dict, samples: int, windows: int, repeats: int, folder: Path) -> float:
+def fmu_cost(program: Path, fmu: Path, controller, samples: int, windows: int, repeats: int, folder: Path) -> float:
     from fmpy import read_model_description
 
     description = read_model_description(str(fmu))
@@ -72,7 +72,8 @@ def fmu_cost(program: Path, fmu: Path, state: dict, samples: int, windows: int, 
     with zipfile.ZipFile(fmu) as archive:
         archive.extract(f"binaries/linux64/{identifier}.so", folder)
     library = folder / "binaries" / "linux64" / f"{identifier}.so"
-    channels = [str(x) for pair in zip(state["standardizer_mean"], state["standardizer_scale"]) for x in pair]
+    encoder = controller.encoder
+    channels = [str(x) for pair in zip(encoder.standardizer_mean, encoder.standardizer_scale) for x in pair]
     args = [str(program), str(library), description.guid, str(samples), str(window_length), str(windows), str(repeats)]
     return float(subprocess.run([*args, *channels], check=True, capture_output=True, text=True).stdout)
 
@@ -106,10 +107,10 @@ def main() -> None:
         )
         for case in ("beam", "frame"):
             policy = prelearned_policy(case, 1, args.prelearning)
-            fmu, build_seconds, state = export(case, policy, folder)
+            fmu, build_seconds, controller = export(case, policy, folder)
             n_l = CASES[case]["samples"]
-            fmu_us = fmu_cost(program, fmu, state, n_l, args.windows, args.repeats, folder)
-            half_us = fmu_cost(program, fmu, state, n_l // 2, args.windows, args.repeats, folder)
+            fmu_us = fmu_cost(program, fmu, controller, n_l, args.windows, args.repeats, folder)
+            half_us = fmu_cost(program, fmu, controller, n_l // 2, args.windows, args.repeats, folder)
             per_sample = (fmu_us - half_us) / (n_l - n_l // 2)
             act_us = act_cost(policy, case, args.windows)
             row = f"{fmu_us:14.1f} {per_sample:10.1f} {fmu_us - n_l * per_sample:9.1f} {act_us:14.1f}"

@@ -8,8 +8,9 @@ input interpolation, no asynchronous steps.
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from collections.abc import Mapping
 
-from fmu_build.codegen import ModelData
+from fmu_build.model_data import ModelData
 
 # SI base-unit exponents of the units the models use; other units are declared by name.
 _BASE_UNITS = {
@@ -39,7 +40,7 @@ def model_description(
     data: ModelData,
     description: str,
     source_files: tuple[str, ...],
-    default_experiment: dict[str, float],
+    default_experiment: Mapping[str, float],
     generation_tool: str = "cogmech",
 ) -> str:
     root = ET.Element(

@@ -4,7 +4,7 @@
 ``fmi2DoStep`` and reads, after each window, its action, observations, beliefs, EFE terms
 and Dirichlet counts. ``float64_reference`` does the same windows with the agent's code
 (``agent.reservoir.dense_features``, ``agent.signal_norm.SignalNormLevels``,
-``agent.aif_step.build_agent`` and ``step``) on the same stored controller state, under
+``agent.aif_step.build_agent`` and ``step``) on the same stored controller description, under
 ``jax.enable_x64``: the agent's math in float64, independent of the C code. Both return
 ``{name: (T, ...)}`` with the same names.
 """
@@ -19,11 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
+from agent.controller_description import ControllerDescription
+
 TERMS = ("efe_utility", "efe_state_info_gain", "efe_parameter_info_gain")
-
-
-def _names(state, key):
-    return [str(x) for x in np.asarray(state[key]).ravel()]
 
 
 def fmu_replay(fmu: Path, windows: np.ndarray, step, parameters: dict[str, int | float]) -> dict:
@@ -86,31 +84,31 @@ def fmu_replay(fmu: Path, windows: np.ndarray, step, parameters: dict[str, int |
     return {key: np.stack(values) for key, values in out.items()}
 
 
-def _float64_agent(state: dict):
+def _float64_agent(controller: ControllerDescription):
     """The stored agent as pymdp's Agent in float64 (call under ``jax.enable_x64``)."""
     import jax.numpy as jnp
 
     from agent.aif_step import build_agent
     from agent.variants import variant
 
-    factors, modalities = _names(state, "factor_names"), _names(state, "modality_names")
+    factors, modalities, settings = controller.agent.factors, controller.agent.modalities, controller.settings
     return build_agent(
-        [state[f"A_{m}"][None] for m in modalities],
-        [state[f"pA_{m}"][None] for m in modalities],
-        [state[f"B_{f}"][None] for f in factors],
-        [state[f"C_{m}"][None] for m in modalities],
-        [state[f"D_{f}"][None] for f in factors],
-        [[int(f) for f in state[f"dependencies_{m}"]] for m in modalities],
-        variant(str(state["variant"])),
-        float(state["gamma"]),
-        int(state["inference_iterations"]),
+        [m.A[None] for m in modalities],
+        [m.pA[None] for m in modalities],
+        [f.B[None] for f in factors],
+        [m.C[None] for m in modalities],
+        [f.D[None] for f in factors],
+        [list(m.dependencies) for m in modalities],
+        variant(settings.variant),
+        settings.gamma,
+        settings.inference_iterations,
         1,
-        action_precision=float(state["action_precision"]),
+        action_precision=settings.action_precision,
         dtype=jnp.float64,
     )
 
 
-def _float64_encoder(state: dict):
+def _float64_encoder(controller: ControllerDescription):
     """``window (N_l, N_s) -> (cluster, level)`` with the agent's encoder pieces, in float64."""
     import jax
     import jax.numpy as jnp
@@ -118,23 +116,24 @@ def _float64_encoder(state: dict):
     from agent.reservoir import dense_features
     from agent.signal_norm import SignalNormLevels, signal_energy
 
-    levels = SignalNormLevels(int(state["signal_levels"]))
-    levels.lower_, levels.upper_ = state["signal_lower"][None], state["signal_upper"][None]
+    encoder = controller.encoder
+    levels = SignalNormLevels(encoder.signal_levels)
+    levels.lower_, levels.upper_ = encoder.signal_lower[None], encoder.signal_upper[None]
     features = jax.jit(dense_features)
-    w_in = jnp.asarray(state["reservoir_input_weights"][None], jnp.float64)
-    w_rec = jnp.asarray(state["reservoir_recurrent_weights"][None], jnp.float64)
+    w_in = jnp.asarray(encoder.reservoir_input_weights[None], jnp.float64)
+    w_rec = jnp.asarray(encoder.reservoir_recurrent_weights[None], jnp.float64)
 
     def encode(window: np.ndarray) -> tuple[int, int]:
-        standardized = (window - state["standardizer_mean"]) / state["standardizer_scale"]
+        standardized = (window - encoder.standardizer_mean) / encoder.standardizer_scale
         feature = np.asarray(features(jnp.asarray(standardized[None, None]), w_in, w_rec))[0, 0]
-        cluster = int(np.argmin(((feature - state["cluster_centroids"]) ** 2).sum(axis=1)))
+        cluster = int(np.argmin(((feature - encoder.cluster_centroids) ** 2).sum(axis=1)))
         return cluster, int(levels.levels_by_cluster(signal_energy(window[None]))[0, cluster])
 
     return encode
 
 
-def float64_reference(state: dict, windows: np.ndarray) -> dict:
-    """agent/'s window pipeline, piece by piece, in float64, from the stored state: argmax selection, learning on."""
+def float64_reference(controller: ControllerDescription, windows: np.ndarray) -> dict:
+    """agent/'s window pipeline, piece by piece, in float64, from the stored description: argmax, learning on."""
     import jax
     import jax.numpy as jnp
 
@@ -143,17 +142,19 @@ def float64_reference(state: dict, windows: np.ndarray) -> dict:
     from agent.signal_norm import signal_energy
     from agent.variants import variant
 
-    factors, modalities = _names(state, "factor_names"), _names(state, "modality_names")
-    n_controlled = len(np.asarray(state["action_levels"]))
-    identity = [factors.index(m) for m, learned in zip(modalities, state["modality_learned"]) if not learned]
+    factors = [f.name for f in controller.agent.factors]
+    modalities = [m.name for m in controller.agent.modalities]
+    settings = controller.settings
+    n_controlled = len(controller.sizes.action_levels)
+    identity = [factors.index(m.name) for m in controller.agent.modalities if not m.learned]
     out: dict[str, list] = {}
     enable_compilation_cache()  # the float64 compilation, once per machine
     with jax.enable_x64(True):
-        agent, encode = _float64_agent(state), _float64_encoder(state)
-        qs = [jnp.asarray(state[f"D_{f}"][None], jnp.float64) for f in factors]
-        pD = [jnp.asarray(state[f"pD_{f}"][None], jnp.float64) for f in factors]
-        applied = np.asarray(state["initial_levels"], np.int64)
-        key = jax.random.PRNGKey(int(state["seed"]))[None]
+        agent, encode = _float64_agent(controller), _float64_encoder(controller)
+        qs = [jnp.asarray(f.D[None], jnp.float64) for f in controller.agent.factors]
+        pD = [jnp.asarray(f.pD[None], jnp.float64) for f in controller.agent.factors]
+        applied = np.asarray(settings.initial_levels, np.int64)
+        key = jax.random.PRNGKey(controller.sizes.seed)[None]
         for t, window in enumerate(windows):
             cluster, level = encode(window)
             observations = [cluster, level - 1] + [int(applied[f]) for f in identity]
@@ -165,12 +166,12 @@ def float64_reference(state: dict, windows: np.ndarray) -> dict:
                 [jnp.asarray([o]) for o in observations],
                 pD,
                 key,
-                jnp.asarray(float(state["learning_rate"]), jnp.float64),
+                jnp.asarray(settings.learning_rate, jnp.float64),
                 jnp.asarray(1.0, jnp.float64),
-                variant=variant(str(state["variant"])),
-                exact_novelty=str(state["parameter_info_gain"]) == "exact",
+                variant=variant(settings.variant),
+                exact_novelty=settings.parameter_info_gain == "exact",
                 action_selection="argmax",
-                inference_tolerance=float(state.get("inference_tolerance", 0.0)),
+                inference_tolerance=settings.inference_tolerance,
             )
             agent, qs, pD = result.agent, result.qs, result.pD
             applied = np.asarray(result.action)[0, :n_controlled]

@@ -1,13 +1,14 @@
 """`cogmech export-controller RUN_DIR [--seed S] --out controller.fmu`: a seed's pre-learned agent as an FMU.
 
 The run directory holds the resolved experiment (``experiment.toml``) and, after
-pre-learning, each seed's fitted controller (``controller/seed_<S>.npz``, written by the
-master from ``ActiveInferencePolicy.controller_state``). The experiment, bound to the
-run's FMUs, gives the names (one input per sensor, named after the structure output it
-reads; one output per action factor, named after the structure input it drives, and of
-that input's type, Real or Integer) and the level values. Everything goes as plain data
-to ``fmu_build.controller_fmu``, which generates the C data and builds the FMI 2.0
-Co-Simulation FMU with gcc (docs/controller_fmu.md).
+pre-learning, each seed's fitted controller (``controller/seed_<S>.npz``: the policy's
+``ControllerDescription``, agent/controller_description.py, read back with its ``load``).
+The experiment, bound to the run's FMUs, gives the names (one input per sensor, named
+after the structure output it reads; one output per action factor, named after the
+structure input it drives, and of that input's type, Real or Integer) and the level
+values. The description and the names go to ``fmu_build.controller_fmu`` (which reads the
+description through its structural type, fmu_build/fitted_controller.py), which generates
+the C data and builds the FMI 2.0 Co-Simulation FMU with gcc (docs/controller_fmu.md).
 
 ``fmu_build`` is wired in here, at the application's edge, as the ``build`` command is
 (cosim/cli/__init__.py): cosim's library code never imports it, so the module is loaded
@@ -21,8 +22,6 @@ import importlib
 import sys
 import time
 from pathlib import Path
-
-import numpy as np
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -58,17 +57,16 @@ def controller_file(run_dir: Path, seed: int | None) -> Path:
 
 def controller_spec(run_dir: Path, seed: int | None, identifier: str, capacity: int | None):
     """The ``ControllerSpec`` and the communication step (s) of the run's seed."""
+    from agent.controller_description import load
     from cosim.experiment.bindings import bind
     from cosim.experiment.schema import load_experiment
 
     path = run_dir / "experiment.toml"
-    state_file = controller_file(run_dir, seed)
+    controller = load(controller_file(run_dir, seed))
     experiment, _ = load_experiment(path)
     bindings = bind(experiment, path)  # the run's FMUs, where the run found them: names and types
-    with np.load(state_file) as stored:
-        state = {key: stored[key] for key in stored.files}
     builder = importlib.import_module("fmu_build.controller_codegen")
-    n_l = int(state["samples_per_window"])
+    n_l = controller.sizes.samples_per_window
     kinds = {"float": "Real", "integer": "Integer"}
     for action in bindings.actions:
         if action.input.kind not in kinds:
@@ -78,14 +76,14 @@ def controller_spec(run_dir: Path, seed: int | None, identifier: str, capacity: 
             )
     spec = builder.ControllerSpec(
         model_identifier=identifier,
-        state=state,
+        controller=controller,
         sensor_inputs=tuple(sensor.output.name for sensor in bindings.sensors),
         action_outputs=tuple(action.input.name for action in bindings.actions),
         level_values=tuple(tuple(float(v) for v in action.levels) for action in bindings.actions),
         action_types=tuple(kinds[action.input.kind] for action in bindings.actions),
         window_capacity=capacity or 4 * n_l,
-        description=f"cogmech cognitive controller: seed {int(state['seed'])} of {run_dir.name}, "
-        f"agent {state['variant']}, {n_l} samples per window",
+        description=f"cogmech cognitive controller: seed {controller.sizes.seed} of {run_dir.name}, "
+        f"agent {controller.settings.variant}, {n_l} samples per window",
     )
     # the DefaultExperiment's step: the run's sample period (1 s when the run took the FMU's own)
     return spec, float(experiment.window.step or 1.0)
@@ -105,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"cogmech export-controller: {error}", file=sys.stderr)
         return 2
     print(
-        f"{path}: seed {int(spec.state['seed'])}, {len(spec.sensor_inputs)} sensor inputs, "
+        f"{path}: seed {spec.controller.sizes.seed}, {len(spec.sensor_inputs)} sensor inputs, "
         f"outputs {', '.join(spec.action_outputs)}; built in {time.perf_counter() - started:.1f} s"
     )
     return 0

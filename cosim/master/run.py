@@ -20,9 +20,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from datetime import UTC, datetime
-from functools import partial
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -248,13 +246,13 @@ class Run:
 
     def _store_controller_state(self, policy) -> None:
         """Each seed's fitted controller, ``controller/seed_<seed>.npz``, for ``cogmech export-controller``."""
-        state = getattr(policy, "controller_state", None)  # policies other than the agent have none
-        if state is None:
+        describe = getattr(policy, "controller_descriptions", None)  # policies other than the agent have none
+        if describe is None:
             return
         directory = self.recorder.run_dir / "controller"
         directory.mkdir(exist_ok=True)
-        for seed, arrays in self._timed(state).items():
-            write_atomically(directory / f"seed_{seed}.npz", partial(_save_npz, arrays=arrays))
+        for description in self._timed(describe):
+            write_atomically(directory / f"seed_{description.sizes.seed}.npz", description.save)
 
     def _snapshot(self, policy) -> None:
         self.recorder.snapshot(self.step, self._timed(policy.snapshot))
@@ -272,8 +270,3 @@ class Run:
             return function(*args)
         finally:
             self.policy_seconds += time.perf_counter() - start
-
-
-def _save_npz(path: Path, arrays: dict[str, Any]) -> None:  # Any: numpy's stubs type savez's keywords as bool
-    with open(path, "wb") as file:  # a file object: savez would append ".npz" to a name
-        np.savez(file, **arrays)

@@ -3,7 +3,7 @@
 A short recorded run of the beam (and of the frame), its windows kept, is exported seed by
 seed. Replaying the run's active windows through the FMU (argmax selection, learning on)
 gives the actions, observations, beliefs, EFE terms and Dirichlet counts of agent/'s own
-code run in float64 on the same stored state (tests/controller_replay.py), to 1e-6, and
+code run in float64 on the same stored description (tests/controller_replay.py), to 1e-6, and
 the actions the float32 agent took in the run. The FMU passes `fmpy validate`, restores
 serialized states bit for bit, and closes the loop with the beam FMU in a plain C host.
 """
@@ -13,6 +13,7 @@ from __future__ import annotations
 import subprocess
 import zipfile
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,7 @@ import pytest
 from controller_replay import TERMS, float64_reference, fmu_replay
 from repo_paths import EXPERIMENTS, TESTS
 
+from agent.controller_description import ControllerDescription, load
 from fmu_build.controller_codegen import ControllerSpec, check_spec
 from fmu_build.package import fmi2_headers_dir
 
@@ -63,25 +65,24 @@ def _active_rows(run_dir: Path, seed: int):
     return log, windows(log, run_dir)
 
 
-def _state(run_dir: Path, seed: int) -> dict[str, np.ndarray]:
-    with np.load(run_dir / "controller" / f"seed_{seed}.npz") as stored:
-        return {key: stored[key] for key in stored.files}
+def _controller(run_dir: Path, seed: int) -> ControllerDescription:
+    return load(run_dir / "controller" / f"seed_{seed}.npz")
 
 
 def _check_replay(run_dir: Path, fmu: Path, seed: int, step: float) -> None:
     from cosim.study.results import read_summary
 
     log, windows = _active_rows(run_dir, seed)
-    state = _state(run_dir, seed)
+    controller = _controller(run_dir, seed)
     replayed = fmu_replay(fmu, windows, step, ARGMAX_LEARNING)
-    reference = float64_reference(state, windows)
+    reference = float64_reference(controller, windows)
     for key in ("action", "cluster", "signal_norm"):
         np.testing.assert_array_equal(replayed[key], reference[key], err_msg=key)
     for key, expected in reference.items():
         if key not in ("action", "cluster", "signal_norm"):
             np.testing.assert_allclose(replayed[key].reshape(expected.shape), expected, rtol=0, atol=1e-6, err_msg=key)
     # the run itself: the float32 agent saw the same windows and took the same actions
-    factors = [str(f) for f in state["factor_names"]][: len(state["action_levels"])]
+    factors = [f.name for f in controller.agent.factors][: len(controller.sizes.action_levels)]
     applied = np.stack([np.stack(log[f"action_{f}"].to_numpy()) for f in factors], axis=1)
     np.testing.assert_array_equal(replayed["action"][:-1], applied[1:])
     np.testing.assert_array_equal(replayed["cluster"], log["obs_context_cluster"].to_numpy())
@@ -117,7 +118,7 @@ def test_a_controller_infers_as_the_agent_does_with_either_stopping_rule(beam_fm
     keys = f"inference_iterations = {iterations}\ninference_tolerance = {tolerance}\ninitial_prior_amplitude = 0.0\n"
     (tmp_path / "experiment.toml").write_text(text.replace("[agent]\n", "[agent]\n" + keys))
     run_dir, fmus = _record_and_export(str(tmp_path / "experiment.toml"), (1,), tmp_path)
-    assert float(_state(run_dir, 1)["inference_tolerance"]) == tolerance
+    assert _controller(run_dir, 1).settings.inference_tolerance == tolerance
     _check_replay(run_dir, fmus[1], 1, 0.1)
 
 
@@ -210,7 +211,7 @@ def test_an_integer_structure_input_gets_an_integer_action_output(beam_controlle
 
     run_dir, _ = beam_controllers
     levels = tuple(range(10, 20))  # e.g. a structure that takes a slot number
-    spec = ControllerSpec("slot_controller", _state(run_dir, 0), ("a", "b", "c"), ("slot",), (levels,), 40,
+    spec = ControllerSpec("slot_controller", _controller(run_dir, 0), ("a", "b", "c"), ("slot",), (levels,), 40,
                           action_types=("Integer",))  # fmt: skip
     fmu = build_controller_fmu(spec, tmp_path / "slot_controller.fmu", 0.1)
     slot = next(v for v in read_model_description(str(fmu)).modelVariables if v.name == "slot")
@@ -220,7 +221,7 @@ def test_an_integer_structure_input_gets_an_integer_action_output(beam_controlle
     reference = fmu_replay(beam_controllers[1][0], windows[:3], 0.1, ARGMAX_LEARNING)
     np.testing.assert_array_equal(replayed["action"], reference["action"])
     with pytest.raises(ValueError, match="whole numbers"):
-        check_spec(ControllerSpec("c", spec.state, spec.sensor_inputs, ("slot",), ((0.5,) * 10,), 40, "", ("Integer",)))
+        check_spec(replace(spec, level_values=((0.5,) * 10,)))
 
 
 def test_export_says_what_is_missing(beam_controllers, tmp_path, capsys):
@@ -237,8 +238,9 @@ def test_export_says_what_is_missing(beam_controllers, tmp_path, capsys):
 
 def test_export_refuses_a_run_that_needs_model_reduction(beam_controllers):
     run_dir, _ = beam_controllers
-    state = {**_state(run_dir, 0), "model_reduction": np.array(True)}
-    spec = ControllerSpec("controller", state, ("a", "b", "c"), ("mass_position",), (tuple(range(10)),), 40)
+    controller = _controller(run_dir, 0)
+    controller = replace(controller, settings=replace(controller.settings, model_reduction=True))
+    spec = ControllerSpec("controller", controller, ("a", "b", "c"), ("mass_position",), (tuple(range(10)),), 40)
     with pytest.raises(ValueError, match="model reduction"):
         check_spec(spec)
 

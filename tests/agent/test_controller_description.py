@@ -1,0 +1,109 @@
+"""The fitted controller's description: what the policy produces, its file, and the shape fmu_build reads."""
+
+import inspect
+import typing
+from dataclasses import fields, is_dataclass
+
+import numpy as np
+import pytest
+from agent_synthetic_environment import SyntheticContexts
+
+from agent import ActiveInferencePolicy
+from agent.controller_description import FORMAT_VERSION, ControllerDescription, load
+from fmu_build import fitted_controller
+
+SETTINGS = {
+    "encoder": {"reservoir_size": 30},
+    "agent": {"controlled_factors": ["mass_position"], "context_slots": 4},
+    "schedule": {"prelearning": 40, "active": 10},
+}
+
+
+@pytest.fixture(scope="module")
+def prelearned():
+    world = SyntheticContexts([3, 5])
+    windows, actions, _ = world.prelearning(40)
+    policy = ActiveInferencePolicy((6,), 3, 10, SETTINGS, "aif", [3, 5])
+    policy.prelearn(windows, actions)
+    return policy, windows
+
+
+def test_each_seed_is_described_by_its_own_fitted_encoder_and_agent(prelearned):
+    policy, windows = prelearned
+    described = policy.controller_descriptions()
+    assert [d.sizes.seed for d in described] == [3, 5]
+    for b, d in enumerate(described):
+        assert (d.sizes.n_sensors, d.sizes.samples_per_window, d.sizes.action_levels) == (3, 10, (6,))
+        # the standardiser's mean: the channel means of this seed's pre-learning windows
+        np.testing.assert_allclose(d.encoder.standardizer_mean, windows[:, b].mean(axis=(0, 1)), rtol=1e-12)
+        assert d.encoder.reservoir_input_weights.shape == (30, 3)
+        assert d.encoder.reservoir_input_weights.dtype == np.float32
+        assert d.encoder.cluster_centroids.shape == (4, 30)
+        assert [f.name for f in d.agent.factors] == ["mass_position", "context"]
+        assert [f.B.shape for f in d.agent.factors] == [(6, 6, 6), (4, 4, 1)]
+        assert [(m.name, m.dependencies, m.learned) for m in d.agent.modalities] == [
+            ("context_cluster", (0, 1), True),
+            ("signal_norm", (0, 1), True),
+        ]
+        assert [m.A.shape for m in d.agent.modalities] == [(4, 6, 4), (6, 6, 4)]  # 6 signal-norm levels
+        assert d.agent.policies.tolist() == [[u] for u in range(6)]
+        assert (d.progress.steps_done, d.progress.first_window, d.settings.variant) == (0, True, "aif")
+        assert d.settings.model_reduction is False
+
+
+def test_the_file_holds_the_description_value_for_value(prelearned, tmp_path):
+    described = prelearned[0].controller_descriptions()[1]
+    described.save(tmp_path / "seed_5.npz")
+    loaded = load(tmp_path / "seed_5.npz")
+    _assert_same(loaded, described)
+    with np.load(tmp_path / "seed_5.npz") as stored:  # readable without cogmech, by the documented names
+        assert int(stored["format_version"]) == FORMAT_VERSION
+        np.testing.assert_array_equal(stored["A_signal_norm"], described.agent.modalities[1].A)
+        assert str(stored["variant"]) == "aif"
+
+
+def test_a_file_of_another_format_is_refused(prelearned, tmp_path):
+    arrays = prelearned[0].controller_descriptions()[0].arrays()
+    np.savez(tmp_path / "old.npz", **{**arrays, "format_version": np.array(1)})
+    with pytest.raises(ValueError, match=f"controller file format 1, expected {FORMAT_VERSION}"):
+        load(tmp_path / "old.npz")
+
+
+def test_the_description_has_every_member_fmu_build_reads():
+    """fmu_build reads the description through its protocols (it may not import agent): every member they
+    declare exists on the description's classes, with the declared type."""
+    _check_protocol(fitted_controller.FittedController, ControllerDescription)
+
+
+def _check_protocol(protocol: type, cls: type) -> None:
+    declared = {f.name: f.type for f in fields(cls)}
+    hints = typing.get_type_hints(cls)
+    for name, member in inspect.getmembers(protocol, lambda m: isinstance(m, property)):
+        assert name in declared, f"{cls.__name__} has no {name}, which {protocol.__name__} declares"
+        wanted = typing.get_type_hints(member.fget)["return"]
+        have = hints[name]
+        if getattr(wanted, "_is_protocol", False):
+            _check_protocol(wanted, have)
+        elif typing.get_origin(wanted) is not None and typing.get_origin(have) is tuple and typing.get_args(wanted):
+            item = typing.get_args(wanted)[0]
+            if getattr(item, "_is_protocol", False):
+                _check_protocol(item, typing.get_args(have)[0])
+            else:
+                assert have == wanted, (cls.__name__, name)
+        else:
+            assert have == wanted, (cls.__name__, name, have, wanted)
+
+
+def _assert_same(a, b) -> None:
+    if is_dataclass(a):
+        for f in fields(a):
+            _assert_same(getattr(a, f.name), getattr(b, f.name))
+    elif isinstance(a, np.ndarray):
+        assert a.dtype == b.dtype
+        np.testing.assert_array_equal(a, b)
+    elif isinstance(a, tuple) and a and is_dataclass(a[0]):
+        assert len(a) == len(b)
+        for x, y in zip(a, b):
+            _assert_same(x, y)
+    else:
+        assert a == b and type(a) is type(b), (a, b)
