@@ -27,8 +27,6 @@ from fmu_build.fitted_controller import AgentArrays, EncoderArrays, FittedContro
 from fmu_build.model_data import ModelData, c_array, c_double, c_ints, model_data, slot, value_slots
 from fmu_build.variables import ModelVariable
 
-MAX_FACTORS = 8  # CM_MAX_FACTORS in runtime/active_inference.h
-MAX_MODALITIES = 16  # the kernel's observation buffer (runtime/cognitive_controller.c)
 SELECTIONS = ("sample", "argmax", "sample_policy")  # cm_selection's values, in order
 EFE_OUTPUTS = (
     ("efe_utility", "utility E_q(o)[C] of policy p, nats"),
@@ -68,7 +66,7 @@ class ControllerSpec:
 def check_spec(spec: ControllerSpec) -> None:
     """Refuse what the controller cannot do, naming what is wrong and what would be right."""
     controller = spec.controller
-    sizes, agent = controller.sizes, controller.agent
+    sizes = controller.sizes
     if not spec.model_identifier.isidentifier():
         raise ValueError(f"model identifier {spec.model_identifier!r} is not a C identifier")
     if controller.settings.model_reduction or controller.progress.reduced:
@@ -90,8 +88,6 @@ def check_spec(spec: ControllerSpec) -> None:
             raise ValueError(
                 f"action output {name!r} drives an Integer input; its levels {values} must be whole numbers"
             )
-    if len(agent.factors) > MAX_FACTORS or len(agent.modalities) > MAX_MODALITIES:
-        raise ValueError(f"the controller runtime takes at most {MAX_FACTORS} factors and {MAX_MODALITIES} modalities")
     if spec.window_capacity < sizes.samples_per_window:
         raise ValueError(f"window_capacity {spec.window_capacity} is below the run's {sizes.samples_per_window}")
     if controller.settings.action_selection not in SELECTIONS:
@@ -240,15 +236,14 @@ def _generative_model(controller: FittedController) -> tuple[str, list[str]]:
     agent, settings = controller.agent, controller.settings
     states = [factor.D.size for factor in agent.factors]
     deps = [list(modality.dependencies) for modality in agent.modalities]
-    padded = [d + [-1] * (MAX_FACTORS - len(d)) for d in deps]
     policies = np.asarray(agent.policies)
     arrays = [
         c_ints("factor_states", states),
         c_ints("factor_controls", [factor.B.shape[2] for factor in agent.factors]),
         c_ints("state_offset", _offsets(states)),
         c_ints("modality_outcomes", [modality.A.shape[0] for modality in agent.modalities]),
-        c_ints("dependency_count", [len(d) for d in deps]),
-        c_ints("dependencies", padded),
+        c_ints("dependency_offset", _offsets([len(d) for d in deps])),
+        c_ints("dependencies", [f for d in deps for f in d]),
         c_ints("a_offset", _offsets([modality.A.size for modality in agent.modalities])),
         c_ints("c_offset", _offsets([modality.C.size for modality in agent.modalities])),
         c_ints("b_offset", _offsets([factor.B.size for factor in agent.factors])),
@@ -263,7 +258,7 @@ def _generative_model(controller: FittedController) -> tuple[str, list[str]]:
         f"        .n_factors = {len(agent.factors)}, .n_controlled = {policies.shape[1]},"
         f" .n_modalities = {len(agent.modalities)}, .n_policies = {policies.shape[0]},",
         "        .factor_states = factor_states, .factor_controls = factor_controls, .state_offset = state_offset,",
-        "        .modality_outcomes = modality_outcomes, .dependency_count = dependency_count,",
+        "        .modality_outcomes = modality_outcomes, .dependency_offset = dependency_offset,",
         "        .dependencies = dependencies, .a_offset = a_offset, .c_offset = c_offset, .b_offset = b_offset,",
         "        .B = transition_model, .C = preferences, .D = initial_beliefs, .policies = policies,",
         f"        .gamma = {c_double(settings.gamma)}, .learning_rate = {c_double(settings.learning_rate)},",

@@ -70,17 +70,26 @@ static int categorical(const double *p, int n, uint64_t *rng) {
 
 /* ---- a modality's joint states ---------------------------------------------------- */
 
+static int dependency_count(const cm_generative_model *model, int m) {
+    return model->dependency_offset[m + 1] - model->dependency_offset[m];
+}
+
+/* The k-th factor modality m depends on. */
+static int dependency(const cm_generative_model *model, int m, int k) {
+    return model->dependencies[model->dependency_offset[m] + k];
+}
+
 static int joint_size(const cm_generative_model *model, int m) {
     int k, size = 1;
-    for (k = 0; k < model->dependency_count[m]; k++) size *= model->factor_states[model->dependencies[m * CM_MAX_FACTORS + k]];
+    for (k = 0; k < dependency_count(model, m); k++) size *= model->factor_states[dependency(model, m, k)];
     return size;
 }
 
 /* The state of each of modality m's factors in joint state j (the last factor fastest). */
 static void decode(const cm_generative_model *model, int m, int j, int *states) {
     int k;
-    for (k = model->dependency_count[m] - 1; k >= 0; k--) {
-        int n = model->factor_states[model->dependencies[m * CM_MAX_FACTORS + k]];
+    for (k = dependency_count(model, m) - 1; k >= 0; k--) {
+        int n = model->factor_states[dependency(model, m, k)];
         states[k] = j % n;
         j /= n;
     }
@@ -90,8 +99,8 @@ static void decode(const cm_generative_model *model, int m, int j, int *states) 
 static double product(const cm_generative_model *model, int m, const int *states, const double *q, int skip) {
     double value = 1.0;
     int k;
-    for (k = 0; k < model->dependency_count[m]; k++) {
-        int f = model->dependencies[m * CM_MAX_FACTORS + k];
+    for (k = 0; k < dependency_count(model, m); k++) {
+        int f = dependency(model, m, k);
         if (k != skip) value *= q[model->state_offset[f] + states[k]];
     }
     return value;
@@ -106,14 +115,20 @@ typedef struct {
     double *prior, *log_prior, *log_q, *q, *message, *next; /* per factor (state_offset) */
     double *joint;          /* prod_f q_f(s_f) per joint state of one modality */
     double *probabilities;  /* what the selection draws from */
+    int *states;            /* a joint state's factor states (n_factors: no modality has more factors) */
 } workspace_layout;
 
 /* What the selection draws from: q(pi), or p(u_f) over a factor's levels (fewer than the policies). */
 static size_t probabilities_length(const cm_generative_model *model) { return (size_t)model->n_policies; }
 
-size_t cm_aif_workspace_length(const cm_generative_model *model) {
+static size_t doubles_length(const cm_generative_model *model) {
     size_t a = (size_t)model->a_offset[model->n_modalities], s = (size_t)model->state_offset[model->n_factors];
     return 4 * a + 6 * s + probabilities_length(model);
+}
+
+size_t cm_aif_workspace_size(const cm_generative_model *model) {
+    size_t ints = (size_t)model->n_factors * sizeof(int);
+    return doubles_length(model) * sizeof(double) + (ints + sizeof(double) - 1) / sizeof(double) * sizeof(double);
 }
 
 static workspace_layout lay_out(const cm_generative_model *model, double *w) {
@@ -130,6 +145,7 @@ static workspace_layout lay_out(const cm_generative_model *model, double *w) {
     layout.next = layout.message + s;
     layout.probabilities = layout.next + s;
     layout.joint = layout.probabilities + probabilities_length(model); /* joint states: fewer than A's cells */
+    layout.states = (int *)(w + doubles_length(model));
     return layout;
 }
 
@@ -161,7 +177,7 @@ static void empirical_prior(const cm_generative_model *model, const cm_agent_sta
 static double free_energy(const cm_generative_model *model, const double *q, int with_accuracy,
                           const workspace_layout *w) {
     const int S = model->state_offset[model->n_factors];
-    int m, j, k, states[CM_MAX_FACTORS];
+    int m, j, k, *states = w->states;
     double energy = 0.0;
     for (k = 0; k < S; k++) energy += q[k] * (log(q[k] + 1e-16) - w->log_prior[k]);
     if (!with_accuracy) return energy;
@@ -179,7 +195,7 @@ static double free_energy(const cm_generative_model *model, const double *q, int
 static void infer_states(const cm_generative_model *model, cm_agent_state *state, const int *observations,
                          const workspace_layout *w) {
     const int S = model->state_offset[model->n_factors];
-    int m, j, k, f, iteration, states[CM_MAX_FACTORS];
+    int m, j, k, f, iteration, *states = w->states;
     double previous = 0.0, change = 1.0; /* legacy's dF starts at 1 */
     for (m = 0; m < model->n_modalities; m++) {
         const int J = joint_size(model, m);
@@ -206,8 +222,8 @@ static void infer_states(const cm_generative_model *model, cm_agent_state *state
             for (j = 0; j < J; j++) {
                 const double ll = w->log_likelihood[model->a_offset[m] + j];
                 decode(model, m, j, states);
-                for (k = 0; k < model->dependency_count[m]; k++) {
-                    f = model->dependencies[m * CM_MAX_FACTORS + k];
+                for (k = 0; k < dependency_count(model, m); k++) {
+                    f = dependency(model, m, k);
                     w->message[model->state_offset[f] + states[k]] += ll * product(model, m, states, w->q, k);
                 }
             }
@@ -259,7 +275,7 @@ static void per_cell_terms(const cm_generative_model *model, const cm_agent_stat
 /* The three EFE terms of policy p into the report. */
 static void evaluate_policy(const cm_generative_model *model, const cm_agent_state *state, int p,
                             const workspace_layout *w, cm_step_report *report) {
-    int f, to, from, m, o, j, states[CM_MAX_FACTORS];
+    int f, to, from, m, o, j, *states = w->states;
     double utility = 0.0, state_gain = 0.0, parameter_gain = 0.0;
     for (f = 0; f < model->n_factors; f++) {
         const int n = model->factor_states[f], controls = model->factor_controls[f];
@@ -360,8 +376,9 @@ static int chosen_policy(const cm_generative_model *model, const int *action) {
 
 /* ---- learning --------------------------------------------------------------------- */
 
-static void learn_observation_model(const cm_generative_model *model, cm_agent_state *state, const int *observations) {
-    int m, o, j, states[CM_MAX_FACTORS];
+static void learn_observation_model(const cm_generative_model *model, cm_agent_state *state, const int *observations,
+                                    const workspace_layout *w) {
+    int m, o, j, *states = w->states;
     for (m = 0; m < model->n_modalities; m++) {
         const int J = joint_size(model, m), n_o = model->modality_outcomes[m], base = model->a_offset[m];
         for (j = 0; j < J; j++) {
@@ -384,8 +401,8 @@ static void learn_observation_model(const cm_generative_model *model, cm_agent_s
 
 void cm_aif_step(const cm_generative_model *model, cm_agent_state *state, const int *observations,
                  const int *applied, int first, int learn, cm_selection selection, double action_precision,
-                 uint64_t *rng, double *workspace, cm_step_report *report) {
-    const workspace_layout w = lay_out(model, workspace);
+                 uint64_t *rng, void *workspace, cm_step_report *report) {
+    const workspace_layout w = lay_out(model, (double *)workspace);
     int p;
     empirical_prior(model, state, applied, first, w.prior);
     infer_states(model, state, observations, &w);
@@ -394,5 +411,5 @@ void cm_aif_step(const cm_generative_model *model, cm_agent_state *state, const 
     policy_posterior(model, report);
     select_action(model, selection, action_precision, rng, &w, report);
     report->chosen_policy = chosen_policy(model, report->action);
-    if (learn) learn_observation_model(model, state, observations);
+    if (learn) learn_observation_model(model, state, observations, &w);
 }

@@ -6,14 +6,13 @@
  * Factors are the controlled ones, then the hidden context; modalities the encoder's two
  * (context cluster, signal norm), then the identity observations. A modality's A is
  * (outcomes, states of its factors...) row-major, its factors ascending; its joint state
- * index j runs over the factors' states, the last factor fastest. */
+ * index j runs over the factors' states, the last factor fastest. Every size is the model's
+ * own (the generated data's counts and offsets): the step has no fixed limits. */
 #ifndef COGMECH_ACTIVE_INFERENCE_H
 #define COGMECH_ACTIVE_INFERENCE_H
 
 #include <stddef.h>
 #include <stdint.h>
-
-#define CM_MAX_FACTORS 8
 
 /* How the next action is chosen from q(pi) (agent/action_selection.py). */
 typedef enum { CM_SELECT_SAMPLE = 0, CM_SELECT_ARGMAX = 1, CM_SELECT_SAMPLE_POLICY = 2 } cm_selection;
@@ -24,8 +23,8 @@ typedef struct {
     const int *factor_controls;   /* (F): the levels of a controlled factor, 1 for the context */
     const int *state_offset;      /* (F+1) offsets of each factor's beliefs, D and pD in their flat arrays */
     const int *modality_outcomes; /* (M) */
-    const int *dependency_count;  /* (M) */
-    const int *dependencies;      /* (M, CM_MAX_FACTORS) factor indices, ascending; unused entries -1 */
+    const int *dependency_offset; /* (M+1) offsets of each modality's factors in `dependencies` */
+    const int *dependencies;      /* each modality's factor indices, ascending */
     const int *a_offset;          /* (M+1) offsets of each modality's A and pA in their flat arrays */
     const int *c_offset;          /* (M+1) offsets of each modality's C */
     const int *b_offset;          /* (F+1) offsets of each factor's B (states, states, controls) */
@@ -48,22 +47,23 @@ typedef struct {
 } cm_agent_state;
 
 /* What a step reports: per policy (n_policies each) the EFE terms (nats, larger is
- * better) and G = -(the terms in use), q(pi), the chosen policy and the next action. */
+ * better) and G = -(the terms in use), q(pi), the chosen policy and the next action
+ * (n_controlled levels). */
 typedef struct {
     double *utility, *state_info_gain, *parameter_info_gain, *efe, *q_pi;
     int chosen_policy;
-    int action[CM_MAX_FACTORS];
+    int *action;
 } cm_step_report;
 
-/* Doubles of workspace a step needs. */
-size_t cm_aif_workspace_length(const cm_generative_model *model);
+/* Bytes of workspace a step needs (a multiple of sizeof(double); `workspace` aligned for doubles). */
+size_t cm_aif_workspace_size(const cm_generative_model *model);
 
 /* One step: `observations` (M) outcome indices, `applied` (n_controlled) the levels applied
  * during the window, `first` 1 at the first window (the prior is D, else B[applied] q).
  * `rng` is the splitmix64 state the selection draws from; `learn` 1 updates pA and A. */
 void cm_aif_step(const cm_generative_model *model, cm_agent_state *state, const int *observations,
                  const int *applied, int first, int learn, cm_selection selection, double action_precision,
-                 uint64_t *rng, double *workspace, cm_step_report *report);
+                 uint64_t *rng, void *workspace, cm_step_report *report);
 
 /* splitmix64: the next 64 random bits, and a uniform double in [0, 1) from 53 of them. */
 uint64_t cm_random_bits(uint64_t *rng);

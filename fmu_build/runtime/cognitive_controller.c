@@ -14,9 +14,11 @@
  *
  * State (all in the FMU state block): the Dirichlet counts pA and the beliefs are variables
  * (locals and outputs); A, the samples buffered so far, the first-window flag, the random
- * generator and the levels applied are the kernel's state. */
+ * generator and the levels applied are the kernel's state. Every size is the model's own
+ * (kernel_data's counts): no fixed limits. */
 #include <float.h>
 #include <math.h>
+#include <stdint.h>
 #include <string.h>
 
 #include "cognitive_controller.h"
@@ -27,56 +29,71 @@ static const cm_controller *data_of(const cm_instance *instance) {
 
 static size_t a_length(const cm_controller *model) { return (size_t)model->agent.a_offset[model->agent.n_modalities]; }
 
-/* kernel state: A | buffer (capacity, N_s) | samples buffered | first | rng | applied levels */
+/* The kernel state's fixed part, at its start. */
 typedef struct {
-    double *A, *buffer, *samples, *first, *rng, *applied;
+    uint64_t rng; /* splitmix64 state of the selection's draws */
+    int samples;  /* samples of the current window buffered */
+    int first;    /* 1 until a window is acted on: the next prior is D */
+} controller_progress;
+
+/* kernel state: progress | A (a_offset) | buffer (capacity, N_s) | applied levels (n_controlled) */
+typedef struct {
+    controller_progress *progress;
+    double *A, *buffer;
+    int *applied;
 } controller_state;
 
 static controller_state state_of(const cm_instance *instance) {
     const cm_controller *model = data_of(instance);
     controller_state s;
-    s.A = instance->kernel_state;
+    s.progress = (controller_progress *)instance->kernel_state;
+    s.A = (double *)(s.progress + 1);
     s.buffer = s.A + a_length(model);
-    s.samples = s.buffer + (size_t)model->window_capacity * model->n_sensors;
-    s.first = s.samples + 1;
-    s.rng = s.first + 1;
-    s.applied = s.rng + 1;
+    s.applied = (int *)(s.buffer + (size_t)model->window_capacity * model->n_sensors);
     return s;
 }
 
-static size_t state_length(const void *data) {
+static size_t state_size(const void *data) {
     const cm_controller *model = (const cm_controller *)data;
-    return a_length(model) + (size_t)model->window_capacity * model->n_sensors + 3 + model->agent.n_controlled;
+    const size_t doubles = a_length(model) + (size_t)model->window_capacity * model->n_sensors;
+    return sizeof(controller_progress) + doubles * sizeof(double) + (size_t)model->agent.n_controlled * sizeof(int);
 }
 
-/* the encoder's vectors (z, h, h_next, feature), then the agent's workspace */
-static size_t workspace_length(const void *data) {
+/* workspace: the encoder's vectors (z, h, h_next, feature), the agent's workspace, then the
+ * step's observations (M), applied levels and next action (n_controlled each) */
+typedef struct {
+    double *encoder, *feature;
+    void *agent;
+    int *observations, *applied, *action;
+} controller_workspace;
+
+static size_t encoder_length(const cm_controller *model) {
+    return (size_t)model->n_sensors + 3 * (size_t)model->n_neurons;
+}
+
+static controller_workspace workspace_of(const cm_instance *instance) {
+    const cm_controller *model = data_of(instance);
+    controller_workspace w;
+    w.encoder = (double *)instance->workspace;
+    w.feature = w.encoder + model->n_sensors + 2 * (size_t)model->n_neurons;
+    w.agent = w.encoder + encoder_length(model);
+    w.observations = (int *)((unsigned char *)w.agent + cm_aif_workspace_size(&model->agent));
+    w.applied = w.observations + model->agent.n_modalities;
+    w.action = w.applied + model->agent.n_controlled;
+    return w;
+}
+
+static size_t workspace_size(const void *data) {
     const cm_controller *model = (const cm_controller *)data;
-    return (size_t)model->n_sensors + 3 * (size_t)model->n_neurons + cm_aif_workspace_length(&model->agent);
+    return encoder_length(model) * sizeof(double) + cm_aif_workspace_size(&model->agent) +
+           ((size_t)model->agent.n_modalities + 2 * (size_t)model->agent.n_controlled) * sizeof(int);
 }
-
-static size_t pivot_length(const void *data) {
-    (void)data;
-    return 0;
-}
-
-static void prepare(cm_instance *instance) { (void)instance; }
-
-/* The random generator's 64 bits live in a double slot of the state block (bit for bit). */
-static uint64_t load_rng(const controller_state *s) {
-    uint64_t bits;
-    memcpy(&bits, s->rng, sizeof bits);
-    return bits;
-}
-
-static void store_rng(controller_state *s, uint64_t bits) { memcpy(s->rng, &bits, sizeof bits); }
 
 static void seed_rng(cm_instance *instance) {
     controller_state s = state_of(instance);
     /* two's complement of the seed, then one draw: seeds 0, 1, 2 start far apart */
-    uint64_t bits = (uint64_t)(int64_t)instance->integers[data_of(instance)->slot_rng_seed];
-    cm_random_bits(&bits);
-    store_rng(&s, bits);
+    s.progress->rng = (uint64_t)(int64_t)instance->integers[data_of(instance)->slot_rng_seed];
+    cm_random_bits(&s.progress->rng);
 }
 
 static void show_action(cm_instance *instance, const int *levels) {
@@ -106,8 +123,8 @@ static void reset(cm_instance *instance) {
     instance->integers[model->slot_context_cluster] = -1; /* no window yet */
     instance->integers[model->slot_signal_norm] = 0;
     instance->integers[model->slot_windows] = 0;
-    *s.samples = 0.0;
-    *s.first = 1.0;
+    s.progress->samples = 0;
+    s.progress->first = 1;
     for (f = 0; f < model->agent.n_controlled; f++) s.applied[f] = model->initial_levels[f];
     show_action(instance, model->initial_levels);
     seed_rng(instance);
@@ -171,17 +188,17 @@ static fmi2Status act(cm_instance *instance, int length) {
     const cm_controller *model = data_of(instance);
     const cm_generative_model *agent = &model->agent;
     controller_state s = state_of(instance);
-    double *work = instance->workspace, *feature = work + model->n_sensors + 2 * (size_t)model->n_neurons;
+    const controller_workspace w = workspace_of(instance);
+    int *observations = w.observations, *applied = w.applied;
     double energy = 0.0;
-    int observations[16], applied[CM_MAX_FACTORS], m, f, k, cluster, selection;
+    int m, f, k, cluster, selection;
     cm_agent_state agent_state;
     cm_step_report report;
-    uint64_t rng = load_rng(&s);
     for (k = 0; k < length * model->n_sensors; k++) energy += s.buffer[k] * s.buffer[k];
     energy /= (double)length * model->n_sensors;
-    encode(model, s.buffer, length, work, feature);
-    cluster = nearest_centroid(model, feature);
-    for (f = 0; f < agent->n_controlled; f++) applied[f] = (int)s.applied[f];
+    encode(model, s.buffer, length, w.encoder, w.feature);
+    cluster = nearest_centroid(model, w.feature);
+    for (f = 0; f < agent->n_controlled; f++) applied[f] = s.applied[f];
     observations[0] = cluster;
     observations[1] = signal_level(model, energy, cluster) - 1;
     for (m = 2; m < agent->n_modalities; m++) observations[m] = applied[model->identity_factor[m]];
@@ -193,12 +210,12 @@ static fmi2Status act(cm_instance *instance, int length) {
     report.parameter_info_gain = instance->reals + model->slot_first_parameter_info_gain;
     report.efe = instance->reals + model->slot_first_efe;
     report.q_pi = instance->reals + model->slot_first_policy_posterior;
+    report.action = w.action;
     selection = instance->integers[model->slot_action_selection];
-    cm_aif_step(agent, &agent_state, observations, applied, *s.first != 0.0, instance->integers[model->slot_learning],
-                (cm_selection)selection, instance->reals[model->slot_action_precision], &rng,
-                work + model->n_sensors + 3 * (size_t)model->n_neurons, &report);
-    store_rng(&s, rng);
-    *s.first = 0.0;
+    cm_aif_step(agent, &agent_state, observations, applied, s.progress->first, instance->integers[model->slot_learning],
+                (cm_selection)selection, instance->reals[model->slot_action_precision], &s.progress->rng, w.agent,
+                &report);
+    s.progress->first = 0;
     for (f = 0; f < agent->n_controlled; f++) s.applied[f] = report.action[f];
     show_action(instance, report.action);
     instance->reals[model->slot_first_chosen + 0] = report.utility[report.chosen_policy];
@@ -216,7 +233,7 @@ static fmi2Status do_step(cm_instance *instance, double step) {
     const cm_controller *model = data_of(instance);
     controller_state s = state_of(instance);
     const int length = instance->integers[model->slot_window_length];
-    int buffered = (int)*s.samples, i;
+    int buffered = s.progress->samples, i;
     /* the variable table's range guarantees these; a corrupted FMU state would not */
     if (length < 1 || length > model->window_capacity || buffered < 0 || buffered >= length)
         return cm_fail(instance, "window_length %d (buffer of %d samples, %d buffered) is not in 1..%d", length,
@@ -224,12 +241,11 @@ static fmi2Status do_step(cm_instance *instance, double step) {
     for (i = 0; i < model->n_sensors; i++)
         s.buffer[(size_t)buffered * model->n_sensors + i] = instance->reals[model->slot_first_sensor + i];
     instance->header->time += step;
-    *s.samples = (double)(++buffered);
+    s.progress->samples = ++buffered;
     if (buffered < length) return fmi2OK;
-    *s.samples = 0.0;
+    s.progress->samples = 0;
     return act(instance, length);
 }
 
-const cm_kernel cm_cognitive_controller_kernel = {.state_length = state_length, .workspace_length = workspace_length,
-                                                  .pivot_length = pivot_length, .prepare = prepare, .reset = reset,
-                                                  .refresh = refresh, .do_step = do_step};
+const cm_kernel cm_cognitive_controller_kernel = {.state_size = state_size, .workspace_size = workspace_size,
+                                                  .reset = reset, .refresh = refresh, .do_step = do_step};

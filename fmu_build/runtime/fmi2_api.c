@@ -30,7 +30,7 @@ static void load_start_values(cm_instance *instance) {
         if (v->type == CM_REAL) instance->reals[v->slot] = v->start;
         else instance->integers[v->slot] = (int)v->start;
     }
-    memset(instance->kernel_state, 0, instance->kernel_state_length * sizeof(double));
+    memset(instance->kernel_state, 0, instance->kernel_state_size);
     instance->header->time = 0.0;
     instance->header->start_time = 0.0;
     instance->header->stop_time_defined = 0;
@@ -118,21 +118,22 @@ static void free_instance_memory(cm_instance *instance) {
     cm_free(instance, instance->instance_name);
     cm_free(instance, instance->block);
     cm_free(instance, instance->workspace);
-    cm_free(instance, instance->pivots);
     free_memory(instance);
 }
 
 /* Block layout: header | reals | kernel state | integers, doubles kept aligned. */
-static size_t header_bytes(void) { return (sizeof(cm_header) + sizeof(double) - 1) / sizeof(double) * sizeof(double); }
+static size_t aligned(size_t bytes) { return (bytes + sizeof(double) - 1) / sizeof(double) * sizeof(double); }
+
+static size_t header_bytes(void) { return aligned(sizeof(cm_header)); }
 
 static void lay_out_block(cm_instance *instance) {
     const cm_model *model = instance->model;
     size_t real_bytes = (size_t)model->n_reals * sizeof(double);
-    size_t state_bytes = instance->kernel_state_length * sizeof(double);
+    size_t state_bytes = instance->kernel_state_size;
     memset(instance->block, 0, instance->block_size);
     instance->header = (cm_header *)instance->block;
     instance->reals = (double *)(instance->block + header_bytes());
-    instance->kernel_state = (double *)(instance->block + header_bytes() + real_bytes);
+    instance->kernel_state = instance->block + header_bytes() + real_bytes;
     instance->integers = (int *)(instance->block + header_bytes() + real_bytes + state_bytes);
 }
 
@@ -145,15 +146,15 @@ static cm_instance *allocate_instance(const cm_model *model, const char *instanc
     memset(instance, 0, sizeof *instance);
     instance->model = model;
     copy_callbacks(instance, functions);
-    instance->kernel_state_length = kernel->state_length(model->kernel_data);
-    instance->workspace_length = kernel->workspace_length(model->kernel_data);
-    instance->block_size = header_bytes() + (size_t)model->n_reals * sizeof(double) +
-                           instance->kernel_state_length * sizeof(double) + (size_t)model->n_integers * sizeof(int);
+    instance->kernel_state_size = aligned(kernel->state_size(model->kernel_data));
+    instance->workspace_size = kernel->workspace_size(model->kernel_data);
+    instance->block_size = header_bytes() + (size_t)model->n_reals * sizeof(double) + instance->kernel_state_size +
+                           (size_t)model->n_integers * sizeof(int);
     instance->instance_name = (char *)cm_allocate(instance, strlen(instance_name) + 1, 1);
     instance->block = (unsigned char *)cm_allocate(instance, instance->block_size, 1);
-    instance->workspace = (double *)cm_allocate(instance, instance->workspace_length + 1, sizeof(double));
-    instance->pivots = (int *)cm_allocate(instance, kernel->pivot_length(model->kernel_data) + 1, sizeof(int));
-    if (!instance->instance_name || !instance->block || !instance->workspace || !instance->pivots) {
+    /* in doubles, so that the kernel's views are aligned for them; one more: no zero-size allocation */
+    instance->workspace = cm_allocate(instance, aligned(instance->workspace_size) / sizeof(double) + 1, sizeof(double));
+    if (!instance->instance_name || !instance->block || !instance->workspace) {
         free_instance_memory(instance);
         return NULL;
     }
@@ -180,7 +181,6 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     instance->logging_on = loggingOn ? 1 : 0;
     instance->log_calls = 1;
     instance->log_errors = 1;
-    model->kernel->prepare(instance);
     load_start_values(instance);
     instance->header->mode = CM_INSTANTIATED;
     cm_log_call(instance, "fmi2Instantiate: FMU '%s', GUID %s", model->model_identifier, model->guid);

@@ -18,16 +18,17 @@
 /* Relative tolerance for a communication step being a whole number of sub-steps. */
 #define CM_MULTIPLE_TOLERANCE 1e-9
 
-/* workspace layout */
+/* workspace layout: the key of the factorised matrices, then the doubles, then the pivots */
 enum { KEY_VALID, KEY_K_C, KEY_K_B, KEY_ALPHA, KEY_BETA, KEY_STEP, KEY_LENGTH };
 
 typedef struct {
     double *key, *stiffness, *damping, *lu, *force, *u_pred, *v_pred, *rhs;
+    int *pivots;
 } workspace;
 
 static workspace views(cm_instance *instance, int n) {
     workspace w;
-    double *p = instance->workspace;
+    double *p = (double *)instance->workspace;
     size_t nn = (size_t)n * n;
     w.key = p;
     w.stiffness = w.key + KEY_LENGTH;
@@ -37,6 +38,7 @@ static workspace views(cm_instance *instance, int n) {
     w.u_pred = w.force + n;
     w.v_pred = w.u_pred + n;
     w.rhs = w.v_pred + n;
+    w.pivots = (int *)(w.rhs + n);
     return w;
 }
 
@@ -44,21 +46,21 @@ static const cm_newmark_modal *data_of(const cm_instance *instance) {
     return (const cm_newmark_modal *)instance->model->kernel_data;
 }
 
-static size_t state_length(const void *data) {
-    return 3 * (size_t)((const cm_newmark_modal *)data)->n_modes; /* u, v, a */
+/* kernel state: the modal displacements u, velocities v and accelerations a (n each) */
+static double *motion_of(const cm_instance *instance) { return (double *)instance->kernel_state; }
+
+static size_t state_size(const void *data) {
+    return 3 * (size_t)((const cm_newmark_modal *)data)->n_modes * sizeof(double);
 }
 
-static size_t workspace_length(const void *data) {
+static size_t workspace_size(const void *data) {
     size_t n = (size_t)((const cm_newmark_modal *)data)->n_modes;
-    return KEY_LENGTH + 3 * n * n + 4 * n;
+    return (KEY_LENGTH + 3 * n * n + 4 * n) * sizeof(double) + n * sizeof(int);
 }
-
-static size_t pivot_length(const void *data) { return (size_t)((const cm_newmark_modal *)data)->n_modes; }
 
 /* The factorised matrices are rebuilt on the next refresh or step. */
-static void reset(cm_instance *instance) { instance->workspace[KEY_VALID] = 0.0; }
+static void reset(cm_instance *instance) { ((double *)instance->workspace)[KEY_VALID] = 0.0; }
 
-static void prepare(cm_instance *instance) { reset(instance); }
 
 /* In-place LU factorisation with partial pivoting; 0 if the matrix is singular. */
 static int lu_factor(double *a, int *pivots, int n) {
@@ -131,7 +133,7 @@ static fmi2Status ensure_matrices(cm_instance *instance, const cm_newmark_modal 
         w.lu[i] = identity + (h / 2) * w.damping[i] + (h * h / 4) * w.stiffness[i];
     }
     w.key[KEY_VALID] = 0.0;
-    if (!lu_factor(w.lu, instance->pivots, n))
+    if (!lu_factor(w.lu, w.pivots, n))
         return cm_fail(instance, "the Newmark effective matrix is singular for k_c = %g, k_b = %g", k_c, k_b);
     w.key[KEY_VALID] = 1.0;
     w.key[KEY_K_C] = k_c;
@@ -178,7 +180,7 @@ static void update_outputs(cm_instance *instance, const cm_newmark_modal *model,
 
 static fmi2Status equilibrate(cm_instance *instance, const cm_newmark_modal *model, workspace w) {
     const int n = model->n_modes;
-    double *u = instance->kernel_state, *v = u + n, *a = v + n;
+    double *u = motion_of(instance), *v = u + n, *a = v + n;
     fmi2Status status = check_parameters(instance, model);
     if (status != fmi2OK) return status;
     status = ensure_matrices(instance, model, w);
@@ -195,7 +197,7 @@ static fmi2Status refresh(cm_instance *instance) {
     /* between steps the outputs stay those at the end of the last step */
     if (instance->header->mode != CM_INITIALIZATION_MODE) return fmi2OK;
     status = equilibrate(instance, model, w);
-    if (status == fmi2OK) update_outputs(instance, model, instance->kernel_state + 2 * model->n_modes);
+    if (status == fmi2OK) update_outputs(instance, model, motion_of(instance) + 2 * model->n_modes);
     return status;
 }
 
@@ -203,7 +205,7 @@ static fmi2Status do_step(cm_instance *instance, double step) {
     const cm_newmark_modal *model = data_of(instance);
     const int n = model->n_modes;
     workspace w = views(instance, n);
-    double *u = instance->kernel_state, *v = u + n, *a = v + n;
+    double *u = motion_of(instance), *v = u + n, *a = v + n;
     const double h = instance->reals[model->slot_integration_step];
     const double t0 = instance->header->time;
     double ratio = step / h;
@@ -224,7 +226,7 @@ static fmi2Status do_step(cm_instance *instance, double step) {
         }
         load_vector(instance, model, t_next, w.force);
         residual(n, w.force, w.damping, w.v_pred, w.stiffness, w.u_pred, w.rhs);
-        lu_solve(w.lu, instance->pivots, n, w.rhs);
+        lu_solve(w.lu, w.pivots, n, w.rhs);
         for (i = 0; i < n; i++) {
             a[i] = w.rhs[i];
             u[i] = w.u_pred[i] + (h * h / 4) * a[i];
@@ -236,6 +238,5 @@ static fmi2Status do_step(cm_instance *instance, double step) {
     return fmi2OK;
 }
 
-const cm_kernel cm_newmark_modal_kernel = {.state_length = state_length, .workspace_length = workspace_length,
-                                           .pivot_length = pivot_length, .prepare = prepare, .reset = reset,
+const cm_kernel cm_newmark_modal_kernel = {.state_size = state_size, .workspace_size = workspace_size, .reset = reset,
                                            .refresh = refresh, .do_step = do_step};

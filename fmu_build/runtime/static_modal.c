@@ -17,31 +17,29 @@ static const cm_static_modal *data_of(const cm_instance *instance) {
     return (const cm_static_modal *)instance->model->kernel_data;
 }
 
-static size_t state_length(const void *data) {
+/* workspace: the cumulative trapezoid integrals of the density (S, n, K), then the modal load (n) */
+static double *workspace_of(const cm_instance *instance) { return (double *)instance->workspace; }
+
+static size_t state_size(const void *data) {
     (void)data;
     return 0; /* the outputs are a function of the inputs alone */
 }
 
-static size_t workspace_length(const void *data) {
+static size_t workspace_size(const void *data) {
     const cm_static_modal *model = (const cm_static_modal *)data;
-    /* cumulative trapezoid integrals of the density, (S, n, K), then the modal load (n) */
-    return (size_t)model->n_supports * model->n_modes * model->n_breakpoints + model->n_modes;
+    return ((size_t)model->n_supports * model->n_modes * model->n_breakpoints + model->n_modes) * sizeof(double);
 }
 
-static size_t pivot_length(const void *data) {
-    (void)data;
-    return 0; /* no linear system is solved at run time */
-}
-
-/* The cumulative integrals of every modal load density at its breakpoints. */
-static void prepare(cm_instance *instance) {
+/* The cumulative integrals of every modal load density at its breakpoints (nothing else
+ * depends on earlier values: the outputs are a function of the inputs). */
+static void reset(cm_instance *instance) {
     const cm_static_modal *model = data_of(instance);
     const int K = model->n_breakpoints, rows = model->n_supports * model->n_modes;
     const double *xs = model->load_breakpoints;
     int row, k;
     for (row = 0; row < rows; row++) {
         const double *ys = model->modal_load_density + (size_t)row * K;
-        double *cumulative = instance->workspace + (size_t)row * K;
+        double *cumulative = workspace_of(instance) + (size_t)row * K;
         cumulative[0] = 0.0;
         for (k = 1; k < K; k++) cumulative[k] = cumulative[k - 1] + 0.5 * (xs[k] - xs[k - 1]) * (ys[k] + ys[k - 1]);
     }
@@ -67,10 +65,6 @@ static double antiderivative(const double *xs, const double *ys, const double *c
     return cumulative[k] + ys[k] * s + 0.5 * slope * s * s;
 }
 
-static void reset(cm_instance *instance) {
-    (void)instance; /* nothing depends on the previous values */
-}
-
 static fmi2Status refresh(cm_instance *instance) {
     const cm_static_modal *model = data_of(instance);
     const int n = model->n_modes, m = model->n_outputs, K = model->n_breakpoints;
@@ -80,7 +74,7 @@ static fmi2Status refresh(cm_instance *instance) {
     const double young_modulus = instance->reals[model->slot_young_modulus];
     const double gravity = instance->reals[model->slot_gravity];
     const double half = model->patch_length / 2;
-    double *modal_load = instance->workspace + (size_t)model->n_supports * n * K;
+    double *modal_load = workspace_of(instance) + (size_t)model->n_supports * n * K;
     const double *xs = model->load_breakpoints;
     const double right = position + half, left = position - half;
     int i, j, k_right, k_left;
@@ -94,7 +88,7 @@ static fmi2Status refresh(cm_instance *instance) {
     for (i = 0; i < n; i++) {
         size_t row = (size_t)support * n + i;
         const double *ys = model->modal_load_density + row * K;
-        const double *cumulative = instance->workspace + row * K;
+        const double *cumulative = workspace_of(instance) + row * K;
         double integral =
             antiderivative(xs, ys, cumulative, k_right, right) - antiderivative(xs, ys, cumulative, k_left, left);
         modal_load[i] = force / model->patch_length * integral / model->omega2[row];
@@ -114,6 +108,5 @@ static fmi2Status do_step(cm_instance *instance, double step) {
     return refresh(instance);
 }
 
-const cm_kernel cm_static_modal_kernel = {.state_length = state_length, .workspace_length = workspace_length,
-                                          .pivot_length = pivot_length, .prepare = prepare, .reset = reset,
+const cm_kernel cm_static_modal_kernel = {.state_size = state_size, .workspace_size = workspace_size, .reset = reset,
                                           .refresh = refresh, .do_step = do_step};
