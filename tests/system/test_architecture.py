@@ -45,8 +45,14 @@ CROSS_PACKAGE = {
     "cosim.experiment": {"agent.metrics", "agent.validation"},  # the metric's bounds; pydantic errors as lines
     "cosim.gym": {"agent.metrics", "agent.settings", "agent.signal_norm", "agent.validation"},  # the reward
     "cosim.study": {"agent", "agent.metrics"},  # the paper's metrics; report.py re-runs pre-learning
-    # the build and export-controller commands, at the application's edge
-    "cosim.cli": {"fmu_build.command", "fmu_build.controller_codegen", "fmu_build.controller_fmu"},
+    # the build and export-controller commands, at the application's edge: the stored description
+    # of a fitted controller (agent) handed to the controller FMU's generator (fmu_build)
+    "cosim.cli": {
+        "agent.controller_description",
+        "fmu_build.command",
+        "fmu_build.controller_codegen",
+        "fmu_build.controller_fmu",
+    },
     "benchmarks": {"agent.*", "cosim.*", "fmu_build.*"},  # they measure every part
 }
 MAX_FUNCTION_LINES = 60
