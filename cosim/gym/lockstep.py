@@ -1,16 +1,14 @@
 """One episode of an experiment for a batch of seeds in lockstep: the schedule, driven from outside.
 
 ``cogmech run`` calls its policy; here the caller is the agent (a Gymnasium env's user):
-it hands in the next actions and gets the window back. The parts are the master's own
-(``SeedBatch``, ``Scenario``, ``SeedStreams``), composed in the order ``Run`` uses, so that
-a seed's episode is the run of that seed: the same pre-learning actions, context chain,
-sensor noise and windows, row for row (tests/cosim/gym/test_env.py holds the two together).
+it hands in the next actions and gets the window back. An interaction is the master's
+own (``cosim.master.interaction``), the one ``Run`` makes, so that a seed's episode is
+the run of that seed: the same pre-learning actions, context chain, sensor noise and
+windows, row for row (tests/cosim/gym/test_env.py holds the two together).
 
 - Pre-learning (``schedule.prelearning`` interactions) is the master's: random actions
   from each seed's ``prelearning_actions`` stream, the hidden context switching as usual.
 - Active interactions (``schedule.active``) take the caller's actions.
-- The hidden context moves on before every interaction but the first; the FMUs start
-  (instantiate, initialize) with the first interaction's inputs, as in ``Run``.
 
 An FMU that fails ends the episode for the whole batch with ``EpisodeFailure`` (the run
 loop instead lets the other seeds go on; an RL batch has no use for a seed that stops).
@@ -24,16 +22,18 @@ import numpy as np
 
 from cosim.experiment.bindings import Bindings
 from cosim.experiment.schema import Experiment
-from cosim.master.scenario import Scenario
-from cosim.master.seed_batch import SeedBatch, SeedFailure
-from cosim.master.seeding import SeedStreams, check_seeds, random_levels
+from cosim.master.interaction import Interactions
+from cosim.master.seed_batch import SeedFailure
+from cosim.master.seeding import check_seeds
 
 
 class EpisodeFailure(RuntimeError):
     """A seed's FMU failed during an episode; the message names the seed, the interaction and the FMU's error."""
 
-    def __init__(self, failure: SeedFailure, step: int, phase: str):
-        super().__init__(f"seed {failure.seed}: its FMU failed in interaction {step} ({phase}): {failure.describe()}")
+    def __init__(self, failure: SeedFailure):
+        super().__init__(
+            f"seed {failure.seed}: its FMU failed in interaction {failure.step} ({failure.phase}): {failure.describe()}"
+        )
         self.failure = failure
 
 
@@ -53,12 +53,13 @@ class LockstepEpisode:
         self.experiment = experiment
         self.bindings = bindings
         self.seeds = check_seeds(seeds)
-        self.streams = [SeedStreams.from_seed(seed) for seed in self.seeds]
-        self.scenario = Scenario(bindings, experiment.context, self.streams)
-        self.n_levels = np.array([len(action.levels) for action in bindings.actions])
-        self.batch = SeedBatch(bindings, self.seeds, separate_processes)
-        self.step = 0  # interactions done, pre-learning included: the step log's ``step`` of the next one
-        self._started = False
+        self.interactions = Interactions(experiment, bindings, self.seeds, separate_processes)
+        self.scenario = self.interactions.scenario
+
+    @property
+    def step(self) -> int:
+        """Interactions done, pre-learning included: the step log's ``step`` of the next one."""
+        return self.interactions.step
 
     @property
     def active_done(self) -> int:
@@ -74,32 +75,21 @@ class LockstepEpisode:
         count = self.experiment.schedule.prelearning
         shape = (len(self.seeds), count)
         windows = np.empty(shape + (self.bindings.samples, len(self.bindings.sensors)))
-        actions = np.empty(shape + (len(self.n_levels),), dtype=np.int64)
+        actions = np.empty(shape + (len(self.bindings.actions),), dtype=np.int64)
         contexts = np.empty(shape, dtype=np.int64)
         for t in range(count):
-            actions[:, t] = random_levels(self.streams, self.n_levels)
+            actions[:, t] = self.interactions.random_actions()
             windows[:, t] = self.interact(actions[:, t])
             contexts[:, t] = self.scenario.current
         return Prelearning(windows, actions, contexts)
 
     def interact(self, actions: np.ndarray) -> np.ndarray:
         """Apply ``actions`` ``(B, F)`` (level indices), advance one window; the noisy windows ``(B, N_l, N_s)``."""
-        if self.step > 0:
-            self.scenario.advance()
-        assignments = self.scenario.inputs(self.bindings, actions)
-        if not self._started:
-            self._raise(self.batch.start(assignments))
-            self._started = True
-        clean, failures = self.batch.record_windows(assignments)
-        self._raise(failures)
-        noisy = np.stack([self.scenario.observe(b, clean[b]) for b in range(len(self.seeds))])
-        self.step += 1
-        return noisy
-
-    def _raise(self, failures: list[SeedFailure]) -> None:
-        if failures:
-            phase = "prelearning" if self.step < self.experiment.schedule.prelearning else "active"
-            raise EpisodeFailure(failures[0], self.step, phase) from failures[0].error
+        interaction = self.interactions.interact(actions)
+        if interaction.failures:
+            failure = interaction.failures[0]
+            raise EpisodeFailure(failure) from failure.error
+        return interaction.windows
 
     def close(self) -> None:
-        self.batch.close()
+        self.interactions.close()

@@ -1,6 +1,7 @@
 """The run loop: a batch of seeds stepping their FMU systems in lockstep under a policy.
 
-``run`` composes the parts: the ``seed_batch`` of ``connected_system``s (the FMUs of one
-seed, coupled), the ``scenario`` that acts from outside (hidden context, sensor noise),
-the policy that chooses actions, and the ``recorder`` that writes the run directory.
+``run`` composes the parts: the ``interaction`` (one step of the batch, shared with the
+Gymnasium episode) over the ``seed_batch`` of ``connected_system``s (the FMUs of one
+seed, coupled) and the ``scenario`` that acts from outside (hidden context, sensor
+noise); the policy that chooses actions; and the ``recorder`` that writes the run directory.
 """

@@ -1,9 +1,10 @@
-"""What a run writes: step-log rows, observation-model snapshots, failures, the summary.
+"""What a run writes: step-log rows, observation-model snapshots, the summary.
 
 In libcosim's terms an observer: the run loop hands it what happened at each interaction;
 it owns the run directory's layout (docs/experiment.md) and knows nothing of how a step is
-made. Rows go to the append-only step log as the run goes; the summary is rewritten at the
-start ("running") and at the end.
+made. Rows go to the append-only step log as the run goes (or, when a run resumes, are
+checked against the logged ones); the summary is rewritten at the start ("running") and
+at the end.
 """
 
 from __future__ import annotations
@@ -12,15 +13,18 @@ import json
 import os
 import socket
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from cosim.experiment.bindings import Bindings
 from cosim.experiment.schema import Experiment
 from cosim.master.atomic_file import write_atomically
+from cosim.master.interaction import Interaction
 from cosim.master.scenario import Scenario
 from cosim.master.seed_batch import SeedBatch, SeedFailure
 from cosim.master.step_log import StepLog
+from cosim.policy.protocol import Report
 
 MASTER_COLUMNS = ("seed", "step", "phase", "time", "context", "context_index", "window")
 
@@ -63,63 +67,32 @@ class Recorder:
             else:
                 self.log.adopt_schema(schema)
 
-    def rows(
-        self,
-        step: int,
-        phase: str,
-        scenario: Scenario,
-        actions: np.ndarray,
-        windows: np.ndarray,
-        alive: np.ndarray,
-        report: dict[str, np.ndarray],
-    ) -> None:
-        """One row per live seed for interaction ``step``: context, actions, window, report."""
+    def rows(self, interaction: Interaction, scenario: Scenario, actions: np.ndarray, report: Report) -> None:
+        """One row per seed alive in ``interaction``: context, ``actions`` ``(B, F)``, window, ``report``."""
         if report and self.log.schema is None:
             self.declare_report(report)
-        if step >= self.replayed:
+        live = np.flatnonzero(interaction.alive)
+        columns = self._columns(interaction, scenario, actions, live, report)
+        if interaction.step >= self.replayed:
             if self._rewrite_pending:  # the replay matched the log: its parts may now take the schema
                 self._rewrite_pending = False
                 self.log.adopt_schema(self.log.schema)
-            live = np.flatnonzero(alive)
-            self.log.append_block(self._columns(step, phase, scenario, actions, windows, live, report), len(live))
+            self.log.append_block(columns, len(live))
             self.log.maybe_flush()
             return
-        time_s = (step + 1) * self.bindings.samples * self.bindings.step
-        for b in np.flatnonzero(alive):
-            row = {
-                "seed": self.seeds[b],
-                "step": step,
-                "phase": phase,
-                "time": time_s,
-                "context": scenario.context_name(int(b)),
-                "context_index": int(scenario.current[b]),
-            }
-            for f, action in enumerate(self.bindings.actions):
-                row[f"action_{action.name}"] = int(actions[b, f])
-                row[f"action_{action.name}_value"] = float(action.levels[int(actions[b, f])])
-            if self.experiment.results.windows:
-                row["window"] = windows[b].ravel()
-            for key, value in report.items():
-                row[key] = value[b]
-            self._check_replayed(row)
+        for i in range(len(live)):  # plain values, as the log's rows read back
+            self._check_replayed({k: v[i].tolist() if isinstance(v, np.ndarray) else v[i] for k, v in columns.items()})
 
     def _columns(
-        self,
-        step: int,
-        phase: str,
-        scenario: Scenario,
-        actions: np.ndarray,
-        windows: np.ndarray,
-        live: np.ndarray,
-        report: dict[str, np.ndarray],
-    ) -> dict[str, object]:
-        """The rows of seeds ``live`` as columns, with the values and order of the replayed rows above."""
-        count = len(live)
+        self, interaction: Interaction, scenario: Scenario, actions: np.ndarray, live: np.ndarray, report: Report
+    ) -> dict[str, Any]:
+        """The rows of seeds ``live`` as columns, in the step log's order."""
+        count, step = len(live), interaction.step
         current = scenario.current[live]
-        columns: dict[str, object] = {
+        columns: dict[str, Any] = {
             "seed": self._seed_array[live],
             "step": np.full(count, step, np.int64),
-            "phase": [phase] * count,
+            "phase": [interaction.phase] * count,
             "time": np.full(count, (step + 1) * self.bindings.samples * self.bindings.step),
             "context": [scenario.names[c] for c in current],
             "context_index": current.astype(np.int64),
@@ -129,7 +102,7 @@ class Recorder:
             columns[f"action_{action.name}"] = chosen
             columns[f"action_{action.name}_value"] = self._level_values[f][chosen]
         if self.experiment.results.windows:
-            columns["window"] = windows[live].reshape(count, -1)
+            columns["window"] = interaction.windows[live].reshape(count, -1)
         for key, value in report.items():
             columns[key] = np.asarray(value)[live]
         return columns
@@ -150,13 +123,6 @@ class Recorder:
         if self._logged:
             (seed, step), _ = next(iter(self._logged.items()))
             raise ReplayDiverged(f"seed {seed}, step {step}: the log holds a row the replay did not make")
-
-    @staticmethod
-    def failures(failures: list[SeedFailure], step: int, phase: str) -> None:
-        """Mark the interaction and phase in which these seeds failed."""
-        for failure in failures:
-            failure.step = step
-            failure.phase = phase
 
     def snapshot(self, step: int, arrays: dict) -> None:
         if arrays:

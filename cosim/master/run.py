@@ -11,8 +11,9 @@ A seed whose FMU fails stops there: its error goes to the summary, its rows so f
 in the log, and the policy keeps receiving that seed's last good window so that the
 batch keeps its shape (its actions are ignored).
 
-``Run`` is the loop only: the ``Scenario`` acts on the FMUs from outside (context, noise),
-the ``Recorder`` writes what happened, the ``SeedBatch`` steps the FMUs.
+``Run`` is the loop only: an interaction is ``Interactions``' (the ``SeedBatch`` steps the
+FMUs, the ``Scenario`` acts on them from outside: context, noise), the ``Recorder`` writes
+what happened.
 """
 
 from __future__ import annotations
@@ -26,16 +27,15 @@ from typing import Any
 
 import numpy as np
 
-from cosim.experiment.bindings import Assignment, Bindings
+from cosim.experiment.bindings import Bindings
 from cosim.experiment.schema import Experiment, resolved_document
 from cosim.master.atomic_file import write_atomically
+from cosim.master.interaction import Interactions
 from cosim.master.prepare import check_memory, prepare
 from cosim.master.process_memory import run_is_set_up
 from cosim.master.recorder import Recorder
 from cosim.master.run_lock import RunLock
-from cosim.master.scenario import Scenario
-from cosim.master.seed_batch import SeedBatch
-from cosim.master.seeding import SeedStreams, check_seeds, random_levels
+from cosim.master.seeding import check_seeds
 from cosim.master.stop_signals import RunInterrupted, StopSignals
 from cosim.policy.protocol import ActionFactor, Policy, PolicySpec, checked_actions, checked_report
 from cosim.policy.registry import make_policy
@@ -98,7 +98,6 @@ class Run:
         self.progress = progress
         self.separate_processes = separate_processes
         self.policy_factory = policy_factory
-        self.streams = [SeedStreams.from_seed(seed) for seed in seeds]
         self.n_levels = np.array([len(action.levels) for action in bindings.actions])
         self.spec = PolicySpec(
             action_factors=tuple(ActionFactor(a.name, len(a.levels)) for a in bindings.actions),
@@ -106,12 +105,9 @@ class Run:
             samples_per_window=bindings.samples,
             settings=experiment.policy_settings(),
         )
-        self.scenario = Scenario(bindings, experiment.context, self.streams)
         self.recorder = Recorder(run_dir, experiment, bindings, seeds)
-        self.last_good = np.zeros((len(seeds), bindings.samples, len(bindings.sensors)))
         self.policy_seconds = 0.0
         self.phase_cpu_seconds: dict[str, float] = {}  # this process's CPU (all its threads) per phase
-        self.step = 0  # interactions begun
         self.completed = 0  # interactions whose rows are all in the log
         self.stop = StopSignals()
 
@@ -123,7 +119,7 @@ class Run:
         schedule = self.experiment.schedule
         started = time.perf_counter()
         self.recorder.summary("running", 0, 0.0, 0.0, None)
-        batch = None
+        interactions = None
         status, ending = "error", dict[str, object]()
         bar = tqdm(
             total=schedule.prelearning + schedule.active,
@@ -136,21 +132,15 @@ class Run:
                 policy = self._timed(self.policy_factory, self.experiment.policy, self.spec, self.seeds)
                 self._declare_report(policy)
                 run_is_set_up()  # the collector resumes, if the CLI paused it (process_memory)
-                batch = SeedBatch(self.bindings, self.seeds, self.separate_processes)
+                interactions = Interactions(self.experiment, self.bindings, self.seeds, self.separate_processes)
                 if schedule.prelearning:
-                    actions = self._random_actions()
+                    first = self._in_phase("prelearning", self._prelearning, interactions, policy, bar)
                 else:
-                    actions = self._checked(self._timed(policy.initial_actions))
-                self.recorder.failures(batch.start(self._assignments(actions)), self.step, "start")
-                first = (
-                    self._in_phase("prelearning", self._prelearning, batch, policy, actions, bar)
-                    if schedule.prelearning
-                    else actions
-                )
+                    first = self._checked(self._timed(policy.initial_actions))
                 if first is not None:  # None: every seed failed in pre-learning
-                    self._in_phase("active", self._active, batch, policy, first, bar)
+                    self._in_phase("active", self._active, interactions, policy, first, bar)
                 self.recorder.check_replay_done()
-            status = "complete" if batch.alive.any() else "failed"
+            status = "complete" if interactions.batch.alive.any() else "failed"
         except RunInterrupted as interrupted:
             status, ending = "interrupted", {"signal": interrupted.signal_name}
             interrupted.run_dir = self.recorder.run_dir
@@ -160,8 +150,9 @@ class Run:
             raise
         finally:
             bar.close()
-            if batch is not None:
-                batch.close()
+            batch = interactions.batch if interactions is not None else None
+            if interactions is not None:
+                interactions.close()
             self.recorder.close()
             wall = time.perf_counter() - started
             if self.recorder.replayed:
@@ -171,7 +162,7 @@ class Run:
             )
         return self.recorder.run_dir
 
-    def _prelearning(self, batch: SeedBatch, policy, actions: np.ndarray, bar) -> np.ndarray | None:
+    def _prelearning(self, interactions: Interactions, policy: Policy, bar) -> np.ndarray | None:
         """Random actions chosen by the master; all windows go to ``policy.prelearn`` at the end.
 
         Returns the policy's first actions, or None if every seed has failed (nothing to learn from).
@@ -181,60 +172,38 @@ class Run:
         taken = np.empty((count, len(self.seeds), len(self.n_levels)), dtype=np.int64)
         for t in range(count):
             self.stop.check()
-            if t > 0:
-                actions = self._random_actions()
-            windows[t], alive = self._interact(batch, actions)
-            if not batch.alive.any():
+            taken[t] = interactions.random_actions()
+            interaction = interactions.interact(taken[t])
+            if not interactions.batch.alive.any():
                 return None
-            taken[t] = actions
-            self.recorder.rows(self.step - 1, "prelearning", self.scenario, actions, windows[t], alive, {})
-            self.completed = self.step
+            windows[t] = interaction.windows
+            self.recorder.rows(interaction, interactions.scenario, taken[t], {})
+            self.completed = interactions.step
             bar.update()
         self._timed(policy.prelearn, windows, taken)
         self._store_controller_state(policy)
-        self._snapshot(policy)  # the observation model before any active learning
+        self._snapshot(policy, interactions.step)  # the observation model before any active learning
         return self._checked(self._timed(policy.initial_actions))
 
-    def _active(self, batch: SeedBatch, policy, actions: np.ndarray, bar) -> None:
+    def _active(self, interactions: Interactions, policy: Policy, actions: np.ndarray, bar) -> None:
         every = self.experiment.results.snapshot_every
         for t in range(self.experiment.schedule.active):
             self.stop.check()
-            window, alive = self._interact(batch, actions)
-            if not batch.alive.any():
+            interaction = interactions.interact(actions)
+            if not interactions.batch.alive.any():
                 return  # every seed has failed: nothing left to drive
-            next_actions, report = self._timed(policy.act, window, actions)
+            next_actions, report = self._timed(policy.act, interaction.windows, actions)
             report = checked_report(report, len(self.seeds), self.recorder.master_columns, self.experiment.policy)
-            self.recorder.rows(self.step - 1, "active", self.scenario, actions, window, alive, report)
-            self.completed = self.step
-            actions = np.where(alive[:, None], self._checked(next_actions), actions)  # dead seeds: ignored
+            self.recorder.rows(interaction, interactions.scenario, actions, report)
+            self.completed = interactions.step
+            actions = np.where(interaction.alive[:, None], self._checked(next_actions), actions)  # dead seeds: ignored
             if every and (t + 1) % every == 0:
-                self._snapshot(policy)
-            bar.set_postfix(alive=int(batch.alive.sum()), refresh=False)
+                self._snapshot(policy, interactions.step)
+            bar.set_postfix(alive=int(interactions.batch.alive.sum()), refresh=False)
             bar.update()
-        self._snapshot(policy)
+        self._snapshot(policy, interactions.step)
 
-    def _interact(self, batch: SeedBatch, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        if self.step > 0:
-            self.scenario.advance()
-        alive = batch.alive.copy()
-        clean, failures = batch.record_windows(self._assignments(actions))
-        self.recorder.failures(failures, self.step, self._phase())
-        alive &= batch.alive
-        live = np.flatnonzero(alive)
-        self.last_good[live] = self.scenario.observe_seeds(live, clean[live])
-        self.step += 1
-        return self.last_good.copy(), alive
-
-    def _phase(self) -> str:
-        return "prelearning" if self.step < self.experiment.schedule.prelearning else "active"
-
-    # inputs
-
-    def _assignments(self, actions: np.ndarray) -> list[list[Assignment]]:
-        return self.scenario.inputs(self.bindings, actions)
-
-    def _random_actions(self) -> np.ndarray:
-        return random_levels(self.streams, self.n_levels)
+    # what the policy answers
 
     def _checked(self, actions) -> np.ndarray:
         return checked_actions(actions, len(self.seeds), self.n_levels, self.experiment.policy)
@@ -256,8 +225,8 @@ class Run:
         for seed, arrays in self._timed(state).items():
             write_atomically(directory / f"seed_{seed}.npz", partial(_save_npz, arrays=arrays))
 
-    def _snapshot(self, policy) -> None:
-        self.recorder.snapshot(self.step, self._timed(policy.snapshot))
+    def _snapshot(self, policy, step: int) -> None:
+        self.recorder.snapshot(step, self._timed(policy.snapshot))
 
     def _in_phase(self, name: str, function, *args):
         start = time.process_time()

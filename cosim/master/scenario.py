@@ -55,10 +55,7 @@ class Scenario:
             for b in range(len(actions))
         ]
 
-    def observe(self, b: int, clean: np.ndarray) -> np.ndarray:
-        """Seed ``b``'s clean window ``(N_l, N_s)`` as its sensors report it, with noise."""
-        return with_noise(clean[None], self.noise_levels, self._noise.take(np.array([b])))[0]
-
     def observe_seeds(self, seeds: np.ndarray, clean: np.ndarray) -> np.ndarray:
-        """``observe`` of the seeds at batch rows ``seeds``, their clean windows ``clean`` ``(n, N_l, N_s)``."""
+        """The clean windows ``clean`` ``(n, N_l, N_s)`` of the seeds at batch rows ``seeds`` as their
+        sensors report them, with noise."""
         return with_noise(clean, self.noise_levels, self._noise.take(seeds))
