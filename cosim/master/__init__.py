@@ -3,5 +3,7 @@
 ``run`` composes the parts: the ``interaction`` (one step of the batch, shared with the
 Gymnasium episode) over the ``seed_batch`` of ``connected_system``s (the FMUs of one
 seed, coupled) and the ``scenario`` that acts from outside (hidden context, sensor
-noise); the policy that chooses actions; and the ``recorder`` that writes the run directory.
+noise); the policy that chooses actions; the ``recorder`` that writes the step log and
+the summary, and the observers (``run_observer``: ``snapshots``, ``controller_files``)
+that store the policy's state at named moments.
 """

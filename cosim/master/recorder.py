@@ -1,10 +1,11 @@
-"""What a run writes: step-log rows, observation-model snapshots, the summary.
+"""What a run writes of its interactions: the step log's rows and the summary.
 
-In libcosim's terms an observer: the run loop hands it what happened at each interaction;
-it owns the run directory's layout (docs/experiment.md) and knows nothing of how a step is
-made. Rows go to the append-only step log as the run goes (or, when a run resumes, are
-checked against the logged ones); the summary is rewritten at the start ("running") and
-at the end.
+In libcosim's terms an observer: the run loop hands it what happened at each interaction
+and knows nothing of the files; it knows nothing of how a step is made. Rows go to the
+append-only step log as the run goes (or, when a run resumes, are checked against the
+logged ones); the summary is rewritten at the start ("running") and at the end. What the
+policy's state gives (snapshots, controller files) is written by the run's other
+observers (``run_observer``).
 """
 
 from __future__ import annotations
@@ -123,12 +124,6 @@ class Recorder:
         if self._logged:
             (seed, step), _ = next(iter(self._logged.items()))
             raise ReplayDiverged(f"seed {seed}, step {step}: the log holds a row the replay did not make")
-
-    def snapshot(self, step: int, arrays: dict) -> None:
-        if arrays:
-            directory = self.run_dir / "snapshots"
-            directory.mkdir(exist_ok=True)
-            np.savez(directory / f"step_{step:06d}.npz", **{k: np.asarray(v) for k, v in arrays.items()})  # type: ignore[arg-type]
 
     def close(self) -> None:
         self.log.close()

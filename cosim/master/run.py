@@ -13,7 +13,8 @@ batch keeps its shape (its actions are ignored).
 
 ``Run`` is the loop only: an interaction is ``Interactions``' (the ``SeedBatch`` steps the
 FMUs, the ``Scenario`` acts on them from outside: context, noise), the ``Recorder`` writes
-what happened.
+the step log and the summary, and the observers (``RunObserver``) what the policy's state
+gives at named moments: the controller files after pre-learning, the snapshots.
 """
 
 from __future__ import annotations
@@ -21,21 +22,22 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from datetime import UTC, datetime
-from functools import partial
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from cosim.experiment.bindings import Bindings
 from cosim.experiment.schema import Experiment, resolved_document
 from cosim.master.atomic_file import write_atomically
+from cosim.master.controller_files import ControllerFiles
 from cosim.master.interaction import Interactions
 from cosim.master.prepare import check_memory, prepare
 from cosim.master.process_memory import run_is_set_up
 from cosim.master.recorder import Recorder
 from cosim.master.run_lock import RunLock
+from cosim.master.run_observer import RunObserver
 from cosim.master.seeding import check_seeds
+from cosim.master.snapshots import Snapshots
 from cosim.master.stop_signals import RunInterrupted, StopSignals
 from cosim.policy.protocol import ActionFactor, Policy, PolicySpec, checked_actions, checked_report
 from cosim.policy.registry import make_policy
@@ -106,7 +108,11 @@ class Run:
             settings=experiment.policy_settings(),
         )
         self.recorder = Recorder(run_dir, experiment, bindings, seeds)
-        self.policy_seconds = 0.0
+        self.observers: list[RunObserver] = [
+            ControllerFiles(run_dir),
+            Snapshots(run_dir, experiment.results.snapshot_every),
+        ]
+        self.policy_seconds = 0.0  # in the policy, and in the observers that read it
         self.phase_cpu_seconds: dict[str, float] = {}  # this process's CPU (all its threads) per phase
         self.completed = 0  # interactions whose rows are all in the log
         self.stop = StopSignals()
@@ -181,12 +187,11 @@ class Run:
             self.completed = interactions.step
             bar.update()
         self._timed(policy.prelearn, windows, taken)
-        self._store_controller_state(policy)
-        self._snapshot(policy, interactions.step)  # the observation model before any active learning
+        for observer in self.observers:
+            self._timed(observer.after_prelearning, policy, interactions.step)
         return self._checked(self._timed(policy.initial_actions))
 
     def _active(self, interactions: Interactions, policy: Policy, actions: np.ndarray, bar) -> None:
-        every = self.experiment.results.snapshot_every
         for t in range(self.experiment.schedule.active):
             self.stop.check()
             interaction = interactions.interact(actions)
@@ -197,11 +202,12 @@ class Run:
             self.recorder.rows(interaction, interactions.scenario, actions, report)
             self.completed = interactions.step
             actions = np.where(interaction.alive[:, None], self._checked(next_actions), actions)  # dead seeds: ignored
-            if every and (t + 1) % every == 0:
-                self._snapshot(policy, interactions.step)
+            for observer in self.observers:
+                self._timed(observer.after_interaction, policy, interactions.step, t + 1)
             bar.set_postfix(alive=int(interactions.batch.alive.sum()), refresh=False)
             bar.update()
-        self._snapshot(policy, interactions.step)
+        for observer in self.observers:
+            self._timed(observer.after_active, policy, interactions.step)
 
     # what the policy answers
 
@@ -214,19 +220,6 @@ class Run:
         if declare is not None:
             template = checked_report(declare(), len(self.seeds), self.recorder.master_columns, self.experiment.policy)
             self.recorder.declare_report(template)
-
-    def _store_controller_state(self, policy) -> None:
-        """Each seed's fitted controller, ``controller/seed_<seed>.npz``, for ``cogmech export-controller``."""
-        state = getattr(policy, "controller_state", None)  # policies other than the agent have none
-        if state is None:
-            return
-        directory = self.recorder.run_dir / "controller"
-        directory.mkdir(exist_ok=True)
-        for seed, arrays in self._timed(state).items():
-            write_atomically(directory / f"seed_{seed}.npz", partial(_save_npz, arrays=arrays))
-
-    def _snapshot(self, policy, step: int) -> None:
-        self.recorder.snapshot(step, self._timed(policy.snapshot))
 
     def _in_phase(self, name: str, function, *args):
         start = time.process_time()
@@ -241,8 +234,3 @@ class Run:
             return function(*args)
         finally:
             self.policy_seconds += time.perf_counter() - start
-
-
-def _save_npz(path: Path, arrays: dict[str, Any]) -> None:  # Any: numpy's stubs type savez's keywords as bool
-    with open(path, "wb") as file:  # a file object: savez would append ".npz" to a name
-        np.savez(file, **arrays)

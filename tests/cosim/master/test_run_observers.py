@@ -1,0 +1,113 @@
+"""The run's observers (cosim/master/run_observer.py): what the policy's state gives, written at named moments.
+
+Once pre-learning is done a policy with a ``controller_state()`` gets its controller files;
+one without gets none.
+An observer is told, in order: pre-learning done, each active interaction, the end.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cosim.master.prepare import prepare
+from cosim.master.run import Run, run_experiment
+from cosim.master.run_observer import RunObserver
+
+PRELEARNING, ACTIVE = 4, 5
+
+
+def tank(tmp_path, fmu):
+    path = tmp_path / "tank.toml"
+    path.write_text(f"""
+[[fmu]]
+path = "{fmu}"
+
+[[action]]
+name = "inflow"
+input = "inflow"
+levels = [0.05, 0.2]
+
+[[sensor]]
+output = "level"
+
+[window]
+samples = 2
+
+[schedule]
+prelearning = {PRELEARNING}
+active = {ACTIVE}
+""")
+    return path
+
+
+class FixedPolicy:
+    """Always the first level; its state is a few numbers made from its seeds."""
+
+    def __init__(self, seeds: list[int]):
+        self.seeds = seeds
+        self.prelearned = False
+
+    def initial_actions(self):
+        return np.zeros((len(self.seeds), 1), dtype=np.int64)
+
+    def prelearn(self, windows, actions):
+        self.prelearned = True
+
+    def act(self, windows, actions):
+        return actions, {}
+
+    def snapshot(self):
+        return {}
+
+
+class PolicyWithState(FixedPolicy):
+    def controller_state(self):
+        assert self.prelearned, "the controller is stored once it is fitted"
+        return {seed: {"W_in": np.full((2, 3), float(seed)), "seed": np.array(seed)} for seed in self.seeds}
+
+
+def test_a_policys_controller_is_stored_once_prelearning_is_done(tmp_path, drain_tank_fmu):
+    run_dir = run_experiment(
+        tank(tmp_path, drain_tank_fmu),
+        [3, 8],
+        out=tmp_path / "run",
+        policy_factory=lambda n, s, seeds: PolicyWithState(seeds),
+    )
+    for seed in (3, 8):
+        with np.load(run_dir / "controller" / f"seed_{seed}.npz") as stored:
+            assert sorted(stored.files) == ["W_in", "seed"]
+            np.testing.assert_array_equal(stored["W_in"], np.full((2, 3), float(seed)))
+
+
+def test_a_policy_without_a_controller_gets_no_controller_files(tmp_path, drain_tank_fmu):
+    run_dir = run_experiment(
+        tank(tmp_path, drain_tank_fmu), [3], out=tmp_path / "run", policy_factory=lambda n, s, seeds: FixedPolicy(seeds)
+    )
+    assert not (run_dir / "controller").exists()
+    assert (run_dir / "summary.json").exists()
+
+
+class Moments(RunObserver):
+    def __init__(self):
+        self.told: list[tuple] = []
+
+    def after_prelearning(self, policy, step):
+        self.told.append(("prelearning", step, policy.prelearned))
+
+    def after_interaction(self, policy, step, active_done):
+        self.told.append(("interaction", step, active_done))
+
+    def after_active(self, policy, step):
+        self.told.append(("active", step))
+
+
+def test_an_observer_is_told_of_prelearning_each_active_interaction_and_the_end(tmp_path, drain_tank_fmu):
+    experiment, bindings = prepare(tank(tmp_path, drain_tank_fmu))
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    run = Run(experiment, bindings, [0], run_dir, False, False, lambda n, s, seeds: FixedPolicy(seeds))
+    moments = Moments()
+    run.observers.append(moments)
+    run.execute()
+    interactions = [("interaction", PRELEARNING + t, t) for t in range(1, ACTIVE + 1)]
+    assert moments.told == [("prelearning", PRELEARNING, True), *interactions, ("active", PRELEARNING + ACTIVE)]
