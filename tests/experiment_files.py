@@ -4,7 +4,8 @@
 - ``beam_response``: the beam ROM's static response at those files' displacement sensors;
 - ``constant_outputs``: an experiment with ``[window] constant_outputs = true``;
 - ``CASCADE``: two drain tanks connected output -> input;
-- ``failing_tank_experiment``: the drain tank whose hidden context makes it fail.
+- ``failing_tank_experiment``: the drain tank whose hidden context makes it fail;
+- ``inflow_tank_experiment``: the drain tank under one action (its inflow), one sensor (its level).
 """
 
 from __future__ import annotations
@@ -134,5 +135,31 @@ samples = {FAILING_TANK_SAMPLES}
 [schedule]
 prelearning = 10
 active = {FAILING_TANK_STEPS - 10}
+""")
+    return path
+
+
+def inflow_tank_experiment(tmp_path, fmu, prelearning, active, context="", samples=4):
+    """The drain tank, its inflow the one action (0.05 or 0.2), its level the one sensor; ``context``: TOML."""
+    path = tmp_path / "inflow_tank.toml"
+    path.write_text(f"""
+[[fmu]]
+path = "{fmu}"
+instance = "tank"
+{context}
+[[action]]
+name = "inflow"
+input = "inflow"
+levels = [0.05, 0.2]
+
+[[sensor]]
+output = "level"
+
+[window]
+samples = {samples}
+
+[schedule]
+prelearning = {prelearning}
+active = {active}
 """)
     return path

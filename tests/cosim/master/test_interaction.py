@@ -7,45 +7,24 @@ The drain tank's step that would end after ``fail_time`` fails: with windows of 
 from __future__ import annotations
 
 import numpy as np
+from experiment_files import inflow_tank_experiment
 
 from cosim.master.interaction import Interactions
 from cosim.master.prepare import prepare
 
 
-def tank(tmp_path, fmu, prelearning: int, fail_times: str) -> object:
-    path = tmp_path / "tank.toml"
-    path.write_text(f"""
-[[fmu]]
-path = "{fmu}"
-instance = "tank"
-
+def tank(tmp_path, fmu, prelearning: int, fail_time: float):
+    context = f"""
 [context]
 switching_probability = 0.0
-initial = "jams"
-
 [context.values]
-jams = {{ fail_time = {fail_times} }}
-
-[[action]]
-name = "inflow"
-input = "inflow"
-levels = [0.05, 0.2]
-
-[[sensor]]
-output = "level"
-
-[window]
-samples = 4
-
-[schedule]
-prelearning = {prelearning}
-active = 10
-""")
-    return prepare(path)
+jams = {{ fail_time = {fail_time} }}
+"""
+    return prepare(inflow_tank_experiment(tmp_path, fmu, prelearning, 10, context))
 
 
 def test_a_failing_seed_is_marked_with_its_interaction_and_keeps_its_last_good_window(tmp_path, drain_tank_fmu):
-    experiment, bindings = tank(tmp_path, drain_tank_fmu, prelearning=3, fail_times="1.0")
+    experiment, bindings = tank(tmp_path, drain_tank_fmu, prelearning=3, fail_time=1.0)
     interactions = Interactions(experiment, bindings, [0, 1], separate_processes=False)
     try:
         made = [interactions.interact(interactions.random_actions()) for _ in range(7)]
@@ -63,7 +42,7 @@ def test_a_failing_seed_is_marked_with_its_interaction_and_keeps_its_last_good_w
 
 
 def test_the_context_moves_on_before_every_interaction_but_the_first(tmp_path, drain_tank_fmu):
-    experiment, bindings = tank(tmp_path, drain_tank_fmu, prelearning=2, fail_times="-1.0")
+    experiment, bindings = tank(tmp_path, drain_tank_fmu, prelearning=2, fail_time=-1.0)
     interactions = Interactions(experiment, bindings, [4], separate_processes=False)
     advanced = []
     interactions.scenario.advance = lambda: advanced.append(interactions.step)  # type: ignore[method-assign]

@@ -8,6 +8,7 @@ An observer is told, in order: pre-learning done, each active interaction, the e
 from __future__ import annotations
 
 import numpy as np
+from experiment_files import inflow_tank_experiment
 
 from cosim.master.prepare import prepare
 from cosim.master.run import Run, run_experiment
@@ -17,27 +18,7 @@ PRELEARNING, ACTIVE = 4, 5
 
 
 def tank(tmp_path, fmu):
-    path = tmp_path / "tank.toml"
-    path.write_text(f"""
-[[fmu]]
-path = "{fmu}"
-
-[[action]]
-name = "inflow"
-input = "inflow"
-levels = [0.05, 0.2]
-
-[[sensor]]
-output = "level"
-
-[window]
-samples = 2
-
-[schedule]
-prelearning = {PRELEARNING}
-active = {ACTIVE}
-""")
-    return path
+    return inflow_tank_experiment(tmp_path, fmu, PRELEARNING, ACTIVE, samples=2)
 
 
 class FixedPolicy:
