@@ -27,6 +27,7 @@ from agent.exported_step import WindowStep
 from agent.generative_model import GenerativeModel
 from agent.levels import RetainedLevels
 from agent.model_reduction import best_reduction, prune_factor
+from agent.principal_plane import principal_plane
 from agent.reservoir import EchoStateReservoir
 from agent.settings import parse_settings
 from agent.signal_norm import SignalNormLevels, signal_energy
@@ -62,6 +63,7 @@ class ActiveInferencePolicy:
     _agent: Agent  # pymdp's agent: its A and pA are the carry's
     _level_map: LevelMap
     _encoder: Encoder
+    _reservoir_space: dict[str, np.ndarray]  # the pre-learning in its principal plane, once prelearned
 
     def __init__(
         self,
@@ -165,6 +167,8 @@ class ActiveInferencePolicy:
             slots, encoder.kmeans_batch_size, encoder.kmeans_n_init, random_state=self.seeds
         ).fit(features)
         assigned = self.clusters.predict(features)
+        points, centroids = principal_plane(features, self.clusters.centroids_)  # for the report's Fig. 5c
+        self._reservoir_space = {"points": points, "centroids": centroids}
         self.signal_norm = SignalNormLevels(
             encoder.signal_levels, encoder.lower_percentile, encoder.upper_percentile
         ).fit(signal_energy(per_seed), assigned, slots)
@@ -232,6 +236,13 @@ class ActiveInferencePolicy:
             out[f"retained_{self.model.factors[f].name}"] = self.levels.kept[f].copy()
         out.update(self._before_reduction)
         return out
+
+    def reservoir_space(self) -> dict[str, np.ndarray]:
+        """The pre-learning windows' reservoir features ``points`` ``(B, T, 2)`` and the k-means
+        ``centroids`` ``(B, K, 2)`` in the features' principal plane (agent/principal_plane.py)."""
+        if not self._prelearned:
+            raise RuntimeError("reservoir_space: call prelearn(windows, actions) first")
+        return dict(self._reservoir_space)
 
     def controller_state(self) -> dict[int, dict[str, np.ndarray]]:
         """Each seed's fitted encoder, generative model and settings as named arrays (agent/controller_state.py)."""

@@ -4,6 +4,6 @@
 Gymnasium episode) over the ``seed_batch`` of ``connected_system``s (the FMUs of one
 seed, coupled) and the ``scenario`` that acts from outside (hidden context, sensor
 noise); the policy that chooses actions; the ``recorder`` that writes the step log and
-the summary, and the observers (``run_observer``: ``snapshots``, ``controller_files``)
-that store the policy's state at named moments.
+the summary, and the observers (``run_observer``: ``snapshots``, ``controller_files``,
+``reservoir_space_file``) that store the policy's state at named moments.
 """

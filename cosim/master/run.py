@@ -14,7 +14,8 @@ batch keeps its shape (its actions are ignored).
 ``Run`` is the loop only: an interaction is ``Interactions``' (the ``SeedBatch`` steps the
 FMUs, the ``Scenario`` acts on them from outside: context, noise), the ``Recorder`` writes
 the step log and the summary, and the observers (``RunObserver``) what the policy's state
-gives at named moments: the controller files after pre-learning, the snapshots.
+gives at named moments: the controller files and the reservoir space after pre-learning,
+the snapshots.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from cosim.master.interaction import Interactions
 from cosim.master.prepare import check_memory, prepare
 from cosim.master.process_memory import run_is_set_up
 from cosim.master.recorder import Recorder
+from cosim.master.reservoir_space_file import ReservoirSpaceFile
 from cosim.master.run_lock import RunLock
 from cosim.master.run_observer import RunObserver
 from cosim.master.seeding import check_seeds
@@ -111,6 +113,7 @@ class Run:
         self.observers: list[RunObserver] = [
             ControllerFiles(run_dir),
             Snapshots(run_dir, experiment.results.snapshot_every),
+            ReservoirSpaceFile(run_dir),
         ]
         self.policy_seconds = 0.0  # in the policy, and in the observers that read it
         self.phase_cpu_seconds: dict[str, float] = {}  # this process's CPU (all its threads) per phase

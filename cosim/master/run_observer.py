@@ -1,9 +1,9 @@
 """What records a run as it goes, called by the run at named moments: libcosim's observer seam.
 
 The run loop steps the interactions and drives the policy; what is written from the
-policy's state as the run goes (its snapshots, its fitted controller) is an observer's,
-so that the loop need not know the files. The step log and the summary are the
-``Recorder``'s, which the run hands every interaction's rows.
+policy's state as the run goes (its snapshots, its fitted controller, its reservoir
+space) is an observer's, so that the loop need not know the files. The step log and the
+summary are the ``Recorder``'s, which the run hands every interaction's rows.
 
 An observer overrides the moments it needs; every moment's default does nothing.
 """

@@ -2,8 +2,8 @@
 
 Figures 3-5 of the paper: the perception-action loop of one seed; temporal curves with
 +-2 SEM bands (seed mean, 6-step moving average); violins per agent; slices of the
-observation model; the entropy of A over time; the reservoir space by PCA with the
-k-means partition.
+observation model; the entropy of A over time; the reservoir space in its principal
+plane with the k-means partition.
 """
 
 from __future__ import annotations
@@ -199,19 +199,15 @@ def observation_model(path: Path, slices: dict[str, np.ndarray], xlabel: str, yl
 
 def reservoir_space(
     path: Path,
-    features: np.ndarray,
+    points: np.ndarray,
     context: np.ndarray,
     context_names: list[str],
     centroids: np.ndarray,
     title: str = "",
 ) -> Path:
-    """Fig. 5c: reservoir features by PCA coloured by true context, the k-means partition shaded."""
+    """Fig. 5c: reservoir features in their principal plane ``points`` ``(T, 2)`` coloured by true
+    context, the k-means partition around the ``centroids`` ``(K, 2)`` in that plane shaded."""
     plt = _pyplot()
-    mean = features.mean(axis=0)
-    _, _, vt = np.linalg.svd(features - mean, full_matrices=False)
-    basis = vt[:2].T
-    points = (features - mean) @ basis
-    centres = (centroids - mean) @ basis
     fig, ax = plt.subplots(figsize=(5, 4))
     lo, hi = points.min(axis=0), points.max(axis=0)
     pad = 0.05 * (hi - lo)
@@ -219,13 +215,13 @@ def reservoir_space(
         np.linspace(lo[0] - pad[0], hi[0] + pad[0], 300), np.linspace(lo[1] - pad[1], hi[1] + pad[1], 300)
     )
     grid = np.stack([gx.ravel(), gy.ravel()], axis=1)
-    # the partition as seen in the PCA plane: nearest projected centroid
-    nearest = np.argmin(((grid[:, None, :] - centres[None]) ** 2).sum(-1), axis=1).reshape(gx.shape)
-    ax.contourf(gx, gy, nearest, levels=np.arange(len(centres) + 1) - 0.5, cmap="Pastel2", alpha=0.6)
+    # the partition as seen in the plane: nearest projected centroid
+    nearest = np.argmin(((grid[:, None, :] - centroids[None]) ** 2).sum(-1), axis=1).reshape(gx.shape)
+    ax.contourf(gx, gy, nearest, levels=np.arange(len(centroids) + 1) - 0.5, cmap="Pastel2", alpha=0.6)
     for c, name in enumerate(context_names):
         mask = context == c
         ax.scatter(points[mask, 0], points[mask, 1], s=5, label=name)
-    ax.scatter(centres[:, 0], centres[:, 1], marker="x", s=60, color="k", label="centroids")
+    ax.scatter(centroids[:, 0], centroids[:, 1], marker="x", s=60, color="k", label="centroids")
     ax.set_xlabel("PC 1")
     ax.set_ylabel("PC 2")
     ax.legend(fontsize=7, frameon=False)

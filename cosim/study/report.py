@@ -1,6 +1,7 @@
 """`cogmech report`: figures, tables and a Markdown summary of a sweep or of a single run.
 
-Reads only what the runs wrote (the step log, the resolved experiment, the snapshots),
+Reads only what the runs wrote (the step log, the resolved experiment, the snapshots, the
+reservoir space),
 computes the paper's metrics per agent and seed (``cosim.study.case_metrics``), draws the
 paper's figure types (``cosim.study.figures``) and writes ``report.json`` and ``report.md``
 into the output directory.
@@ -13,7 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.policy.registry import AGENT_VARIANTS, FULL_AGENT
+from cosim.master.reservoir_space_file import RESERVOIR_SPACE_FILE
+from cosim.policy.registry import FULL_AGENT
 from cosim.study import case_metrics, figures
 from cosim.study.report_markdown import markdown
 from cosim.study.results import Results, read_snapshots, read_summary
@@ -55,7 +57,7 @@ def build_report(
     action_levels = {a.name: list(a.levels) for a in experiment.action}
     made.update(_panels(results, runs, panel_agent, seed, context_names, action_names, action_levels, out, skipped))
     made.update(_observation_model_figures(results, panel_agent, seed, action_names, out, skipped))
-    made.update(_reservoir_figure(results, panel_agent, seed, context_names, action_names, out, skipped))
+    made.update(_reservoir_figure(results, panel_agent, seed, context_names, out, skipped))
 
     report = {
         "results": str(results.path),
@@ -277,45 +279,34 @@ def _observation_model_figures(
     return made
 
 
-def _reservoir_figure(
-    results: Results, agent: str, seed: int, context_names, action_names, out: Path, skipped: list[str]
-) -> dict:
-    """Fig. 5c: the seed's pre-learning windows through its own reservoir, PCA, k-means partition.
+def _reservoir_figure(results: Results, agent: str, seed: int, context_names, out: Path, skipped: list[str]) -> dict:
+    """Fig. 5c: the seed's pre-learning windows in its reservoir's principal plane, the k-means partition.
 
-    Needs the windows in the step log (``cogmech run`` keeps them; sweeps do not). The
-    encoder is rebuilt from the seed exactly as the agent built it during the run.
+    Draws what the run stored once pre-learning was done (``reservoir_space.npz``: the
+    agent's own features and centroids, in that plane), coloured by the true context of
+    each window (the step log's, which every run keeps).
     """
-    if agent not in AGENT_VARIANTS:
-        skipped.append(f"{agent}: not one of the agent's variants, so no reservoir-space figure")
+    run_dir = next((d for d in results.run_dirs.get(agent, []) if seed in read_summary(d)["seeds"]), None)
+    if run_dir is None or not (run_dir / RESERVOIR_SPACE_FILE).exists():
+        skipped.append(
+            f"{agent}: no {RESERVOIR_SPACE_FILE} in the run of seed {seed} (a policy without a reservoir, or a "
+            f"run older than that file), so no reservoir-space figure"
+        )
         return {}
-    if "window" not in results.available_columns():
-        skipped.append(f"{agent}: no windows in the step log (sweeps leave them out), so no reservoir-space figure")
-        return {}
-    from agent import ActiveInferencePolicy
-    from cosim.study.results import windows as window_array
-
-    log = results.step_log(seed=seed)
+    row = read_summary(run_dir)["seeds"].index(seed)
+    with np.load(run_dir / RESERVOIR_SPACE_FILE) as space:
+        points, centroids = space["points"][row], space["centroids"][row]
+    log = results.step_log(["agent", "seed", "step", "phase", "context_index"], seed=seed)
     log = log[(log["agent"] == agent) & (log["phase"] == "prelearning")].sort_values("step")
-    if log.empty or log["window"].isna().any():
-        return {}
-    run_dir = next(d for d in results.run_dirs[agent] if seed in read_summary(d)["seeds"])
-    recorded = window_array(log, run_dir)  # (T, N_l, N_s)
-    taken = np.stack([log[f"action_{n}"].to_numpy() for n in action_names], axis=-1)
-    experiment = results.experiment
-    settings = experiment.policy_settings()
-    levels = tuple(len(a.levels) for a in experiment.action)
-    policy = ActiveInferencePolicy(levels, recorded.shape[2], recorded.shape[1], settings, agent, [seed])
-    policy.prelearn(recorded[:, None], taken[:, None])
-    features = policy.reservoir.transform(policy.standardizer.transform(recorded[None]))[0]
-    path = figures.reservoir_space(
+    figure = figures.reservoir_space(
         out / f"reservoir_space_seed{seed}.png",
-        features,
+        points[log["step"].to_numpy()],  # a seed that failed has no rows after its failure
         log["context_index"].to_numpy(),
         context_names,
-        policy.clusters.centroids_[0],
+        centroids,
         f"reservoir features of the pre-learning windows, seed {seed}",
     )
-    return {"reservoir_space": path}
+    return {"reservoir_space": figure}
 
 
 def _label(name: str, spec) -> str:

@@ -1,7 +1,7 @@
 """The run's observers (cosim/master/run_observer.py): what the policy's state gives, written at named moments.
 
-Once pre-learning is done a policy with a ``controller_state()`` gets its controller files;
-one without gets none.
+Once pre-learning is done a policy with a ``controller_state()`` gets its controller files
+and one with a ``reservoir_space()`` its reservoir space; one without either gets neither.
 An observer is told, in order: pre-learning done, each active interaction, the end.
 """
 
@@ -46,8 +46,14 @@ class PolicyWithState(FixedPolicy):
         assert self.prelearned, "the controller is stored once it is fitted"
         return {seed: {"W_in": np.full((2, 3), float(seed)), "seed": np.array(seed)} for seed in self.seeds}
 
+    def reservoir_space(self):
+        assert self.prelearned, "the reservoir space is stored once it is fitted"
+        seeds = np.array(self.seeds, dtype=float)
+        points = seeds[:, None, None] + np.arange(PRELEARNING * 2).reshape(1, PRELEARNING, 2)
+        return {"points": points, "centroids": -points[:, :3]}
 
-def test_a_policys_controller_is_stored_once_prelearning_is_done(tmp_path, drain_tank_fmu):
+
+def test_a_policys_controller_and_reservoir_space_are_stored_once_prelearning_is_done(tmp_path, drain_tank_fmu):
     run_dir = run_experiment(
         tank(tmp_path, drain_tank_fmu),
         [3, 8],
@@ -58,13 +64,17 @@ def test_a_policys_controller_is_stored_once_prelearning_is_done(tmp_path, drain
         with np.load(run_dir / "controller" / f"seed_{seed}.npz") as stored:
             assert sorted(stored.files) == ["W_in", "seed"]
             np.testing.assert_array_equal(stored["W_in"], np.full((2, 3), float(seed)))
+    with np.load(run_dir / "reservoir_space.npz") as space:
+        expected = np.array([3.0, 8.0])[:, None, None] + np.arange(8).reshape(1, 4, 2)
+        np.testing.assert_array_equal(space["points"], expected)
+        np.testing.assert_array_equal(space["centroids"], -expected[:, :3])
 
 
-def test_a_policy_without_a_controller_gets_no_controller_files(tmp_path, drain_tank_fmu):
+def test_a_policy_without_a_controller_or_reservoir_gets_neither_file(tmp_path, drain_tank_fmu):
     run_dir = run_experiment(
         tank(tmp_path, drain_tank_fmu), [3], out=tmp_path / "run", policy_factory=lambda n, s, seeds: FixedPolicy(seeds)
     )
-    assert not (run_dir / "controller").exists()
+    assert not (run_dir / "controller").exists() and not (run_dir / "reservoir_space.npz").exists()
     assert (run_dir / "summary.json").exists()
 
 

@@ -19,9 +19,12 @@ import tomli_w
 from repo_paths import EXAMPLES, EXPERIMENTS
 
 from cosim.cli import main
+from cosim.policy.random_policy import RandomPolicy
 from cosim.study import case_metrics
 from cosim.study.report_markdown import markdown
 from cosim.study.results import read_step_log
+
+PRELEARNING = 7
 
 
 def _beam(tmp_path: Path, beam_fmu: Path, source: Path, prelearning: int, active: int) -> Path:
@@ -55,11 +58,48 @@ def test_report_on_a_random_policy_run_shows_what_the_log_holds_and_names_what_i
     assert table["E(U)"]["mean"] == pytest.approx(_per_seed_energy(read_step_log(run_dir)).mean(), rel=1e-12)
     assert any("no belief_context" in line for line in report["skipped"])
     assert any("no obs_signal_norm" in line for line in report["skipped"])
+    assert any("no reservoir_space.npz in the run of seed 0" in line for line in report["skipped"])
     assert {"trace_random", "temporal_objective", "violin_objective"} <= set(report["figures"])
     assert "perception_action" not in report["figures"]
     for figure in report["figures"].values():
         assert (run_dir / "report" / figure).stat().st_size > 1000
     assert "| random | 2 | " in printed and "Not in this report" in printed
+
+
+class RandomPolicyWithReservoir(RandomPolicy):
+    """The random policy with a reservoir space of its own: two points per pre-learning window's index."""
+
+    def reservoir_space(self):
+        steps = np.arange(PRELEARNING, dtype=float)
+        points = np.stack([steps, steps**2], axis=-1)
+        return {"points": np.stack([points + b for b in range(len(self.rngs))]), "centroids": -np.ones((2, 3, 2))}
+
+
+def test_the_reservoir_figure_draws_what_the_run_stored_with_the_logs_contexts(tmp_path, beam_fmu, monkeypatch):
+    from cosim.master.run import run_experiment
+    from cosim.study import figures
+    from cosim.study.report import build_report
+
+    experiment = _beam(tmp_path, beam_fmu, EXPERIMENTS / "pinball_beam_random.toml", PRELEARNING, active=5)
+    run_dir = run_experiment(
+        experiment,
+        [4, 6],
+        out=tmp_path / "run",
+        policy_factory=lambda name, spec, seeds: RandomPolicyWithReservoir(spec, seeds),
+        store_windows=False,  # the figure does not need them
+    )
+    drawn = {}
+    monkeypatch.setattr(figures, "reservoir_space", lambda path, *arguments: drawn.update(arguments=arguments) or path)
+    report = json.loads((build_report(run_dir, tmp_path / "report", panel_seed=6) / "report.json").read_text())
+    assert report["figures"]["reservoir_space"] == "reservoir_space_seed6.png"
+    points, context, names, centroids, _ = drawn["arguments"]
+    assert names == ["left_clamped", "doubly_clamped", "right_clamped"]
+    steps = np.arange(PRELEARNING, dtype=float)
+    np.testing.assert_array_equal(points, np.stack([steps, steps**2], axis=-1) + 1)  # seed 6 is batch row 1
+    log = read_step_log(run_dir)
+    pre = log[(log["seed"] == 6) & (log["phase"] == "prelearning")]
+    np.testing.assert_array_equal(context, pre["context_index"])
+    np.testing.assert_array_equal(centroids, -np.ones((3, 2)))
 
 
 def test_trajectories_leave_out_what_an_agent_did_not_log_in_a_mixed_sweep():
@@ -135,6 +175,7 @@ def test_report_on_a_sweep_with_the_agent_and_the_random_policy(tmp_path, beam_f
     assert report["agents"]["random"]["E(U)"]["mean"] == pytest.approx(expected, rel=1e-12)
     assert set(report["comparisons"]["random"]) == {"objective", "objective_final"}
     assert {"perception_action", "trace_random"} <= set(report["figures"])
+    assert "reservoir_space" in report["figures"]  # from the run's stored reservoir space: a sweep keeps no windows
 
 
 @pytest.mark.parametrize("panels", [2, 3, 6])
