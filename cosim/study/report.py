@@ -1,10 +1,9 @@
 """`cogmech report`: figures, tables and a Markdown summary of a sweep or of a single run.
 
 Reads only what the runs wrote (the step log, the resolved experiment, the snapshots, the
-reservoir space),
-computes the paper's metrics per agent and seed (``cosim.study.case_metrics``), draws the
-paper's figure types (``cosim.study.figures``) and writes ``report.json`` and ``report.md``
-into the output directory.
+reservoir space), computes the paper's metrics per agent and seed
+(``cosim.study.case_metrics``), draws the paper's figure types (``cosim.study.figures``)
+and writes ``report.json`` and ``report.md`` into the output directory.
 """
 
 from __future__ import annotations
@@ -298,6 +297,9 @@ def _reservoir_figure(results: Results, agent: str, seed: int, context_names, ou
         points, centroids = space["points"][row], space["centroids"][row]
     log = results.step_log(["agent", "seed", "step", "phase", "context_index"], seed=seed)
     log = log[(log["agent"] == agent) & (log["phase"] == "prelearning")].sort_values("step")
+    if log.empty:
+        skipped.append(f"{agent}: seed {seed} has no pre-learning rows, so no reservoir-space figure")
+        return {}
     figure = figures.reservoir_space(
         out / f"reservoir_space_seed{seed}.png",
         points[log["step"].to_numpy()],  # a seed that failed has no rows after its failure
