@@ -44,7 +44,7 @@ CROSS_PACKAGE = {
     "cosim.policy": {"agent", "agent.settings", "agent.variants"},  # the registry makes the agent's policies
     "cosim.experiment": {"agent.metrics", "agent.validation"},  # the metric's bounds; pydantic errors as lines
     "cosim.gym": {"agent.metrics", "agent.settings", "agent.signal_norm", "agent.validation"},  # the reward
-    "cosim.study": {"agent", "agent.metrics"},  # the paper's metrics; report.py re-runs pre-learning
+    "cosim.study": {"agent.metrics"},  # the paper's metrics
     # the build and export-controller commands, at the application's edge: the stored description
     # of a fitted controller (agent) handed to the controller FMU's generator (fmu_build)
     "cosim.cli": {
