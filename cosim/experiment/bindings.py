@@ -87,6 +87,8 @@ Assignment = tuple[VariableRef, float | int | bool]
 
 @dataclass(frozen=True)
 class FMUBinding:
+    """One FMU instance of the experiment: its archive, name, checked description and parameter values."""
+
     path: Path
     instance: str
     description: ModelDescription
