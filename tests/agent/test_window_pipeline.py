@@ -18,6 +18,7 @@ from agent.signal_norm import signal_energy
 from agent.window_pipeline import DenseReservoir, Encoder
 
 REFERENCE = TESTS / "agent_reference"
+ALPHA = 16.0  # the action precision of the recorded runs (the agent's default, Methods)
 
 
 def _agent_record():
@@ -43,9 +44,15 @@ def test_the_agent_acts_and_reports_as_it_did_before_the_pipeline(run):
         assert now[key].dtype == old.dtype, key
         if key.startswith("obs_") or key == "actions":
             np.testing.assert_array_equal(now[key], old, err_msg=key)
+        elif key.startswith("action_posterior_"):
+            # softmax(alpha ln p(u)): an error d in ln p(u) moves ln q(u) by up to 2 alpha d, so the
+            # marginals' 1e-6 (below) allows 2 alpha 1e-6 here; XLA's float32 sums differ by CPU
+            np.testing.assert_allclose(now[key], old, rtol=2 * ALPHA * 1e-6, atol=1e-6, err_msg=key)
         else:
-            # float32 on the device where NumPy computed in float64 (A's entropy, the frame's marginals)
-            np.testing.assert_allclose(now[key], old, rtol=1e-6, atol=1e-6, err_msg=key)
+            # float32 on the device where NumPy computed in float64 (A's entropy, the frame's marginals);
+            # an entry that is a difference of larger terms (G's) keeps their rounding: 8 ulps of the largest
+            cancellation = 8 * np.finfo(np.float32).eps * float(np.nanmax(np.abs(old), initial=0.0))
+            np.testing.assert_allclose(now[key], old, rtol=1e-6, atol=max(1e-6, cancellation), err_msg=key)
 
 
 SETTINGS = {
