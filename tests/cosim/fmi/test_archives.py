@@ -158,3 +158,46 @@ def test_the_unpacked_size_limit_is_set_per_fmu_in_the_experiment_file(tmp_path,
     )
     assert result.returncode == 2 and "more than the limit of 0 MiB" in result.stderr, result.stderr
     assert not (tmp_path / "run").exists()
+
+
+def inflating(source: Path, target: Path, mib: int) -> Path:
+    """The FMU with a file of ``mib`` MiB of zeros added: a few hundred kB packed, about 1000:1."""
+    rewritten(source, target)
+    with zipfile.ZipFile(target, "a", zipfile.ZIP_DEFLATED) as zipped, zipped.open("resources/zeros.bin", "w") as sink:
+        for _ in range(mib):
+            sink.write(bytes(2**20))
+    return target
+
+
+def test_an_archive_that_inflates_beyond_any_real_fmu_is_refused_unless_allowed(tmp_path, drain_tank_fmu, monkeypatch):
+    bomb = inflating(drain_tank_fmu, tmp_path / "bomb.fmu", 64)
+    assert bomb.stat().st_size < 2**20  # 64 MiB from less than 1 MiB: far beyond the 200:1 default
+    result = cogmech_run(tmp_path, bomb)
+    assert result.returncode == 2, result.stderr
+    assert "that unpack to 64 MiB" in result.stderr and "refused as a zip bomb" in result.stderr
+    assert "COGMECH_MAX_COMPRESSION_RATIO" in result.stderr and not (tmp_path / "run").exists()
+    monkeypatch.setenv("COGMECH_MAX_COMPRESSION_RATIO", "5000")
+    archive.check(bomb, "drain_tank")  # raised by the user: accepted
+
+
+def _unzip_in_worker(path: str, answer) -> None:
+    answer.put(archive.unzip_directory(Path(path)))
+
+
+def test_a_worker_process_uses_its_parents_extraction_and_other_processes_their_own(tmp_path, drain_tank_fmu):
+    import multiprocessing
+
+    own = archive.unzip_directory(drain_tank_fmu)
+    context = multiprocessing.get_context("forkserver")
+    answer = context.Queue()
+    worker = context.Process(target=_unzip_in_worker, args=(str(drain_tank_fmu), answer))
+    worker.start()
+    shared = answer.get(timeout=60)
+    worker.join(timeout=60)
+    assert shared == own  # extracted once, for the run and its workers
+    code = (
+        "from pathlib import Path; from cosim.fmi import archive\n"
+        f"print(archive.unzip_directory(Path({str(drain_tank_fmu)!r})))"
+    )
+    other = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert other != own and Path(other).parent.name != f"pid-{os.getpid()}"
