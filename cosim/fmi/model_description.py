@@ -1,24 +1,30 @@
 """An FMU's modelDescription.xml, read with fmpy and checked for what the master needs.
 
-The master drives FMI 2.0 and FMI 3.0 Co-Simulation FMUs. Anything else (FMI 1.0, Model
-Exchange only) is refused with an error naming the file and what it is. fmpy's
-validation problems become warnings: third-party FMUs often fail it and still run.
+The master drives FMI 2.0 and FMI 3.0 Co-Simulation FMUs. Anything else (FMI 1.0, an FMU
+with ModelExchange or ScheduledExecution only) is refused with an error naming the file
+and the interfaces it has, as the standard names them. fmpy's validation problems become
+warnings: third-party FMUs often fail it and still run. A validation that will take long
+(a large FMU, or several FMUs, not validated before) is announced on stderr.
 
 FMI 3.0 variables may be arrays; the experiment file names one element as
 ``name[i]`` (``name[i,j]`` for more dimensions), 1-based as in FMI's structured names.
+An array of more than ``MAX_ARRAY_ELEMENTS`` values, or whose start values are not
+numbers, is refused before anything is allocated for it (``checked_array``).
 """
 
 from __future__ import annotations
 
 import difflib
 import re
+import sys
 import warnings
 from collections.abc import Callable
 from pathlib import Path
 
 from fmpy.model_description import ModelDescription, ModelVariable
 
-from cosim.fmi.validation_cache import validation_problems
+from cosim.fmi.archive import shown
+from cosim.fmi.validation_cache import is_cached, validation_problems
 
 # the variable types the master reads and sets, by FMI major version
 SUPPORTED_TYPES = {
@@ -46,6 +52,14 @@ _KINDS = {
     "String": "string",
 }  # the rest: integers
 _warned: dict = {}  # the warning registry: each FMU's validation warning is shown once per process
+# the interface elements of a model description, as the standard names them, and fmpy's attributes
+INTERFACES = {
+    "CoSimulation": "coSimulation",
+    "ModelExchange": "modelExchange",
+    "ScheduledExecution": "scheduledExecution",
+}
+MAX_ARRAY_ELEMENTS = 2**24  # values of one array variable the master reads or writes (128 MiB of Float64)
+LONG_VALIDATION_BYTES = 8 * 2**20  # an FMU this large takes fmpy seconds to validate
 _ELEMENT = re.compile(r"^(?P<name>.+)\[(?P<indices>\s*\d+\s*(,\s*\d+\s*)*)\]$")
 
 
@@ -64,11 +78,14 @@ class UnknownVariableError(KeyError):
         return str(self.args[0])
 
 
-def read_model_description(path: str | Path, use_validation_cache: bool = True) -> ModelDescription:
+def read_model_description(
+    path: str | Path, use_validation_cache: bool = True, co_simulation: bool = True
+) -> ModelDescription:
     """Read and check the model description of the FMU at ``path``.
 
-    Raises ``FMUDescriptionError`` unless it is FMI 2.0 or 3.0 with Co-Simulation; warns
-    (``FMUValidationWarning``) with the problems fmpy's validation reports, once per
+    Raises ``FMUDescriptionError`` unless it is FMI 2.0 or 3.0 with Co-Simulation (without
+    ``co_simulation``, any interface: ``cogmech inspect`` describes what it cannot drive);
+    warns (``FMUValidationWarning``) with the problems fmpy's validation reports, once per
     process for a given FMU, pointing at its model description rather than at Python code.
     fmpy's validation runs once per FMU content (``validation_cache``).
     """
@@ -76,27 +93,54 @@ def read_model_description(path: str | Path, use_validation_cache: bool = True) 
 
     path = Path(path)
     if not path.exists():
-        raise FMUDescriptionError(f"{path}: no such FMU")
+        raise FMUDescriptionError(f"{shown(path)}: no such FMU")
     version = _declared_version(path)
     if version != "2.0" and not version.startswith("3."):
         raise FMUDescriptionError(
-            f"{path}: an FMI {version} FMU; this master drives FMI 2.0 and 3.0 Co-Simulation FMUs only "
+            f"{shown(path)}: an FMI {version} FMU; this master drives FMI 2.0 and 3.0 Co-Simulation FMUs only "
             "(re-export it as FMI 2.0 or 3.0)"
         )
     try:
         description = fmpy.read_model_description(str(path), validate=False)
     except Exception as error:  # XML errors: fmpy raises several kinds
-        raise FMUDescriptionError(f"{path}: its modelDescription.xml cannot be read ({error!r})") from error
-    if description.coSimulation is None:
-        kinds = "Model Exchange" if description.modelExchange is not None else "no interface"
+        raise FMUDescriptionError(f"{shown(path)}: its modelDescription.xml cannot be read ({error!r})") from error
+    if co_simulation and description.coSimulation is None:
+        has = " and ".join(interfaces(description)) or "no interface element"
         raise FMUDescriptionError(
-            f"{path}: an FMI {version} {kinds} FMU; this master needs Co-Simulation "
-            "(re-export it with a Co-Simulation interface)"
+            f"{shown(path)}: an FMI {version} FMU with {has}; this master drives CoSimulation only "
+            "(re-export it with a CoSimulation interface)"
         )
+    announce_validation([path], use_validation_cache)
     problems = validation_problems(path, use_cache=use_validation_cache)
     if problems:
         _warn_once(path, problems)
     return description
+
+
+def interfaces(description: ModelDescription) -> list[str]:
+    """The interfaces the FMU declares, as the standard names them (CoSimulation, ModelExchange, ...)."""
+    return [name for name, attribute in INTERFACES.items() if getattr(description, attribute, None) is not None]
+
+
+_announced: set[str] = set()
+
+
+def announce_validation(paths: list[Path], use_cache: bool = True) -> None:
+    """One line on stderr before fmpy validates a large FMU, or several, for the first time."""
+    present = [Path(p) for p in paths if Path(p).exists()]  # a missing one is reported when it is read
+    waiting = [p for p in present if str(p) not in _announced and not (use_cache and is_cached(p))]
+    if not waiting:
+        return
+    size = sum(p.stat().st_size for p in waiting if p.is_file())
+    if len(waiting) > 1 or size > LONG_VALIDATION_BYTES:
+        named = shown(waiting[0]) if len(waiting) == 1 else f"{len(waiting)} FMUs"
+        megabytes = f" ({size / 2**20:.0f} MiB)" if size >= 2**20 else ""
+        print(
+            f"cogmech: validating {named}{megabytes} with fmpy; this takes a while once, the result is cached",
+            file=sys.stderr,
+            flush=True,
+        )
+    _announced.update(str(p) for p in waiting)
 
 
 def _warn_once(path: Path, problems: list[str]) -> None:
@@ -106,7 +150,7 @@ def _warn_once(path: Path, problems: list[str]) -> None:
     warnings.warn_explicit(
         f"fmpy validation reports {len(problems)} problem(s):\n  {listed}",
         FMUValidationWarning,
-        filename=f"{path}!modelDescription.xml",
+        filename=f"{shown(path)}!modelDescription.xml",
         lineno=int(line.group(1)) if line else 1,
         registry=_warned,
     )
@@ -125,7 +169,7 @@ def _declared_version(path: Path) -> str:
                 root = ElementTree.fromstring(archive.read("modelDescription.xml"))
     except (zipfile.BadZipFile, KeyError, OSError, ElementTree.ParseError) as error:
         raise FMUDescriptionError(
-            f"{path}: not a readable FMU (expected a zip archive with a modelDescription.xml; {error})"
+            f"{shown(path)}: not a readable FMU (expected a zip archive with a modelDescription.xml; {error})"
         ) from None
     return root.get("fmiVersion", "(no fmiVersion attribute)")
 
@@ -155,9 +199,20 @@ def find_variable(description: ModelDescription, name: str, where: str) -> Model
     variables = variables_by_name(description)
     if name in variables:
         return variables[name]
-    close = difflib.get_close_matches(name, list(variables), n=4, cutoff=0.4)
+    close = closest_names(name, list(variables))
     hint = f"closest names: {', '.join(close)}" if close else f"it has: {', '.join(sorted(variables)[:20])}"
     raise UnknownVariableError(f"{where}: FMU {description.modelName!r} has no variable {name!r} ({hint})")
+
+
+def closest_names(name: str, names: list[str]) -> list[str]:
+    """Up to four of ``names`` that look like ``name``, closest first (for "did you mean")."""
+    return difflib.get_close_matches(name, names, n=4, cutoff=0.4)
+
+
+def declared_unit(variable: ModelVariable) -> str | None:
+    """The variable's unit, its own or its declared type's; None when it has none (an empty unit is none)."""
+    declared = getattr(variable.declaredType, "unit", None) if variable.declaredType is not None else None
+    return variable.unit or declared or None
 
 
 def find_element(description: ModelDescription, text: str, where: str) -> tuple[ModelVariable, int | None]:
@@ -203,6 +258,24 @@ def size(variable: ModelVariable) -> int:
     return count
 
 
+def checked_array(variable: ModelVariable, where: str) -> None:
+    """Refuse an array the master could not hold (``MAX_ARRAY_ELEMENTS``) or whose start values
+    are not of its type, before anything is allocated for it; ``where`` names the FMU."""
+    count = size(variable)
+    if count > MAX_ARRAY_ELEMENTS:
+        raise FMUDescriptionError(
+            f"{where}: array {variable.name!r} has shape {list(variable.shape)} ({count} values); the master "
+            f"reads and writes arrays of up to {MAX_ARRAY_ELEMENTS} values"
+        )
+    try:
+        start_values(variable)
+    except (ValueError, OverflowError):
+        raise FMUDescriptionError(
+            f"{where}: array {variable.name!r} has start {str(variable.start)[:60]!r}, which is not "
+            f"{count} {variable.type} value(s) separated by spaces"
+        ) from None
+
+
 def start_values(variable: ModelVariable) -> list:
     """One start value per element (FMI 3.0 lists an array's in row-major order; one value fills all).
 
@@ -213,12 +286,18 @@ def start_values(variable: ModelVariable) -> list:
     converters: dict[str, Callable[[str], object]] = {
         "float": float,
         "integer": lambda word: int(float(word)),
-        "boolean": lambda word: word in ("true", "1"),
+        "boolean": _boolean,
     }
     convert = converters[kind]
     values = [convert(word) for word in words] or [convert("0")]
     count = size(variable)
     return values * count if len(values) == 1 else values[:count] + [convert("0")] * (count - len(values))
+
+
+def _boolean(word: str) -> bool:
+    if word not in ("true", "false", "1", "0"):
+        raise ValueError(word)
+    return word in ("true", "1")
 
 
 def enumeration_items(variable: ModelVariable) -> dict[str, int]:

@@ -26,6 +26,12 @@ def cache_directory() -> Path | None:
     return Path(base) / "cogmech" / "validation"
 
 
+def is_cached(path: str | Path, directory: Path | None = None) -> bool:
+    """Whether fmpy's validation of the FMU at ``path`` is in the cache (and so costs nothing)."""
+    directory = cache_directory() if directory is None else directory
+    return directory is not None and (directory / f"{_content_key(Path(path))}.json").is_file()
+
+
 def validation_problems(path: str | Path, directory: Path | None = None, use_cache: bool = True) -> list[str]:
     """fmpy's validation problems for the FMU at ``path``, from the cache when it has them."""
     from fmpy.validation import validate_fmu

@@ -132,7 +132,9 @@ def test_model_exchange_and_other_versions_are_refused_by_name(drain_tank_fmu, t
         tmp_path / "me.fmu",
         lambda xml: xml.replace("<CoSimulation", "<ModelExchange"),
     )
-    with pytest.raises(FMUDescriptionError, match=r"me\.fmu.*Model Exchange.*Co-Simulation"):
+    with pytest.raises(
+        FMUDescriptionError, match=r"me\.fmu: an FMI 2\.0 FMU with ModelExchange; this master drives CoSimulation only"
+    ):
         read_model_description(me_only)
     fmi1 = _rewritten(
         drain_tank_fmu, tmp_path / "v1.fmu", lambda xml: xml.replace('fmiVersion="2.0"', 'fmiVersion="1.0"')
