@@ -10,23 +10,31 @@ whose own names have dots (``body.frame_a.r[1]``) and instances named after nest
 systems (``hoist.motor``) both read as expected. An element of an FMI 3.0 array is
 ``name[i]`` (1-based); a sensor may name a whole array, which becomes one sensor per
 element.
+
+Every problem of a file is reported at once, one line each: a name the FMU lacks, a value
+its variable cannot take, an array too large to hold. Entries that come from the file's
+``system`` (an SSP) are named as the SSD names them, not by an index the file lacks.
 """
 
 from __future__ import annotations
 
-import math
 import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
 from fmpy.model_description import ModelDescription
 
-from cosim.experiment.schema import Experiment, ExperimentError, SensorEntry
+from cosim.experiment.schema import Connection, Experiment, ExperimentError, FMUEntry, SensorEntry
+from cosim.experiment.values import convert, declared_limits
 from cosim.fmi.model_description import (
     SUPPORTED_TYPES,
+    FMUDescriptionError,
     UnknownVariableError,
     call_type,
+    checked_array,
     default_step_size,
     element_names,
     enumeration_items,
@@ -45,12 +53,11 @@ class FixedStepWarning(UserWarning):
     """An FMU without variable communication step size is stepped by another step than its default."""
 
 
+class StepHintWarning(UserWarning):
+    """The experiment's step differs from the one its SSP system proposes."""
+
+
 READABLE = {"output", "local"}
-
-
-# the range of each FMI 3.0 integer type (FMI 2.0's Integer is 32-bit)
-_INTEGER_BITS = {"Integer": (32, True), "Int64": (64, True), "UInt64": (64, False)}
-_INTEGER_BITS |= {f"{sign}Int{bits}": (bits, sign == "") for bits in (8, 16, 32) for sign in ("", "U")}
 
 
 @dataclass(frozen=True)
@@ -139,27 +146,28 @@ class Bindings:
 def bind(experiment: Experiment, source: str | Path) -> Bindings:
     """Check every name in ``experiment`` against its FMUs; ``source`` is the file, for errors.
 
-    A sensor that names a whole array becomes one ``[[sensor]]`` per element in
-    ``experiment`` itself, so that the resolved experiment lists the channels recorded.
+    Every problem found is reported at once, one line each, in one ``ExperimentError``. A
+    sensor that names a whole array becomes one ``[[sensor]]`` per element in ``experiment``
+    itself, so that the resolved experiment lists the channels recorded.
     """
     source = str(source)
+    problems = _Problems()
     descriptions: dict[str, ModelDescription] = {}
     for i, entry in enumerate(experiment.fmu):
-        try:
-            descriptions[entry.instance] = read_model_description(entry.path)
-        except ValueError as error:
-            raise ExperimentError(f"{source}: fmu[{i}].path: {error}") from None
+        with problems.collected():
+            try:
+                descriptions[entry.instance] = read_model_description(entry.path)
+            except ValueError as error:
+                raise ExperimentError(f"{_entry_where(source, entry, i)}.path: {error}") from None
+    problems.raise_any()  # without its FMUs, nothing else can be checked
     lookup = _Lookup(descriptions, source)
-    fmus = _bind_fmus(experiment, lookup)
-    connections = _bind_connections(experiment, lookup)
-    actions = []
-    for i, action in enumerate(experiment.action):
-        ref = lookup.ref(action.input, f"action[{i}].input", SETTABLE)
-        _check_settable_during_the_run(ref, source, f"action[{i}].input")
-        actions.append(ActionBinding(action.name, ref, lookup.values(ref, action.levels, f"action[{i}].levels")))
-    contexts = _bind_contexts(experiment, lookup)
-    sensors = _bind_sensors(experiment, lookup)
-    _check_single_writer(source, connections, actions, contexts)
+    fmus = _bind_fmus(experiment, lookup, problems)
+    connections = _bind_connections(experiment, lookup, problems)
+    actions = _bind_actions(experiment, lookup, problems)
+    contexts = _bind_contexts(experiment, lookup, problems)
+    sensors = _bind_sensors(experiment, lookup, problems)
+    problems.raise_any()
+    _check_single_writer(source, experiment.connection, connections, actions, contexts)
     if experiment.window.constant_outputs and connections:
         # Jacobi coupling hands outputs on one communication step late, so connected outputs
         # move within a window even when every FMU is static
@@ -167,7 +175,7 @@ def bind(experiment: Experiment, source: str | Path) -> Bindings:
             f"{source}: window.constant_outputs: the experiment connects FMUs ({len(connections)} connections), "
             "whose outputs pass along one step at a time and so change within a window; remove it"
         )
-    step = experiment.window.step or _default_step(fmus, source)
+    step = _step(experiment, fmus, source)
     _warn_about_fixed_steps(fmus, step)
     return Bindings(
         tuple(fmus),
@@ -181,14 +189,59 @@ def bind(experiment: Experiment, source: str | Path) -> Bindings:
     )
 
 
-def _bind_fmus(experiment: Experiment, lookup: _Lookup) -> list[FMUBinding]:
+class _Problems:
+    """The ``ExperimentError`` messages of one file, gathered to be reported together."""
+
+    def __init__(self) -> None:
+        self.lines: list[str] = []
+
+    @contextmanager
+    def collected(self) -> Iterator[None]:
+        try:
+            yield
+        except ExperimentError as error:
+            self.lines.append(str(error))
+
+    def raise_any(self) -> None:
+        if self.lines:
+            raise ExperimentError("\n".join(self.lines))
+
+
+def _entry_where(source: str, entry: FMUEntry, i: int) -> str:
+    """``file: fmu[i]`` for an entry of the file, ``system.ssp: component 'x'`` for one of its SSP."""
+    if entry.system_path:
+        return f"{entry.system_path}: component {entry.instance!r}"
+    return f"{source}: fmu[{i}]"
+
+
+def _connection_where(source: str, connection: Connection, i: int) -> str:
+    if connection.system_path:
+        return f"{connection.system_path}: {connection.system_where or 'a connection'}"
+    return f"{source}: connection[{i}]"
+
+
+def _bind_actions(experiment: Experiment, lookup: _Lookup, problems: _Problems) -> list[ActionBinding]:
+    actions = []
+    for i, action in enumerate(experiment.action):
+        with problems.collected():
+            where = f"{lookup.source}: action[{i}]"
+            ref = lookup.ref(action.input, f"{where}.input", SETTABLE)
+            _check_settable_during_the_run(ref, f"{where}.input")
+            actions.append(ActionBinding(action.name, ref, lookup.values(ref, action.levels, f"{where}.levels")))
+    return actions
+
+
+def _bind_fmus(experiment: Experiment, lookup: _Lookup, problems: _Problems) -> list[FMUBinding]:
     fmus = []
     for i, entry in enumerate(experiment.fmu):
         parameters = []
         for name, value in entry.parameters.items():
-            where = f"fmu[{i}].parameters.{name}"
-            ref = lookup.ref(f"{entry.instance}.{name}", where, SETTABLE, strings=True)
-            parameters.append((ref, lookup.value(ref, value, where)))
+            with problems.collected():
+                where = f"{_entry_where(lookup.source, entry, i)}" + (
+                    f", parameter {name!r}" if entry.system_path else f".parameters.{name}"
+                )
+                ref = lookup.ref(f"{entry.instance}.{name}", where, SETTABLE, strings=True)
+                parameters.append((ref, lookup.value(ref, value, where)))
         fmus.append(
             FMUBinding(
                 Path(entry.path),
@@ -202,21 +255,23 @@ def _bind_fmus(experiment: Experiment, lookup: _Lookup) -> list[FMUBinding]:
     return fmus
 
 
-def _bind_sensors(experiment: Experiment, lookup: _Lookup) -> list[SensorBinding]:
+def _bind_sensors(experiment: Experiment, lookup: _Lookup, problems: _Problems) -> list[SensorBinding]:
     """Integer and Boolean outputs are read as floats; a whole array is one sensor per element."""
     sensors, entries = [], []
     for i, sensor in enumerate(experiment.sensor):
-        where = f"sensor[{i}].output"
-        ref = lookup.ref(sensor.output, where, READABLE, whole_array=True)
-        if ref.size == 1 or ref.element is not None:
-            sensors.append(SensorBinding(sensor.name, ref, sensor.noise))
-            entries.append(sensor)
-            continue
-        prefix = sensor.output[: len(sensor.output) - len(ref.name)]  # the instance part, as written
-        for element in lookup.elements(ref, where):
-            label = sensor.name + element.name[len(ref.name) :]  # the name (default: the output) and the index
-            sensors.append(SensorBinding(label, element, sensor.noise))
-            entries.append(SensorEntry(output=prefix + element.name, name=label, noise=sensor.noise))
+        where = f"{lookup.source}: sensor[{i}].output"
+        with problems.collected():
+            ref = lookup.ref(sensor.output, where, READABLE, whole_array=True)
+            if ref.size == 1 or ref.element is not None:
+                sensors.append(SensorBinding(sensor.name, ref, sensor.noise))
+                entries.append(sensor)
+                continue
+            prefix = sensor.output[: len(sensor.output) - len(ref.name)]  # the instance part, as written
+            for element in lookup.elements(ref, where):
+                label = sensor.name + element.name[len(ref.name) :]  # the name (default: the output) and the index
+                sensors.append(SensorBinding(label, element, sensor.noise))
+                entries.append(SensorEntry(output=prefix + element.name, name=label, noise=sensor.noise))
+    problems.raise_any()
     experiment.sensor = entries
     repeated = sorted({s.name for s in sensors if [t.name for t in sensors].count(s.name) > 1})
     if repeated:
@@ -224,31 +279,37 @@ def _bind_sensors(experiment: Experiment, lookup: _Lookup) -> list[SensorBinding
     return sensors
 
 
-def _bind_connections(experiment: Experiment, lookup: _Lookup) -> list[tuple[VariableRef, VariableRef]]:
+def _bind_connections(
+    experiment: Experiment, lookup: _Lookup, problems: _Problems
+) -> list[tuple[VariableRef, VariableRef]]:
     connections = []
     for i, connection in enumerate(experiment.connection):
-        output = lookup.ref(connection.source, f"connection[{i}].from", {"output"})
-        target = lookup.ref(connection.to, f"connection[{i}].to", {"input"})
-        if output.kind != target.kind:
-            raise ExperimentError(
-                f"{lookup.source}: connection[{i}]: {output.qualified} is {output.type} but {target.qualified} is "
-                f"{target.type}; connect variables of the same kind (floating point, integer or boolean)"
-            )
-        connections.append((output, target))
+        where = _connection_where(lookup.source, connection, i)
+        own = not connection.system_path
+        with problems.collected():
+            output = lookup.ref(connection.source, f"{where}.from" if own else where, {"output"})
+            target = lookup.ref(connection.to, f"{where}.to" if own else where, {"input"})
+            if output.kind != target.kind:
+                raise ExperimentError(
+                    f"{where}: {output.qualified} is {output.type} but {target.qualified} is "
+                    f"{target.type}; connect variables of the same kind (floating point, integer or boolean)"
+                )
+            connections.append((output, target))
     return connections
 
 
-def _bind_contexts(experiment: Experiment, lookup: _Lookup) -> list[ContextBinding]:
+def _bind_contexts(experiment: Experiment, lookup: _Lookup, problems: _Problems) -> list[ContextBinding]:
     if experiment.context is None:
         return [ContextBinding("none", ())]
     contexts = []
     for name, assignments in experiment.context.values.items():
         bound = []
         for variable, value in assignments.items():
-            where = f"context.values.{name}.{variable}"
-            ref = lookup.ref(variable, where, SETTABLE)
-            _check_settable_during_the_run(ref, lookup.source, where)
-            bound.append((ref, lookup.value(ref, value, where)))
+            where = f"{lookup.source}: context.values.{name}.{variable}"
+            with problems.collected():
+                ref = lookup.ref(variable, where, SETTABLE)
+                _check_settable_during_the_run(ref, where)
+                bound.append((ref, lookup.value(ref, value, where)))
         contexts.append(ContextBinding(name, tuple(bound)))
     return contexts
 
@@ -281,28 +342,34 @@ class _Lookup:
         self, text: str, where: str, causalities: set[str], whole_array: bool = False, strings: bool = False
     ) -> VariableRef:
         """The variable ``text`` names; a whole array only where ``whole_array`` (sensors), a
-        String only where ``strings`` (parameters, set once before initialization)."""
+        String only where ``strings`` (parameters, set once before initialization). ``where``
+        is the file and key, for messages."""
         instance, name = self._split(text, where)
         description = self.descriptions[instance]
         try:
-            variable, element = find_element(description, name, f"{self.source}: {where}")
+            variable, element = find_element(description, name, where)
         except UnknownVariableError as error:
             raise ExperimentError(str(error)) from None
         major = fmi_major(description)
         if variable.type not in SUPPORTED_TYPES[major] and not (strings and variable.type == "String"):
             raise ExperimentError(
-                f"{self.source}: {where}: {instance}.{name} is a {variable.type}; FMI {description.fmiVersion} "
+                f"{where}: {instance}.{name} is a {variable.type}; FMI {description.fmiVersion} "
                 f"variables of type {', '.join(SUPPORTED_TYPES[major])} can be used"
             )
         if variable.causality not in causalities:
             raise ExperimentError(
-                f"{self.source}: {where}: {instance}.{name} has causality {variable.causality!r}; "
+                f"{where}: {instance}.{name} has causality {variable.causality!r}; "
                 f"expected {' or '.join(sorted(causalities))}"
             )
+        if variable.shape:
+            try:
+                checked_array(variable, f"{where}: FMU {description.modelName!r}")
+            except FMUDescriptionError as error:
+                raise ExperimentError(str(error)) from None
         count = size(variable)
         if count > 1 and element is None and not whole_array:
             raise ExperimentError(
-                f"{self.source}: {where}: {instance}.{name} is an array of shape {list(variable.shape)}; "
+                f"{where}: {instance}.{name} is an array of shape {list(variable.shape)}; "
                 f"name one element, e.g. {element_names(variable)[0]!r}"
             )
         ref = VariableRef(
@@ -315,7 +382,7 @@ class _Lookup:
             count,
             element,
             tuple(enumeration_items(variable).items()),
-            _declared_limits(variable),
+            declared_limits(variable),
         )
         return self._interned.setdefault(ref, ref)
 
@@ -328,10 +395,10 @@ class _Lookup:
         ]
 
     def value(self, ref: VariableRef, value, where: str):
-        return _convert(ref, value, self.source, where)
+        return convert(ref, value, where)
 
     def values(self, ref: VariableRef, values, where: str) -> tuple:
-        return tuple(_convert(ref, v, self.source, f"{where}[{j}]") for j, v in enumerate(values))
+        return tuple(convert(ref, v, f"{where}[{j}]") for j, v in enumerate(values))
 
     def _split(self, text: str, where: str) -> tuple[str, str]:
         prefixed = [name for name in self.descriptions if text.startswith(name + ".")]
@@ -341,104 +408,60 @@ class _Lookup:
         if len(self.descriptions) == 1:
             return next(iter(self.descriptions)), text
         raise ExperimentError(
-            f"{self.source}: {where}: {text!r} does not start with an instance name; write "
+            f"{where}: {text!r} does not start with an instance name; write "
             f"'instance.variable' with instance one of {sorted(self.descriptions)}"
         )
 
 
-def _convert(ref: VariableRef, value, source: str, where: str):
-    """``value`` as the variable's kind; an Enumeration also takes an item's name."""
-    items = dict(ref.items)
-    if ref.kind == "string":
-        if isinstance(value, str):
-            return value
-        raise ExperimentError(f"{source}: {where}: {ref.qualified} is a String; got {value!r} (write it in quotes)")
-    if isinstance(value, str):
-        if value in items:
-            return items[value]
-        expected = f"one of its items {list(items)}" if items else "a number or true/false"
-        raise ExperimentError(f"{source}: {where}: {ref.qualified} is {ref.type}; got the text {value!r} ({expected})")
-    if ref.kind == "boolean":
-        if isinstance(value, bool):
-            return value
-        raise ExperimentError(f"{source}: {where}: {ref.qualified} is Boolean; got {value!r} (use true or false)")
-    if isinstance(value, bool):
-        raise ExperimentError(f"{source}: {where}: {ref.qualified} is {ref.type}; got the boolean {value}")
-    if not math.isfinite(value):
-        raise ExperimentError(f"{source}: {where}: {ref.qualified} is {ref.type}; got {value!r} (a finite number)")
-    if ref.kind == "float":
-        return _within_limits(ref, float(value), source, where)
-    if float(value) != int(value):
-        raise ExperimentError(f"{source}: {where}: {ref.qualified} is {ref.type}; got {value!r} (a whole number)")
-    return _within_limits(ref, _in_range(ref, int(value), source, where), source, where)
-
-
-def _within_limits(ref: VariableRef, value, source: str, where: str):
-    low, high = ref.limits
-    if (low is not None and value < low) or (high is not None and value > high):
-        declared = f"[{'-inf' if low is None else f'{low:g}'}, {'inf' if high is None else f'{high:g}'}]"
-        raise ExperimentError(
-            f"{source}: {where}: {ref.qualified} = {value:g} is outside its declared range {declared}"
-        )
-    return value
-
-
-def _declared_limits(variable) -> tuple[float | None, float | None]:
-    """The variable's min and max, its own or else its declared type's (fmpy keeps them as text)."""
-
-    def number(owner, name: str) -> float | None:
-        try:
-            return float(getattr(owner, name))
-        except (AttributeError, TypeError, ValueError):  # not declared
-            return None
-
-    declared = variable.declaredType
-    low, high = number(variable, "min"), number(variable, "max")
-    if low is None and declared is not None:
-        low = number(declared, "min")
-    if high is None and declared is not None:
-        high = number(declared, "max")
-    return low, high
-
-
-def _check_settable_during_the_run(ref: VariableRef, source: str, where: str) -> None:
+def _check_settable_during_the_run(ref: VariableRef, where: str) -> None:
     """Actions and contexts are set at every interaction: FMI allows that only for inputs and tunable parameters."""
     if ref.causality == "parameter" and ref.variability in ("fixed", "constant"):
         raise ExperimentError(
-            f"{source}: {where}: {ref.qualified} is a {ref.variability} parameter, which FMI lets a master set "
+            f"{where}: {ref.qualified} is a {ref.variability} parameter, which FMI lets a master set "
             f"only before initialization; set it once in [[fmu]] parameters = {{...}} instead"
         )
 
 
-def _in_range(ref: VariableRef, value: int, source: str, where: str) -> int:
-    bits, signed = _INTEGER_BITS.get(ref.type, (64, True))
-    low, high = (-(2 ** (bits - 1)), 2 ** (bits - 1) - 1) if signed else (0, 2**bits - 1)
-    items = dict(ref.items)
-    if items and value not in items.values():
-        raise ExperimentError(
-            f"{source}: {where}: {ref.qualified} is an Enumeration with items {items}; got {value} (not an item)"
-        )
-    if not low <= value <= high:
-        raise ExperimentError(f"{source}: {where}: {ref.qualified} is {ref.type} ({low}..{high}); got {value}")
-    return value
-
-
-def _check_single_writer(source, connections, actions, contexts) -> None:
+def _check_single_writer(source, entries: list[Connection], connections, actions, contexts) -> None:
+    """An input has one writer; ``entries`` are the experiment's connections, bound as ``connections``."""
+    problems = _Problems()
     writers: dict[str, str] = {}
-    for i, (_, target) in enumerate(connections):
-        writers[target.qualified] = f"connection[{i}]"
+    for i, (entry, (_, target)) in enumerate(zip(entries, connections)):
+        own = f"connection[{i}]"
+        writers[target.qualified] = f"{entry.system_path}: {entry.system_where}" if entry.system_path else own
     for i, action in enumerate(actions):
         name = action.input.qualified
-        if name in writers:
-            raise ExperimentError(f"{source}: action[{i}].input: {name} is already set by {writers[name]}")
-        writers[name] = f"action[{i}]"
+        with problems.collected():
+            if name in writers:
+                raise ExperimentError(f"{source}: action[{i}].input: {name} is already set by {writers[name]}")
+        writers.setdefault(name, f"action[{i}]")
     for context in contexts:
         for ref, _ in context.assignments:
             owner = writers.get(ref.qualified)
-            if owner is not None:
-                raise ExperimentError(
-                    f"{source}: context.values.{context.name}: {ref.qualified} is already set by {owner}"
-                )
+            with problems.collected():
+                if owner is not None:
+                    raise ExperimentError(
+                        f"{source}: context.values.{context.name}: {ref.qualified} is already set by {owner}"
+                    )
+    problems.raise_any()
+
+
+def _step(experiment: Experiment, fmus: list[FMUBinding], source: str) -> float:
+    """``[window] step``; else the step the SSP system proposes; else the FMUs' DefaultExperiment stepSize.
+
+    A file's step that differs from its system's is used, with a warning naming both.
+    """
+    hint = experiment.system_step
+    step = experiment.window.step
+    if step is not None and hint is not None and abs(step - hint[0]) > 1e-12 * hint[0]:
+        warnings.warn(
+            f"{source}: window.step = {step:g} s, but {hint[1]} proposes {hint[0]:g} s; the file's step is used",
+            StepHintWarning,
+            stacklevel=3,
+        )
+    if step is not None:
+        return step
+    return hint[0] if hint is not None else _default_step(fmus, source)
 
 
 def _default_step(fmus: list[FMUBinding], source: str) -> float:

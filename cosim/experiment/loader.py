@@ -16,7 +16,8 @@ from pydantic import ValidationError
 from agent.validation import problems
 from cosim.experiment.schema import Connection, Experiment, ExperimentError, FMUEntry
 from cosim.experiment.ssd import read_system_structure
-from cosim.experiment.system import flatten
+from cosim.experiment.system import check_against_models, flatten, system_models
+from cosim.fmi.model_description import announce_validation
 
 
 def load_experiment(path: str | Path) -> tuple[Experiment, Path]:
@@ -64,9 +65,20 @@ def _describe(error: ValidationError, source: str) -> str:
 
 
 def add_system(experiment: Experiment, source: str) -> None:
-    """Put ``experiment.system``'s instances and connections before the file's own entries."""
+    """Put ``experiment.system``'s instances and connections before the file's own entries.
+
+    The SSD is held to its FMUs first (``system.check_against_models``); the step it
+    proposes, if any, goes to ``experiment.system_step``.
+    """
     system = str(experiment.system or "")
     flat = flatten(read_system_structure(system))
+    announce_validation([c.source for c in flat.components.values()])
+    descriptions = system_models(flat)
+    problems = check_against_models(flat, descriptions)
+    if problems:
+        raise ExperimentError("\n".join(problems))
+    if flat.step_hint is not None:
+        experiment.propose_step(flat.step_hint.step, flat.step_hint.where)
     entries = [
         FMUEntry.of_system(
             system,
@@ -80,7 +92,10 @@ def add_system(experiment: Experiment, source: str) -> None:
     clashes = sorted(set(flat.components) & {entry.instance for entry in experiment.fmu})
     if clashes:
         raise ExperimentError(f"{source}: [[fmu]] instances {clashes} are also components of {experiment.system}")
-    links = [Connection.of_system(system, source=output, to=target) for output, target in flat.connections]
+    links = [
+        Connection.of_system(system, flat.written.get(target, ""), source=output, to=target)
+        for output, target in flat.connections
+    ]
     experiment.fmu = entries + experiment.fmu
     experiment.connection = links + experiment.connection
 

@@ -29,13 +29,20 @@ class _FromSystem(_Section):
     """An entry that the file's ``system`` (an SSP) may give instead of the file itself."""
 
     _system: str = PrivateAttr(default="")  # the SSP it comes from; "" for an entry of the file
+    _system_where: str = PrivateAttr(default="")  # where the SSD writes it, for messages
 
     @classmethod
-    def of_system(cls, system: str, **fields: Any) -> Self:
-        """An entry of the SSP ``system``, already checked there (not validated again)."""
+    def of_system(cls, system: str, where: str = "", **fields: Any) -> Self:
+        """An entry of the SSP ``system``, already checked there (not validated again); ``where``
+        names it as the SSD writes it ("system 'plant': connection tank.level -- station.level_in")."""
         entry = cls.model_construct(**fields)
         entry._system = system
+        entry._system_where = where
         return entry
+
+    @property
+    def system_where(self) -> str:
+        return self._system_where
 
     @property
     def system_path(self) -> str:
@@ -165,6 +172,16 @@ class Experiment(_Section):
     encoder: dict[str, Any] = Field(default_factory=dict)
     agent: dict[str, Any] = Field(default_factory=dict)
     metric: MetricSection = Field(default_factory=MetricSection)
+    # (s, where) the step the file's SSP system proposes (ssd.StepHint), used without [window] step
+    _system_step: tuple[float, str] | None = PrivateAttr(default=None)
+
+    @property
+    def system_step(self) -> tuple[float, str] | None:
+        return self._system_step
+
+    def propose_step(self, step: float, where: str) -> None:
+        """The communication step (s) the file's system proposes, and where it says so."""
+        self._system_step = (step, where)
 
     @field_validator("fmu")
     @classmethod

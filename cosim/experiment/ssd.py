@@ -12,7 +12,12 @@ SSP's (``cosim.experiment.system`` does that).
 What the master cannot honour is refused, all problems in one message that names each
 feature and where it is: signal dictionaries, connection transformations, unit
 conversions, parameter mappings, parameter sources of another type or inside a
-component, components that are not FMUs or run as Model Exchange, parameter connections.
+component, components that are not FMUs or run as Model Exchange, parameter connections,
+parameter sets of another SSP version. Two elements of one system with one name are
+refused too (the instances would collide). A communication step the SSD proposes (OSP's
+``osp:FixedStepAlgorithm baseStepSize`` or OMSimulator's ``oms:FixedStepMaster stepSize``,
+in the DefaultExperiment's or the top-level system's annotations) is kept as ``step_hint``.
+Files inside an ``.ssp`` are named ``system.ssp!resources/...`` in messages.
 """
 
 from __future__ import annotations
@@ -22,7 +27,7 @@ from pathlib import Path
 
 from cosim.experiment.schema import ExperimentError
 from cosim.fmi import fmpy_bridge
-from cosim.fmi.archive import unzip_directory
+from cosim.fmi.archive import FMUArchiveError, shown, unzip_directory
 
 SSD = "{http://ssp-standard.org/SSP1/SystemStructureDescription}"
 SSC = "{http://ssp-standard.org/SSP1/SystemStructureCommon}"
@@ -43,7 +48,7 @@ class Connector:
     name: str
     kind: str  # input, output, parameter, calculatedParameter, inout
     type: str | None = None  # Real, Integer, Boolean, ... if the SSD declares it
-    unit: str | None = None
+    unit: str | None = None  # None: no unit declared (an empty unit is none)
 
 
 @dataclass(frozen=True)
@@ -72,6 +77,7 @@ class Connection:
     start_connector: str
     end_element: str | None
     end_connector: str
+    system: str = ""  # where the SSD writes it, for messages: "system 'plant' > system 'station'"
 
 
 @dataclass
@@ -80,11 +86,18 @@ class System(Element):
     connections: list[Connection] = field(default_factory=list)
 
 
+@dataclass(frozen=True)
+class StepHint:
+    step: float  # s, the communication step the SSD proposes
+    where: str  # the annotation it is written in, for messages
+
+
 @dataclass
 class SystemStructure:
     path: Path  # the .ssp, directory or .ssd as named
     name: str
     system: System
+    step_hint: StepHint | None = None
 
 
 def read_system_structure(path: str | Path) -> SystemStructure:
@@ -100,6 +113,7 @@ def read_system_structure(path: str | Path) -> SystemStructure:
     version = root.get("version", "(none)")
     if version != "1.0":
         raise ExperimentError(f"{path}: SSP version {version}; this master reads SSP 1.0 system structures")
+    _check_parameter_set_versions(root, shown(ssd_file))
     try:
         fmpy_bridge.validate_ssd(root)
     except Exception as error:  # fmpy raises a plain Exception listing the schema's complaints
@@ -110,7 +124,47 @@ def read_system_structure(path: str | Path) -> SystemStructure:
     if reader.unsupported:
         listed = "\n  ".join(reader.unsupported)
         raise ExperimentError(f"{path}: uses SSP features this master does not support:\n  {listed}")
-    return SystemStructure(path, root.get("name", system.name), system)
+    return SystemStructure(path, root.get("name", system.name), system, _step_hint(root, shown(ssd_file)))
+
+
+def _check_parameter_set_versions(root, where: str) -> None:
+    """Inline parameter sets of another SSP version would fail the schema check with no word on why."""
+    for parameter_set in root.iter(f"{SSV}ParameterSet"):
+        version = parameter_set.get("version", "(none)")
+        if version != "1.0":
+            raise ExperimentError(
+                f"{where}: parameter set {parameter_set.get('name', '')!r} (line {parameter_set.sourceline}) is "
+                f"SSP {version}; this master reads SSP 1.0 parameter sets"
+            )
+
+
+# (annotation element, its attribute): OSP (libcosim) and OMSimulator write the master's step so
+STEP_ANNOTATIONS = (("FixedStepAlgorithm", "baseStepSize"), ("FixedStepMaster", "stepSize"))
+
+
+def _step_hint(root, where: str) -> StepHint | None:
+    """The communication step the SSD's DefaultExperiment or top-level system annotations propose."""
+    places = [root.find(f"{SSD}DefaultExperiment"), root.find(f"{SSD}System")]
+    for place in places:
+        annotations = None if place is None else place.find(f"{SSD}Annotations")
+        if annotations is None:
+            continue
+        for element in annotations.iter():
+            if not isinstance(element.tag, str):  # comments
+                continue
+            local = element.tag.rsplit("}", 1)[-1]
+            for tag, attribute in STEP_ANNOTATIONS:
+                text = element.get(attribute)
+                if local != tag or text is None:
+                    continue
+                try:
+                    step = float(text)
+                except ValueError:
+                    step = float("nan")
+                if not step > 0 or step == float("inf"):
+                    raise ExperimentError(f"{where}: {tag} {attribute}={text!r} is not a positive step in s")
+                return StepHint(step, f"{where}: {tag} {attribute}")
+    return None
 
 
 def _ssd_file(path: Path) -> Path:
@@ -119,7 +173,10 @@ def _ssd_file(path: Path) -> Path:
     if path.is_dir():
         directory = path
     elif path.is_file():
-        directory = Path(unzip_directory(path))  # an .ssp is a zip archive
+        try:
+            directory = Path(unzip_directory(path, kind="SSP"))  # an .ssp is a zip archive
+        except FMUArchiveError as error:
+            raise ExperimentError(str(error)) from None
     else:
         raise ExperimentError(f"{path}: no such SSP (expected an .ssp archive, an .ssd file or a directory)")
     ssd = directory / "SystemStructure.ssd"
@@ -142,7 +199,16 @@ class _Reader:
         system = System(name, self.connectors(element), self.bindings(element, where))
         if element.find(f"{SSD}SignalDictionaries") is not None:
             self.unsupported.append(f"signal dictionaries ({where})")
+        names = [c.get("name") for c in element.findall(f"{SSD}Elements/*") if isinstance(c.tag, str)]
+        repeated = sorted({n for n in names if names.count(n) > 1})
+        if repeated:
+            raise ExperimentError(
+                f"{self.path}: {where} has several elements named "
+                f"{', '.join(map(repr, repeated))}; element names must be unique within a system"
+            )
         for child in element.findall(f"{SSD}Elements/*"):
+            if not isinstance(child.tag, str):  # comments
+                continue
             tag = child.tag.replace(SSD, "")
             if tag == "Component":
                 system.elements.append(self.component(child, f"{where}, component {child.get('name')!r}"))
@@ -172,7 +238,7 @@ class _Reader:
                     connector.get("name", ""),
                     connector.get("kind", ""),
                     None if declared is None else declared.tag.replace(SSC, ""),
-                    None if declared is None else declared.get("unit"),
+                    None if declared is None else (declared.get("unit") or None),
                 )
             )
         return found
@@ -183,6 +249,7 @@ class _Reader:
             element.get("startConnector", ""),
             element.get("endElement"),
             element.get("endConnector", ""),
+            where,
         )
         for transformation in TRANSFORMATIONS:
             if element.find(f"{SSC}{transformation}") is not None:
@@ -207,13 +274,36 @@ class _Reader:
                 self.unsupported.append(f"parameter sources that are not files of the SSP ({where}: {source})")
                 continue
             if source is not None:
-                parameter_set = fmpy_bridge.read_ssv(self.base / source)
+                parameter_set = _read_ssv(self.base / source)
             else:
                 inline = binding.find(f"{SSD}ParameterValues/{SSV}ParameterSet")
                 parameter_set = fmpy_bridge.parameter_set(inline) if inline is not None else None
             if parameter_set is not None:
-                sets.append([Parameter(prefix + p.name, p.type, p.value, p.unit) for p in parameter_set.parameters])
+                sets.append(
+                    [Parameter(prefix + p.name, p.type, p.value, p.unit or None) for p in parameter_set.parameters]
+                )
         return sets
+
+
+def _read_ssv(path: Path):
+    """The parameter set of an ``.ssv`` file; one line naming the file when it is not SSP 1.0 well-formed XML."""
+    from lxml import etree
+
+    where = shown(path)
+    try:
+        root = etree.parse(str(path)).getroot()
+    except OSError:
+        raise ExperimentError(f"{where}: no such parameter set file (named by a ParameterBinding's source)") from None
+    except etree.XMLSyntaxError as error:
+        raise ExperimentError(f"{where}: not well-formed XML ({error})") from None
+    if root.tag != f"{SSV}ParameterSet":
+        raise ExperimentError(f"{where}: not an SSP 1.0 parameter set (its root is {root.tag!r})")
+    _check_parameter_set_versions(root, where)
+    try:
+        return fmpy_bridge.read_ssv(path)
+    except Exception as error:  # fmpy's schema check raises a plain Exception, titled for the SSD
+        problems = str(error).split("\n")[1:] or [str(error)]
+        raise ExperimentError(f"{where}: not a valid SSP 1.0 parameter set: {problems[0]}") from None
 
 
 def _named(connection: Connection) -> str:

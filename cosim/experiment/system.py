@@ -13,14 +13,28 @@
   give the same parameter, the higher level wins, and at one level the later binding
   (SSP 1.0, ParameterBindings). A value bound to a system's own connector goes to the
   component connectors it feeds.
+
+Every walk over the connector graph keeps the nodes it has seen, so that a loop of
+system connectors is an error, never a walk without end. ``check_against_models`` holds
+the SSD to its FMUs: a connected connector must be a variable of the FMU, in the FMU's unit.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from fmpy.model_description import ModelDescription
+
 from cosim.experiment.schema import ExperimentError
-from cosim.experiment.ssd import Component, Connector, Parameter, System, SystemStructure
+from cosim.experiment.ssd import Component, Connection, Connector, Parameter, StepHint, System, SystemStructure
+from cosim.fmi.archive import shown
+from cosim.fmi.model_description import (
+    FMUDescriptionError,
+    closest_names,
+    declared_unit,
+    read_model_description,
+    variables_by_name,
+)
 
 Node = tuple[tuple[str, ...], str]  # (path of element names from the top-level system, connector name)
 SOURCE_OWN = {"input", "parameter"}  # a system's own connector of these kinds feeds its children
@@ -35,6 +49,12 @@ class FlatSystem:
     parameters: dict[str, dict[str, bool | int | float | str]]  # instance -> variable -> value
     free_inputs: list[str] = field(default_factory=list)  # component inputs nothing feeds
     free_outputs: list[str] = field(default_factory=list)  # component outputs nothing reads
+    # "instance.connector" -> the connection that names it, as the SSD writes it (for messages)
+    written: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def step_hint(self) -> StepHint | None:
+        return self.structure.step_hint
 
 
 def flatten(structure: SystemStructure) -> FlatSystem:
@@ -62,7 +82,62 @@ def flatten(structure: SystemStructure) -> FlatSystem:
     ]
     parameters = _Parameters(graph).values()
     graph.raise_unsupported()
-    return FlatSystem(structure, components, connections, parameters, free_inputs, free_outputs)
+    written = {
+        _label(node): f"{connection.system}: {_written(connection)}"
+        for node, connection in graph.named_by.items()
+        if isinstance(graph.elements[node[0]], Component)
+    }
+    return FlatSystem(structure, components, connections, parameters, free_inputs, free_outputs, written)
+
+
+def system_models(flat: FlatSystem) -> dict[str, ModelDescription]:
+    """Every component's model description, by instance; an FMU that is missing or unreadable
+    is an ``ExperimentError`` naming the SSD and the component."""
+    descriptions = {}
+    for instance, component in flat.components.items():
+        try:
+            descriptions[instance] = read_model_description(component.source)
+        except FMUDescriptionError as error:
+            raise ExperimentError(f"{flat.structure.path}: component {instance!r}: {error}") from None
+    return descriptions
+
+
+def check_against_models(flat: FlatSystem, descriptions: dict[str, ModelDescription]) -> list[str]:
+    """What the SSD says of its components' connectors that their FMUs contradict, one line each.
+
+    A connector that a connection names must be a variable of the FMU; a connector's unit,
+    where both declare one, must be the FMU's (the master converts no units).
+    """
+    problems = []
+    where = flat.structure.path
+    for instance, component in flat.components.items():
+        description = descriptions[instance]
+        variables = variables_by_name(description)
+        fmu = shown(component.source)
+        for connector in component.connectors:
+            variable = variables.get(connector.name)
+            label = f"{instance}.{connector.name}"
+            if variable is None:
+                if label in flat.written:
+                    hint = ", ".join(closest_names(connector.name, list(variables))) or "none close"
+                    problems.append(
+                        f"{where}: {flat.written[label]}: {fmu} has no variable {connector.name!r} "
+                        f"(component {instance!r}; closest names: {hint})"
+                    )
+                continue
+            unit = declared_unit(variable)
+            if connector.unit and unit and connector.unit != unit:
+                problems.append(
+                    f"{where}: connector {label} is in {connector.unit} in the SSD but {fmu} declares "
+                    f"{connector.name!r} in {unit}; the master converts no units, write {unit} in the SSD"
+                )
+    return problems
+
+
+def _written(connection: Connection) -> str:
+    start = f"{connection.start_element}." if connection.start_element else ""
+    end = f"{connection.end_element}." if connection.end_element else ""
+    return f"connection {start}{connection.start_connector} -- {end}{connection.end_connector}"
 
 
 def _instance(path: tuple[str, ...]) -> str:
@@ -77,34 +152,48 @@ class _Graph:
         self.elements: dict[tuple[str, ...], Component | System] = {}
         self.connectors: dict[Node, Connector] = {}
         self.feeds: dict[Node, Node] = {}  # sink -> its source
+        self.named_by: dict[Node, Connection] = {}  # a connector -> a connection that names it
         self.unsupported: list[str] = []
         self._walk(structure.system, ())
 
     def components(self) -> list[tuple[tuple[str, ...], Component]]:
         return [(path, e) for path, e in self.elements.items() if isinstance(e, Component)]
 
+    def sources(self, node: Node) -> list[Node]:
+        """The chain of connectors feeding ``node``, nearest first, up to a component's or one nothing feeds.
+
+        Only component connectors end a chain, so a chain that comes back to a node is a loop of
+        system connectors: an error, found after at most one visit of every node.
+        """
+        chain, seen = [], {node}
+        source = self.feeds.get(node)
+        while source is not None:
+            if source in seen:
+                raise ExperimentError(
+                    f"{self.where}: connections through system connectors form a loop at {_label(source)}"
+                )
+            seen.add(source)
+            chain.append(source)
+            if isinstance(self.elements[source[0]], Component):
+                break
+            source = self.feeds.get(source)
+        return chain
+
     def origin(self, node: Node) -> Node | None:
         """The component connector at the start of the chain feeding ``node`` (None: nothing does)."""
-        seen = {node}
-        source = self.feeds.get(node)
-        while source is not None and not isinstance(self.elements[source[0]], Component):
-            if source in seen:
-                raise ExperimentError(f"{self.where}: connections through system connectors form a loop at {source}")
-            seen.add(source)
-            source = self.feeds.get(source)
-        return source
+        chain = self.sources(node)
+        if chain and isinstance(self.elements[chain[-1][0]], Component):
+            return chain[-1]
+        return None
 
     def fed_by(self, node: Node) -> list[Node]:
         """The component connectors whose chain of sources starts at, or passes through, ``node``."""
-        found = []
-        for path, component in self.components():
-            for connector in component.connectors:
-                source = self.feeds.get((path, connector.name))
-                while source is not None and source != node:
-                    source = self.feeds.get(source)
-                if source == node:
-                    found.append((path, connector.name))
-        return found
+        return [
+            (path, connector.name)
+            for path, component in self.components()
+            for connector in component.connectors
+            if node in self.sources((path, connector.name))
+        ]
 
     def raise_unsupported(self) -> None:
         if self.unsupported:
@@ -159,6 +248,8 @@ class _Graph:
         if sink in self.feeds:
             raise ExperimentError(f"{self.where}: {_label(sink)} is fed by two connections")
         self.feeds[sink] = source
+        for node in nodes:
+            self.named_by.setdefault(node, connection)
 
 
 def _label(node: Node) -> str:
@@ -211,10 +302,15 @@ class _Parameters:
             self.graph.unsupported.append(
                 f"unit conversions ({label} given in {parameter.unit}, its connector in {connector.unit})"
             )
-        if parameter.type == "Real":
-            return float(parameter.value)
-        if parameter.type == "Integer":
-            return int(parameter.value)
+        try:  # the schema check has seen the lexical form already; this only guards it
+            if parameter.type == "Real":
+                return float(parameter.value)
+            if parameter.type == "Integer":
+                return int(parameter.value)
+        except (TypeError, ValueError):
+            raise ExperimentError(
+                f"{self.graph.where}: parameter {label} is {parameter.type} but its value is {parameter.value!r}"
+            ) from None
         if parameter.type == "Boolean":
             return parameter.value in ("true", "1")
         return parameter.value  # an Enumeration item's name, checked against the FMU's items when bound

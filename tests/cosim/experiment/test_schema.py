@@ -95,7 +95,10 @@ def test_levels_must_fit_the_input_type(tmp_path, drain_tank_fmu):
     text = path.read_text().replace("levels = [0, 1, 2, 3]", "levels = [0, 1.5]")
     path.write_text(text)
     experiment, _ = load_experiment(path)
-    with pytest.raises(ExperimentError, match=r"action\[0\]\.levels\[1\]: tank\.valve_setting is Integer; got 1\.5"):
+    with pytest.raises(
+        ExperimentError,
+        match=r"action\[0\]\.levels\[1\]: tank\.valve_setting: expected a whole number \(Integer\); got 1\.5",
+    ):
         bind(experiment, path)
 
 

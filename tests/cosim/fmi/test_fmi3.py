@@ -272,10 +272,13 @@ def _bind_station(tmp_path, fmu, edit):
         ),
         (
             lambda t: t.replace('levels = ["eco", "boost"]', 'levels = ["eco", "turbo"]'),
-            r"'turbo'.*items \['eco', 'boost'\]",
+            r"items \['eco', 'boost'\]; got the text 'turbo'",
         ),
-        (lambda t: t.replace('levels = ["eco", "boost"]', "levels = [1, 3]"), r"Enumeration with items.*got 3"),
-        (lambda t: t.replace("levels = [0, 1, 2, 3]", "levels = [0, 1.5]"), r"pumps_running is Int32; got 1.5"),
+        (lambda t: t.replace('levels = ["eco", "boost"]', "levels = [1, 3]"), r"Enumeration's items.*; got 3"),
+        (
+            lambda t: t.replace("levels = [0, 1, 2, 3]", "levels = [0, 1.5]"),
+            r"pumps_running: expected a whole number \(Int32\); got 1.5",
+        ),
     ],
 )
 def test_binding_names_the_fmi3_mistake_and_what_would_be_right(tmp_path, pump_station_fmu, edit, message):
