@@ -2,7 +2,9 @@
 
 An FMU may return NaN or infinity without failing a call; the master treats such a sample
 as a failure of that seed, named like a failed call (the getter, the time, the FMU's log),
-whichever window path read it.
+whichever window path read it. When the communication step is larger than the FMU's own
+DefaultExperiment stepSize, the message suggests that step: an explicit FMU that diverges
+at a step too large for it is the common cause.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ import numpy as np
 
 from cosim.experiment.bindings import Bindings
 from cosim.fmi.fmu_instance import FMUCallError
+from cosim.fmi.model_description import default_step_size
 from cosim.fmi.slave import Slave
 
 
@@ -32,5 +35,16 @@ def non_finite_output(
         (first_step + k + 1) * bindings.step,
         "a non-finite output",
         list(instance.log),
-        f"{ref.name} = {samples[k, index]}",
+        f"{ref.name} = {float(samples[k, index])}" + _smaller_step_hint(bindings, ref.instance),
+    )
+
+
+def _smaller_step_hint(bindings: Bindings, instance: str) -> str:
+    fmu = next((f for f in bindings.fmus if f.instance == instance), None)
+    own = default_step_size(fmu.description) if fmu is not None else None
+    if own is None or bindings.step <= own * (1 + 1e-9):
+        return ""
+    return (
+        f"; the communication step, {bindings.step:g} s, is larger than the FMU's own DefaultExperiment "
+        f"stepSize, {own:g} s: try [window] step = {own:g}"
     )
