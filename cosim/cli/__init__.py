@@ -4,14 +4,17 @@ Each subcommand module has ``add_arguments(parser)`` and ``run(args) -> int``. T
 ``build`` subcommand lives in ``fmu_build`` (the exporter); importing it here, at the
 application's edge, keeps ``cosim``'s library code free of ``fmu_build``.
 
-A command reports what a user got wrong in one line (exit status 2). Anything else that
-escapes it is a bug: one line names it and where its traceback was written (exit 70).
+A command reports what a user got wrong in one line (exit status 2). Output into a pipe
+whose reader has gone (``| head``) ends the command quietly (exit status 141, as for
+SIGPIPE). Anything else that escapes it is a bug: one line names it and where its
+traceback was written (exit 70).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 import tempfile
 import traceback
@@ -50,10 +53,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.command not in modules:
         parser.error(f"'{args.command}' is not available in this version ({getattr(args, 'unavailable', '?')} missing)")
     try:
-        return int(modules[args.command].run(args) or 0)
+        status = int(modules[args.command].run(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's last flush
+        return status
     except KeyboardInterrupt:
         print(f"cogmech {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader of the output left (a pipe into head): stop quietly, as Unix tools do
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # Python's final flush of stdout would fail again
+        return 141  # 128 + SIGPIPE, what a tool killed by the signal reports
     except Exception as error:
         where = _write_traceback(getattr(args, "out", None))
         print(

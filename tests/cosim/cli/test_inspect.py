@@ -26,7 +26,7 @@ def test_an_fmi3_fmu_shows_its_version_binaries_array_shapes_and_enumeration_ite
     result = inspect(pump_station_fmu)
     assert result.returncode == 0, result.stderr
     lines = result.stdout.splitlines()
-    assert "FMI 3.0 Co-Simulation" in lines[1]
+    assert "FMI 3.0 CoSimulation" in lines[1]
     assert "  binaries: x86_64-linux; sources included" in lines
     assert row(lines, "flow")[:5] == ["flow", "output", "continuous", "Float64[3]", "m3/s"]
     assert row(lines, "nominal_flow")[3:8] == ["Float64[3]", "m3/s", "0.01", "0.02", "0.04"]
@@ -91,7 +91,7 @@ def test_an_ssp_shows_its_components_connections_values_and_free_ends(pumped_tan
         "  station.pumps.total_flow -> tank.inflow" in lines and "  tank.level -> station.pumps.suction_level" in lines
     )
     assert "  tank.initial_level = 0.3" in lines and "  station.pumps.mode = 'eco'" in lines
-    free_inputs = lines.index("free inputs (4), not connected inside the system:")
+    free_inputs = lines.index("free inputs (9), not connected inside the system:")
     assert [line.split()[0] for line in lines[free_inputs + 1 : free_inputs + 5]] == [
         "tank.valve_setting",
         "tank.pump_on",
@@ -100,7 +100,12 @@ def test_an_ssp_shows_its_components_connections_values_and_free_ends(pumped_tan
     ]
     assert row(lines, "station.pumps.suction_margin") == ["station.pumps.suction_margin", "Float64", "m"]
     only_outputs = inspect(pumped_tank, "--outputs", "--match", "tank.*").stdout.splitlines()
-    assert only_outputs[2:] == ["free outputs (1), not connected inside the system:", "  tank.outflow  Real m3/s"]
+    assert only_outputs[2:] == [
+        "free outputs (3), not connected inside the system:",
+        "  tank.outflow      Real m3/s",
+        "  tank.steps_taken  Integer  (FMU output, no SSD connector)",
+        "  tank.overflowing  Boolean  (FMU output, no SSD connector)",
+    ]
 
 
 def test_an_unsupported_ssp_is_refused_without_a_traceback(pumped_tank):
