@@ -62,7 +62,18 @@ def _write(entry: Path, text: str) -> None:
     os.replace(partial, entry)
 
 
+_keys: dict[tuple[str, int, int], str] = {}  # (path, size, mtime) -> content key: a large FMU is hashed once
+
+
 def _content_key(path: Path) -> str:
+    status = path.stat()
+    known = (str(path.resolve()), status.st_size, status.st_mtime_ns)
+    if known not in _keys or path.is_dir():  # a directory's files may change under the same mtime
+        _keys[known] = _hashed(path)
+    return _keys[known]
+
+
+def _hashed(path: Path) -> str:
     import fmpy
 
     digest = hashlib.sha256(f"fmpy {fmpy.__version__}\n".encode())
