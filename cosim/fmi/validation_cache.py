@@ -26,6 +26,12 @@ def cache_directory() -> Path | None:
     return Path(base) / "cogmech" / "validation"
 
 
+def is_cached(path: str | Path, directory: Path | None = None) -> bool:
+    """Whether fmpy's validation of the FMU at ``path`` is in the cache (and so costs nothing)."""
+    directory = cache_directory() if directory is None else directory
+    return directory is not None and (directory / f"{_content_key(Path(path))}.json").is_file()
+
+
 def validation_problems(path: str | Path, directory: Path | None = None, use_cache: bool = True) -> list[str]:
     """fmpy's validation problems for the FMU at ``path``, from the cache when it has them."""
     from fmpy.validation import validate_fmu
@@ -56,7 +62,18 @@ def _write(entry: Path, text: str) -> None:
     os.replace(partial, entry)
 
 
+_keys: dict[tuple[str, int, int], str] = {}  # (path, size, mtime) -> content key: a large FMU is hashed once
+
+
 def _content_key(path: Path) -> str:
+    status = path.stat()
+    known = (str(path.resolve()), status.st_size, status.st_mtime_ns)
+    if known not in _keys or path.is_dir():  # a directory's files may change under the same mtime
+        _keys[known] = _hashed(path)
+    return _keys[known]
+
+
+def _hashed(path: Path) -> str:
     import fmpy
 
     digest = hashlib.sha256(f"fmpy {fmpy.__version__}\n".encode())
