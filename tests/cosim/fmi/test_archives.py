@@ -123,7 +123,18 @@ def test_extraction_is_private_and_a_dead_process_leaves_nothing_behind(tmp_path
     path.write_text(EXPERIMENT.format(fmu=drain_tank_fmu))
     before = {p.name for p in root.glob("pid-*")}
     run_experiment(path, [0, 1], out=tmp_path / "run")
-    assert {p.name for p in root.glob("pid-*")} == before
+    # other processes of this user (another test session) may come and go meanwhile: what is
+    # new must belong to a live process, so no worker that has ended left its copy behind
+    new = {p.name for p in root.glob("pid-*")} - before
+    assert all(_alive(int(name.removeprefix("pid-"))) for name in new), new
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
 
 
 def test_an_fmu_whose_binary_lacks_an_fmi_function_is_refused_before_it_runs(tmp_path, drain_tank_no_step_fmu):
