@@ -8,7 +8,10 @@ signal) apart from an answer, name the call, the instance and the simulation tim
 the worker if it still runs, and mark that seed alone as failed.
 
 Workers are forked from a fork server that has imported this module once: starting one
-costs milliseconds, and none inherits the master's JAX threads.
+costs milliseconds, and none inherits the master's JAX threads. A worker runs this module
+only: multiprocessing would import the master's ``__main__`` (a user's script) again in
+each child, re-running a script without ``if __name__ == "__main__":``, so a worker is
+started with a ``__main__`` that names no file or module (``without_main_module``).
 """
 
 from __future__ import annotations
@@ -17,7 +20,12 @@ import multiprocessing
 import os
 import pickle
 import signal
+import sys
+import threading
 import time
+import types
+from collections.abc import Iterator
+from contextlib import contextmanager
 from multiprocessing.connection import Connection
 from multiprocessing.sharedctypes import RawArray
 
@@ -85,6 +93,26 @@ def _context():
     return context
 
 
+_main_swap = threading.Lock()  # sys.modules is the process's: one start at a time changes it
+
+
+@contextmanager
+def without_main_module() -> Iterator[None]:
+    """While a worker starts, ``__main__`` is an empty module: the child imports nothing of the parent's.
+
+    multiprocessing tells a child to import the parent's main module (by path for a script,
+    by name for ``python -m``) so that it can unpickle what the script defines; a worker
+    needs only this module (``_serve`` and its arguments are the master's own classes).
+    """
+    with _main_swap:
+        main = sys.modules["__main__"]
+        sys.modules["__main__"] = types.ModuleType("__main__")
+        try:
+            yield
+        finally:
+            sys.modules["__main__"] = main
+
+
 class WorkerSystem:
     """The master side: the same request/result protocol as a system in this process."""
 
@@ -97,7 +125,8 @@ class WorkerSystem:
         self._process = context.Process(
             target=_serve, args=(child, bindings, label, self._record), daemon=True, name=label
         )
-        self._process.start()
+        with without_main_module():
+            self._process.start()
         child.close()
         self.fmu_seconds = 0.0
         self._pending = False
