@@ -32,6 +32,7 @@ class Interaction:
     step: int  # 0-based over the whole run, the step log's ``step``
     phase: str  # "prelearning" or "active"
     windows: np.ndarray  # (B, N_l, N_s), noisy, in the sensors' units; a dead seed's last good one
+    clean: np.ndarray  # (B, N_l, N_s), the same windows as the FMUs gave them, before the master's noise
     alive: np.ndarray  # (B,) the seeds alive before and after this interaction
     failures: list[SeedFailure]  # this interaction's, in batch order
 
@@ -48,6 +49,7 @@ class Interactions:
         self.batch = SeedBatch(bindings, seeds, separate_processes)
         self.step = 0  # interactions done: the ``step`` of the next one
         self._windows = np.zeros((len(seeds), bindings.samples, len(bindings.sensors)))  # the last good ones
+        self._clean = np.zeros_like(self._windows)
         self._started = False
 
     @property
@@ -73,8 +75,9 @@ class Interactions:
         failures += _marked(failed, self.step, self.phase)
         alive &= self.batch.alive
         live = np.flatnonzero(alive)
+        self._clean[live] = clean[live]
         self._windows[live] = self.scenario.observe_seeds(live, clean[live])
-        interaction = Interaction(self.step, self.phase, self._windows.copy(), alive, failures)
+        interaction = Interaction(self.step, self.phase, self._windows.copy(), self._clean.copy(), alive, failures)
         self.step += 1
         return interaction
 

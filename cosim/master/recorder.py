@@ -20,6 +20,7 @@ import numpy as np
 
 from cosim.experiment.bindings import Bindings
 from cosim.experiment.schema import Experiment
+from cosim.fmi.model_description import find_element
 from cosim.master.atomic_file import write_atomically
 from cosim.master.interaction import Interaction
 from cosim.master.scenario import Scenario
@@ -27,7 +28,7 @@ from cosim.master.seed_batch import SeedBatch, SeedFailure
 from cosim.master.step_log import StepLog
 from cosim.policy.protocol import Report
 
-MASTER_COLUMNS = ("seed", "step", "phase", "time", "context", "context_index", "window")
+MASTER_COLUMNS = ("seed", "step", "phase", "time", "context", "context_index", "window", "window_clean")
 
 
 class Recorder:
@@ -104,6 +105,7 @@ class Recorder:
             columns[f"action_{action.name}_value"] = self._level_values[f][chosen]
         if self.experiment.results.windows:
             columns["window"] = interaction.windows[live].reshape(count, -1)
+            columns["window_clean"] = interaction.clean[live].reshape(count, -1)  # the FMUs' own values
         for key, value in report.items():
             columns[key] = np.asarray(value)[live]
         return columns
@@ -160,6 +162,7 @@ class Recorder:
             # what the master itself costs; with worker processes the FMU time runs in parallel
             "master_seconds": wall_seconds - policy_seconds - (0.0 if in_workers else fmu_seconds),
             "failures": [_failure_record(failure) for failure in (batch.failures if batch else [])],
+            "sensors": sensor_units(self.bindings),  # the FMUs' units, for reports and scripts
             "pid": os.getpid(),  # with "host", tells a report whether a "running" run is still alive
             "host": socket.gethostname(),
             **(ending or {}),
@@ -194,7 +197,7 @@ def step_log_schema(bindings: Bindings, windows: bool, template: dict[str, np.nd
     for action in bindings.actions:
         fields += [(f"action_{action.name}", pa.int64()), (f"action_{action.name}_value", pa.float64())]
     if windows:
-        fields.append(("window", pa.list_(pa.float64())))
+        fields += [("window", pa.list_(pa.float64())), ("window_clean", pa.list_(pa.float64()))]
     for key, value in template.items():
         value = np.asarray(value)
         kind = {"b": pa.bool_(), "i": pa.int64(), "u": pa.int64()}.get(value.dtype.kind, pa.float64())
@@ -202,6 +205,18 @@ def step_log_schema(bindings: Bindings, windows: bool, template: dict[str, np.nd
             kind = pa.list_(kind)
         fields.append((key, kind))
     return pa.schema(fields)
+
+
+def sensor_units(bindings: Bindings) -> list[dict[str, str | None]]:
+    """Each sensor's name, FMU variable and unit as the FMU's model description declares it (None: no unit)."""
+    descriptions = {fmu.instance: fmu.description for fmu in bindings.fmus}
+    sensors = []
+    for sensor in bindings.sensors:
+        variable, _ = find_element(descriptions[sensor.output.instance], sensor.output.name, sensor.name)
+        declared = getattr(variable.declaredType, "unit", None) if variable.declaredType is not None else None
+        unit = variable.unit or declared or None  # an empty unit is no unit
+        sensors.append({"name": sensor.name, "variable": sensor.output.qualified, "unit": unit})
+    return sensors
 
 
 def _failure_record(failure: SeedFailure) -> dict:

@@ -83,6 +83,7 @@ def test_the_agent_policy_drives_the_beam_through_the_registry(tmp_path, beam_fm
         "context",
         "context_index",
         "window",
+        "window_clean",
         "action_mass_position",
         "action_mass_position_value",
     }
