@@ -31,7 +31,8 @@ import repo_paths
 REPO = repo_paths.REPO
 
 # cosim's sub-packages by rank: a layer may import layers of lower rank, never its peers or above
-COSIM_LAYERS = {"fmi": 0, "policy": 0, "experiment": 1, "master": 2, "study": 3, "gym": 3, "cli": 4}
+# api: the Python facade for scripts (docs/python.md), at the application's edge as cli is
+COSIM_LAYERS = {"fmi": 0, "policy": 0, "experiment": 1, "master": 2, "study": 3, "gym": 3, "cli": 4, "api": 4}
 # which of the project's packages each package may import (which modules of them: CROSS_PACKAGE)
 PACKAGES = {"cosim": {"cosim", "agent", "fmu_build"}, "agent": {"agent"}, "fmu_build": {"fmu_build"}}
 # the project's modules: the packages and the benchmark scripts (they import, nothing imports them)
