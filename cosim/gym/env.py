@@ -64,6 +64,19 @@ def step_info(episode: LockstepEpisode, b: int) -> dict[str, Any]:
     }
 
 
+def reset_info(episode: LockstepEpisode, record: Prelearning, b: int) -> dict[str, Any]:
+    """What ``reset`` tells of seed row ``b``: the step info of the last pre-learning interaction
+    (``time`` 0 s without one), the next ``step``, and every pre-learning window (``prelearning``)."""
+    return {
+        "seed": episode.seeds[b],
+        "step": episode.step,  # the interactions done: the step-log ``step`` of the first ``step()``
+        "time": episode.step * episode.bindings.samples * episode.bindings.step,  # s, the log's last ``time``
+        "context": episode.scenario.context_name(b),
+        "context_index": int(episode.scenario.current[b]),
+        "prelearning": prelearning_info(record, b),
+    }
+
+
 def prelearning_info(record: Prelearning, b: int) -> dict[str, np.ndarray]:
     return {
         "windows": record.windows[b].copy(),
@@ -97,14 +110,7 @@ class ExperimentEnv(gymnasium.Env):
             observation = record.windows[0, -1].copy()
         else:
             observation = np.zeros(self.observation_space.shape)
-        info = {
-            "seed": self._seed,
-            "step": self._episode.step,
-            "context": self._episode.scenario.context_name(0),
-            "context_index": int(self._episode.scenario.current[0]),
-            "prelearning": prelearning_info(record, 0),
-        }
-        return observation, info
+        return observation, reset_info(self._episode, record, 0)
 
     def step(self, action):
         if self._episode is None or self._episode.over:

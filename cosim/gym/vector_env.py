@@ -18,7 +18,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from cosim.gym.env import load, next_seed, prelearning_info, step_info
+from cosim.gym.env import load, next_seed, reset_info, step_info
 from cosim.gym.lockstep import LockstepEpisode
 from cosim.gym.spaces import action_space, window_space
 
@@ -66,15 +66,8 @@ class ExperimentVectorEnv(VectorEnv):
         else:
             observations = np.zeros((self.num_envs, *self.single_observation_space.shape))
         info: dict[str, Any] = {}
-        for b, seed in enumerate(seeds):
-            one = {
-                "seed": seed,
-                "step": self._episode.step,
-                "context": self._episode.scenario.context_name(b),
-                "context_index": int(self._episode.scenario.current[b]),
-                "prelearning": prelearning_info(record, b),
-            }
-            info = self._add_info(info, one, b)
+        for b in range(len(seeds)):
+            info = self._add_info(info, reset_info(self._episode, record, b), b)
         return observations, info
 
     def step(self, actions):

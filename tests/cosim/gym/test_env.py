@@ -82,6 +82,7 @@ def test_a_random_agents_episode_is_the_random_run_of_that_seed_row_for_row(tmp_
     observation, info = env.reset(seed=7)
     pre = log["phase"] == "prelearning"
     assert info["seed"] == 7 and info["step"] == prelearning
+    assert info["time"] == (log.loc[pre, "time"].iloc[-1] if prelearning else 0.0)  # docs/gym.md lists it
     np.testing.assert_array_equal(info["prelearning"]["windows"], recorded[pre])
     np.testing.assert_array_equal(info["prelearning"]["actions"][:, 0], log.loc[pre, "action_mass_position"])
     np.testing.assert_array_equal(info["prelearning"]["context_index"], log.loc[pre, "context_index"])
@@ -129,6 +130,7 @@ def test_the_vector_env_is_the_lockstep_run_of_consecutive_seeds_and_resets_to_t
     assert envs.observation_space.shape == (3, 4, 3) and envs.action_space.high.tolist() == [[9]] * 3
     observations, info = envs.reset(seed=4)
     assert info["seed"].tolist() == [4, 5, 6]
+    assert info["time"].tolist() == [log.loc[log["phase"] == "prelearning", "time"].max()] * 3  # the last window's
     agent = random_agent(envs, [4, 5, 6])
     actions = agent.initial_actions()
     for t in range(5):
