@@ -1,4 +1,4 @@
-"""`cogmech report RESULTS [--out DIR] [--seed N]`: figures and tables of a sweep or a run."""
+"""`cogmech report RESULTS [--out DIR] [--seed N] [--time]`: figures and tables of a sweep or a run."""
 
 from __future__ import annotations
 
@@ -19,7 +19,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--final-steps",
         type=int,
         default=100,
-        help="active steps at the end over which the *_final scores average (default 100)",
+        help="active steps at the end over which the *_final scores average (default 100; a shorter active "
+        "phase is averaged whole, and the tables say so)",
+    )
+    parser.add_argument(
+        "--time",
+        action="store_true",
+        help="time axes in simulation time (s) instead of active interactions",
     )
 
 
@@ -27,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
     from cosim.study.report import build_report
 
     try:
-        out = build_report(args.results, args.out, args.seed, args.final_steps)
+        out = build_report(args.results, args.out, args.seed, args.final_steps, time_axis=args.time)
     except (FileNotFoundError, ValueError) as error:
         print(f"cogmech report: {error}", file=sys.stderr)
         return 2

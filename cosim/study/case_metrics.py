@@ -38,11 +38,30 @@ class MetricSpec:
     kind: str  # "performance" or "efficiency"
     effort: tuple[str, ...] = ()
     bounds: tuple[float, float] = (metrics.EFFICIENCY_MIN, metrics.EFFICIENCY_MAX)
+    signal_levels: int = 6  # N_g, the o_E levels 1..N_g ([encoder] signal_levels)
+    effort_range: tuple[float, float] = (1.0, 1.0)  # the least and most o_k the effort factors' levels add up to
 
     @classmethod
     def from_experiment(cls, experiment: Experiment) -> MetricSpec:
-        """The ``[metric]`` section as the schema validated it."""
-        return cls(experiment.metric.kind, experiment.effort, experiment.metric.bounds)
+        """The ``[metric]`` section as the schema validated it, and what bounds the metrics."""
+        levels = {a.name: [float(v) for v in a.levels if not isinstance(v, str)] for a in experiment.action}
+        effort = experiment.effort
+        least = sum(min(levels[n], default=0.0) for n in effort) if effort else 1.0
+        most = sum(max(levels[n], default=0.0) for n in effort) if effort else 1.0
+        n_levels = int(experiment.encoder.get("signal_levels", 6))
+        return cls(experiment.metric.kind, effort, experiment.metric.bounds, n_levels, (least, most))
+
+    def limits(self, metric: str) -> tuple[float, float]:
+        """What a per-step ``metric`` (``score``, ``J_H``, ``objective``) can take, hence its seed means too."""
+        if metric == "score" and self.kind == "performance":
+            return 1.0, float(self.signal_levels)  # J_E: the mean of levels 1..N_g
+        if metric == "score" and self.effort_range[0] > 0:  # eta_t of the levels and efforts there are
+            least, most = self.effort_range
+            span = self.bounds[1] - self.bounds[0]
+            return (1.0 / (self.signal_levels * most) - self.bounds[0]) / span, (1.0 / least - self.bounds[0]) / span
+        if metric == "score":
+            return -np.inf, np.inf
+        return 0.0, np.inf  # J_H (nats), E(U) and 1/(E(U) o_k) are >= 0
 
     @property
     def score_name(self) -> str:
@@ -171,21 +190,29 @@ def cluster_purity(run: AgentTrajectories) -> np.ndarray | None:
     return np.array(purity)
 
 
-def confidence_interval(per_seed: np.ndarray, level: float = 0.95) -> tuple[float, float, float]:
-    """Mean and the t-interval of the mean over seeds."""
+def confidence_interval(
+    per_seed: np.ndarray, level: float = 0.95, limits: tuple[float, float] = (-np.inf, np.inf)
+) -> tuple[float, float, float]:
+    """Mean and the t-interval of the mean over seeds, cut to ``limits`` (what the metric can take:
+    with 2 seeds the t-interval of J_E may reach past its levels 1..6)."""
     per_seed = np.asarray(per_seed, dtype=float)
     mean = float(per_seed.mean())
     if len(per_seed) < 2:
         return mean, mean, mean
     half = float(stats.t.ppf(0.5 + level / 2, len(per_seed) - 1) * stats.sem(per_seed))
-    return mean, mean - half, mean + half
+    return mean, float(max(mean - half, limits[0])), float(min(mean + half, limits[1]))
+
+
+def final_span(run: AgentTrajectories, final_steps: int = 100) -> int:
+    """The active steps the ``_final`` scores average: the last ``final_steps``, or every one of a shorter phase."""
+    return min(final_steps, int(run.context.shape[1]))
 
 
 def scores(run: AgentTrajectories, final_steps: int = 100) -> dict[str, np.ndarray]:
     """Per-seed time means, over the active phase and its last ``final_steps``, of what the run has.
 
     ``score`` (the case's J), ``J_H`` and ``objective`` (the mechanical objective), each with
-    its ``_final``; a metric whose trajectory is None is left out.
+    its ``_final`` (over ``final_span`` steps); a metric whose trajectory is None is left out.
     """
     out = {}
     for name, values in (("score", run.score), ("J_H", run.cross_entropy), ("objective", run.objective)):

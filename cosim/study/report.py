@@ -9,6 +9,7 @@ and writes ``report.json`` and ``report.md`` into the output directory.
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -33,12 +34,17 @@ SUMMARY_METRICS = (
 
 
 def build_report(
-    results_path: str | Path, out: str | Path | None = None, panel_seed: int | None = None, final_steps: int = 100
+    results_path: str | Path,
+    out: str | Path | None = None,
+    panel_seed: int | None = None,
+    final_steps: int = 100,
+    time_axis: bool = False,
 ) -> Path:
     """Write figures, report.json and report.md for the results at ``results_path``; return ``out``.
 
     Any policy's runs: what a policy did not log (beliefs, signal levels, snapshots) leaves
     its metrics and figures out, and ``report.json``'s ``skipped`` says which and why.
+    ``time_axis``: the figures' time axes in simulation time (s), not active interactions.
     """
     results = Results(results_path)
     out = Path(out) if out else results.path / "report"
@@ -50,12 +56,14 @@ def build_report(
     runs = _trajectories(results, spec, len(context_names), action_names)
     per_seed = {agent: case_metrics.scores(run, final_steps) for agent, run in runs.items()}
     skipped = [line for run in runs.values() for line in run.skipped]
-    made = _summary_figures(runs, per_seed, spec, out, skipped)
+    axis = active_time_axis(experiment) if time_axis else None
+    units = sensor_units(results)
+    made = _summary_figures(runs, per_seed, spec, out, skipped, axis, units)
     panel_agent = FULL_AGENT if FULL_AGENT in runs else results.agents[0]
     seed = int(runs[panel_agent].seeds[0]) if panel_seed is None else panel_seed
-    action_levels = {a.name: list(a.levels) for a in experiment.action}
-    made.update(_panels(results, runs, panel_agent, seed, context_names, action_names, action_levels, out, skipped))
-    made.update(_observation_model_figures(results, panel_agent, seed, action_names, out, skipped))
+    panels = PanelSettings(context_names, action_names, {a.name: list(a.levels) for a in experiment.action}, axis)
+    made.update(_panels(results, runs, panel_agent, seed, panels, out, skipped, units))
+    made.update(_observation_model_figures(results, panel_agent, seed, panels, spec, out, skipped))
     made.update(_reservoir_figure(results, panel_agent, seed, context_names, out, skipped))
 
     report = {
@@ -65,6 +73,9 @@ def build_report(
         "score": spec.score_name,
         "objective": spec.objective_name,
         "final_steps": final_steps,
+        # the steps the _final scores do average, per agent: fewer when the active phase is shorter
+        "final_span": {a: case_metrics.final_span(r, final_steps) for a, r in runs.items()},
+        "sensor_units": units,
         "agents": _tables(per_seed, spec),
         "comparisons": _comparisons(per_seed, {a: r.seeds for a, r in runs.items()}),
         "seeds": {a: len(r.seeds) for a, r in runs.items()},
@@ -101,7 +112,40 @@ def _trajectories(results: Results, spec, n_contexts: int, action_names: list[st
     return {agent: case_metrics.trajectories(log, agent, spec, n_contexts, action_names) for agent in results.agents}
 
 
-def _summary_figures(runs: dict, per_seed: dict, spec, out: Path, skipped: list[str]) -> dict:
+@dataclass(frozen=True)
+class PanelSettings:
+    """What the per-seed figures label their axes with."""
+
+    context_names: list[str]
+    action_names: list[str]
+    action_levels: dict[str, list]
+    time_axis: figures.TimeAxis | None
+
+
+def active_time_axis(experiment) -> figures.TimeAxis:
+    """Active interaction t ends at simulation time (prelearning + t + 1) N_l h."""
+    window = experiment.window.samples * float(experiment.window.step)
+    return figures.TimeAxis((experiment.schedule.prelearning + 1) * window, window)
+
+
+def sensor_units(results: Results) -> dict[str, str | None]:
+    """Each sensor's unit from the FMU's model description, as the first run stored it (summary.json)."""
+    first = results.run_dirs[results.agents[0]][0]
+    stored = {s["name"]: s.get("unit") for s in read_summary(first).get("sensors", [])}
+    return {sensor.name: stored.get(sensor.name) for sensor in results.experiment.sensor}
+
+
+def energy_unit(units: dict[str, str | None], power: int = 2) -> str:
+    """The unit of E(U) = ||U||_F^2 / (N_l N_s): the sensors' unit squared, if they share one."""
+    declared = set(units.values())
+    if len(declared) == 1 and None not in declared:
+        return f"{declared.pop()}^{power}"
+    if declared - {None}:
+        return f"mixed sensor units ({', '.join(sorted(d for d in declared if d))})^{power}"
+    return f"sensor units^{power}"
+
+
+def _summary_figures(runs: dict, per_seed: dict, spec, out: Path, skipped: list[str], axis, units) -> dict:
     """Fig. 3c-f, 3h, 4b-c, 4e-f, 5d-f: temporal curves and violins per agent, A entropy over time.
 
     Each metric is drawn for the agents that have it; one that no agent has is named in ``skipped``.
@@ -109,7 +153,9 @@ def _summary_figures(runs: dict, per_seed: dict, spec, out: Path, skipped: list[
     labels = {
         "J_H": "contextual cross-entropy (nats)",
         "score": "signal-norm level o_E" if spec.kind == "performance" else "efficiency eta",
-        "objective": "E(U) (sensor units^2)" if spec.kind == "performance" else "1/(E(U) o_k) (sensor units^-2)",
+        "objective": f"E(U) ({energy_unit(units)})"
+        if spec.kind == "performance"
+        else f"1/(E(U) o_k) ({energy_unit(units, -2)} / o_k)",
     }
     names = {"J_H": "J_H", "score": spec.score_name, "objective": spec.objective_name}
     made = {}
@@ -119,7 +165,7 @@ def _summary_figures(runs: dict, per_seed: dict, spec, out: Path, skipped: list[
             skipped.append(f"no agent's step log has what {names[key]} needs: its temporal and violin figures")
             continue
         made[f"temporal_{stem}"] = figures.temporal(
-            out / f"temporal_{stem}.png", curves, labels[key], f"{labels[key]}, mean +- 2 SEM"
+            out / f"temporal_{stem}.png", curves, labels[key], labels[key], spec.limits(key), axis
         )
         unit = labels[key][labels[key].find(" (") :] if " (" in labels[key] else ""
         made[f"violin_{stem}"] = figures.violins(
@@ -128,7 +174,7 @@ def _summary_figures(runs: dict, per_seed: dict, spec, out: Path, skipped: list[
     for modality in sorted({m for r in runs.values() for m in r.a_entropy}):
         curves = {a: r.a_entropy[modality] for a, r in runs.items() if modality in r.a_entropy}
         made[f"a_entropy_{modality}"] = figures.temporal(
-            out / f"a_entropy_{modality}.png", curves, "normalised entropy of A", f"A entropy: {modality}"
+            out / f"a_entropy_{modality}.png", curves, "normalised entropy of A", f"A entropy: {modality}", (0, 1), axis
         )
     return made
 
@@ -138,17 +184,16 @@ def _panels(
     runs: dict,
     panel_agent: str,
     seed: int,
-    context_names,
-    action_names,
-    action_levels,
+    panels: PanelSettings,
     out: Path,
     skipped: list[str],
+    units: dict[str, str | None],
 ) -> dict:
     """The perception-action loop of ``panel_agent`` if it logged one; a trace of every other agent.
 
     A trace (context, sensors, actions) needs only the master's columns, so every policy has one.
     """
-    made = _panel(results, panel_agent, seed, context_names, action_names, action_levels, out)
+    made = _panel(results, panel_agent, seed, panels, out)
     if not made:
         skipped.append(
             f"{panel_agent}: no perception-action figure (it needs belief_context, obs_signal_norm and "
@@ -158,11 +203,12 @@ def _panels(
         if agent == panel_agent and made:
             continue
         trace_seed = seed if seed in run.seeds else int(run.seeds[0])
-        made[f"trace_{agent}"] = _trace(results, agent, trace_seed, context_names, action_names, action_levels, out)
+        made[f"trace_{agent}"] = _trace(results, agent, trace_seed, panels, out, units)
     return made
 
 
-def _trace(results: Results, agent: str, seed: int, context_names, action_names, action_levels, out: Path) -> Path:
+def _trace(results: Results, agent: str, seed: int, panels: PanelSettings, out: Path, units) -> Path:
+    action_names = panels.action_names
     wanted = ["agent", "seed", "step", "phase", "context_index", "signal_energy", "window"]
     wanted += [f"action_{n}" for n in action_names]
     available = set(results.available_columns())
@@ -182,16 +228,19 @@ def _trace(results: Results, agent: str, seed: int, context_names, action_names,
     return figures.run_trace(
         out / f"trace_{agent}_seed{seed}.png",
         context=log["context_index"].to_numpy(),
-        context_names=context_names,
+        context_names=panels.context_names,
         actions={n: log[f"action_{n}"].to_numpy() for n in action_names},
-        action_levels=action_levels,
+        action_levels=panels.action_levels,
         sensor_means=sensors,
         signal_energy=energy,
         title=f"context, sensors and actions, {agent}, seed {seed}",
+        energy_label=f"E(U) ({energy_unit(units)})",
+        time_axis=panels.time_axis,
     )
 
 
-def _panel(results: Results, agent: str, seed: int, context_names, action_names, action_levels, out: Path) -> dict:
+def _panel(results: Results, agent: str, seed: int, panels: PanelSettings, out: Path) -> dict:
+    action_names = panels.action_names
     wanted = ["agent", "seed", "step", "phase", "context_index", "belief_context", "obs_signal_norm"]
     wanted += [f"action_{n}" for n in action_names] + [f"action_posterior_{n}" for n in action_names]
     available = set(results.available_columns())
@@ -205,22 +254,28 @@ def _panel(results: Results, agent: str, seed: int, context_names, action_names,
     path = figures.perception_action(
         out / f"perception_action_{agent}_seed{seed}.png",
         context=log["context_index"].to_numpy(),
-        context_names=context_names,
+        context_names=panels.context_names,
         context_beliefs=np.stack(log["belief_context"].to_numpy()),
         signal_level=log["obs_signal_norm"].to_numpy(),
         action_posteriors={n: np.stack(log[f"action_posterior_{n}"].to_numpy()) for n in action_names},
         actions={n: log[f"action_{n}"].to_numpy() for n in action_names},
-        action_levels=action_levels,
+        action_levels=panels.action_levels,
         title=f"perception-action loop, {agent}, seed {seed}",
         reduction_step=reduction["step"] if reduction else None,
+        time_axis=panels.time_axis,
+        signal_levels=int(results.experiment.encoder.get("signal_levels", 6)),
     )
     return {"perception_action": path}
 
 
 def _observation_model_figures(
-    results: Results, agent: str, seed: int, action_names, out: Path, skipped: list[str]
+    results: Results, agent: str, seed: int, panels: PanelSettings, spec, out: Path, skipped: list[str]
 ) -> dict:
-    """Slices of the signal-norm A of one seed: first vs last snapshot (and around the reduction)."""
+    """Slices of the signal-norm A of one seed: first vs last snapshot (and around the reduction).
+
+    A slice is o_E level (1..N_g) x the first controlled factor's level, labelled with that
+    factor's values as the perception-action figure labels them.
+    """
     for run_dir in results.run_dirs.get(agent, []):
         seeds = read_summary(run_dir)["seeds"]
         if seed in seeds:
@@ -235,7 +290,8 @@ def _observation_model_figures(
         skipped.append(f"{agent}: fewer than two snapshots of {key}, so no observation-model figures")
         return {}
     row = seeds.index(seed)
-    made = {}
+    factor = (results.experiment.agent.get("controlled_factors") or panels.action_names)[0]
+    draw = ObservationModelDrawing(out, factor, panels.action_levels[factor], spec.signal_levels, agent, seed)
     # A_signal_norm is (B, levels, *controlled factors, context): slice the first controlled factor x level
     # for each context slot, as in Fig. 3g (levels x positions per slot).
     first, last = snapshots[steps[0]][key][row], snapshots[steps[-1]][key][row]
@@ -245,18 +301,10 @@ def _observation_model_figures(
         reduced = A if A.ndim == 3 else np.nanmean(A.reshape(A.shape[0], A.shape[1], -1, n_slots), axis=2)
         return {f"slot {c}": reduced[:, :, c] for c in range(n_slots)}
 
-    for label, A in (("first", first), ("last", last)):
-        slices = {
-            f"{label} snapshot (step {steps[0] if label == 'first' else steps[-1]}), {k}": v
-            for k, v in slot_slices(A).items()
-        }
-        made[f"observation_model_{label}"] = figures.observation_model(
-            out / f"observation_model_{label}.png",
-            slices,
-            action_names[0],
-            "o_E level - 1",
-            f"A(signal_norm), {agent}, seed {seed}",
-        )
+    made = {}
+    for label, step, A in (("first", steps[0], first), ("last", steps[-1], last)):
+        slices = {f"{label} snapshot (step {step}), {k}": v for k, v in slot_slices(A).items()}
+        made[f"observation_model_{label}"] = draw(f"observation_model_{label}.png", slices, "")
     before = [s for s in steps if "A_signal_norm_before_reduction" in snapshots[s]]
     if before:
         snap = snapshots[before[0]]
@@ -268,14 +316,37 @@ def _observation_model_figures(
         slices = {f"before, slot {c}": prior.reshape(prior.shape[0], -1, n_slots)[:, :, c] for c in shown}
         after = snap[key][row]
         slices.update({f"after, slot {c}": after.reshape(after.shape[0], -1, n_slots)[:, :, c] for c in shown})
-        made["observation_model_reduction"] = figures.observation_model(
-            out / "observation_model_reduction.png",
-            slices,
-            action_names[0],
-            "o_E level - 1",
-            f"A(signal_norm) just before and after model reduction (step {before[0]}), {agent}, seed {seed}",
+        made["observation_model_reduction"] = draw(
+            "observation_model_reduction.png", slices, f" just before and after model reduction (step {before[0]})"
         )
     return made
+
+
+@dataclass(frozen=True)
+class ObservationModelDrawing:
+    """One observation-model figure of ``agent``'s seed: rows the o_E levels, columns ``factor``'s values."""
+
+    out: Path
+    factor: str
+    values: list
+    signal_levels: int
+    agent: str
+    seed: int
+
+    def __call__(self, name: str, slices: dict[str, np.ndarray], when: str) -> Path:
+        columns = next(iter(slices.values())).shape[1]
+        values = self.values if len(self.values) == columns else None  # else: a slice of another shape, indices
+        levels = list(range(1, self.signal_levels + 1))
+        rows = levels if next(iter(slices.values())).shape[0] == len(levels) else None
+        return figures.observation_model(
+            self.out / name,
+            slices,
+            self.factor,
+            "o_E level" if rows else "o_E level - 1",
+            f"A(signal_norm){when}, {self.agent}, seed {self.seed}",
+            x_values=values,
+            y_values=rows,
+        )
 
 
 def _reservoir_figure(results: Results, agent: str, seed: int, context_names, out: Path, skipped: list[str]) -> dict:
@@ -317,11 +388,12 @@ def _label(name: str, spec) -> str:
 
 
 def _tables(per_seed: dict[str, dict[str, np.ndarray]], spec) -> dict:
+    """Per agent and metric: the mean over seeds, its 95 % t-interval cut to what the metric can take, n."""
     table: dict[str, dict] = {}
     for agent, values in per_seed.items():
         table[agent] = {}
         for name, array in values.items():
-            mean, lo, hi = case_metrics.confidence_interval(array)
+            mean, lo, hi = case_metrics.confidence_interval(array, limits=spec.limits(name.removesuffix("_final")))
             table[agent][_label(name, spec)] = {"mean": mean, "ci95": [lo, hi], "n": len(array)}
     return table
 

@@ -42,16 +42,39 @@ def _score_table(report: dict) -> list[str]:
             for agent, bad in unfinished.items()
             if bad
         ),
-        f"Active phase only; CIs are 95 % t-intervals over seeds; `_final` = last {report['final_steps']} "
-        f"active steps; n/a: the agent's step log does not hold what the metric needs.",
+        f"Active phase only; CIs are 95 % t-intervals over the n seeds (the `seeds` column), cut to what "
+        f"the metric can take; {_final_note(report)}; n/a: the agent's step log does not hold what the metric needs.",
         "",
-        "| agent | seeds | " + " | ".join(columns) + " | wall s |",
+        "| agent | seeds | " + " | ".join(_final_header(report, c) for c in columns) + " | wall s |",
         "| --- | --- | " + " | ".join("---" for _ in columns) + " | --- |",
     ]
     for agent, table in report["agents"].items():
         cells = " | ".join(_cell(table.get(column)) for column in columns)
         lines.append(f"| {agent} | {report['seeds'][agent]} | {cells} | {report['wall_seconds'][agent]:.0f} |")
     return lines
+
+
+def _final_spans(report: dict) -> dict[str, int]:
+    """The active steps each agent's ``_final`` scores average (older reports: the steps asked for)."""
+    return report.get("final_span") or dict.fromkeys(report["agents"], report["final_steps"])
+
+
+def _final_note(report: dict) -> str:
+    spans, asked = _final_spans(report), report["final_steps"]
+    if len(set(spans.values())) == 1:
+        span = next(iter(spans.values()))
+        whole = f" (the whole active phase, which has {span} < {asked})" if span < asked else ""
+        return f"`_final` = the last {span} active steps{whole}"
+    listed = ", ".join(f"{agent} {span}" for agent, span in spans.items())
+    return f"`_final` = the last {asked} active steps, or the whole active phase where shorter: {listed}"
+
+
+def _final_header(report: dict, column: str) -> str:
+    """``J_E_final (last 50)``: every table says how long its final phase is."""
+    if not column.endswith("_final"):
+        return column
+    spans = set(_final_spans(report).values())
+    return f"{column} (last {spans.pop()})" if len(spans) == 1 else f"{column} (see note)"
 
 
 def _comparison_table(report: dict) -> list[str]:
@@ -62,7 +85,10 @@ def _comparison_table(report: dict) -> list[str]:
     if not keys:
         return []
     test = next(v for values in report["comparisons"].values() for v in values.values())["test"]
-    header = [k.replace("score", report["score"]).replace("objective", report.get("objective", "")) for k in keys]
+    header = [
+        _final_header(report, k.replace("score", report["score"]).replace("objective", report.get("objective", "")))
+        for k in keys
+    ]
     lines = [
         "",
         f"AIF against the others (mean of AIF / mean of the other - 1; {test}-test p-value):",
