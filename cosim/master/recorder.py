@@ -116,6 +116,8 @@ class Recorder:
         if logged is None:
             raise ReplayDiverged(f"seed {row['seed']}, step {row['step']}: the replay made a row the log does not hold")
         for key, value in row.items():
+            if key not in logged:  # a column the logged part lacks: a log made before it existed (window_clean)
+                continue
             if not _same(value, logged.get(key)):
                 raise ReplayDiverged(
                     f"seed {row['seed']}, step {row['step']}: {key} replays as {value!r}, the log holds "

@@ -141,3 +141,19 @@ def test_a_complete_run_or_a_log_the_replay_contradicts_is_not_resumed(tmp_path,
     refused = subprocess.run(cogmech("--resume", str(run_dir)), capture_output=True, text=True, timeout=120)
     assert refused.returncode == 2 and "cannot resume" in refused.stderr and "Traceback" not in refused.stderr
     assert f"step {log.loc[3, 'step']}" in refused.stderr and part.read_bytes() == before
+
+
+def test_a_log_made_before_window_clean_existed_resumes(tmp_path, drain_tank_fmu):
+    path = tmp_path / "tank.toml"
+    path.write_text(
+        f'[[fmu]]\npath = "{drain_tank_fmu}"\n[[action]]\nname = "q"\ninput = "inflow"\nlevels = [0.05, 0.2]\n'
+        '[[sensor]]\noutput = "level"\n[window]\nsamples = 2\n[schedule]\nprelearning = 5\nactive = 5\n'
+    )
+    run_dir = run_experiment(path, [0], out=tmp_path / "run")
+    summary = run_dir / "summary.json"
+    summary.write_text(summary.read_text().replace('"complete"', '"interrupted"'))
+    for part in (run_dir / "steps").glob("part-*.parquet"):  # the log as an older cogmech wrote it
+        pd.read_parquet(part).drop(columns="window_clean").to_parquet(part, index=False)
+    done = subprocess.run(cogmech("--resume", str(run_dir)), capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert read_summary(run_dir)["status"] == "complete" and len(read_step_log(run_dir)) == 10
