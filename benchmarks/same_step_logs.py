@@ -1,7 +1,8 @@
 """Whether two sets of runs (OUT_DIR/<name>/ from benchmarks/run_examples.sh) hold the same step logs and snapshots.
 
 Value for value, whatever the part files: a column a part lacks reads as missing, as does
-a row without the value. Prints one line per run; exits 1 if any differs.
+a row without the value. A column only AFTER_DIR's logs have is named on the run's line
+and does not count as a difference. Prints one line per run; exits 1 if any differs.
 
     .venv/bin/python -m benchmarks.same_step_logs BEFORE_DIR AFTER_DIR
 """
@@ -35,8 +36,14 @@ def same_cell(u, v) -> bool:
     return np.array_equal(u, v, equal_nan=u.dtype.kind == "f")
 
 
+def added_columns(before: Path, after: Path) -> list[str]:
+    """Columns only the later log has (a new column is a change the line names, not a difference)."""
+    return [c for c in step_log(after).columns if c not in step_log(before).columns]
+
+
 def differences(before: Path, after: Path) -> list[str]:
     a, b = step_log(before), step_log(after)
+    b = b[[c for c in b.columns if c in a.columns]]  # every column the earlier log has, in its order
     if list(a.columns) != list(b.columns) or len(a) != len(b):
         return [f"columns or rows differ: {list(a.columns)} ({len(a)}) vs {list(b.columns)} ({len(b)})"]
     found = [f"column {c} differs" for c in a.columns if not all(map(same_cell, a[c], b[c]))]
@@ -53,7 +60,9 @@ def main(before: Path, after: Path) -> int:
         found = differences(run, after / run.name)
         rows = len(step_log(run))
         snapshots = len(list((run / "snapshots").glob("*.npz")))
-        print(f"{run.name}: " + ("; ".join(found) if found else f"identical ({rows} rows, {snapshots} snapshots)"))
+        added = added_columns(run, after / run.name)
+        new = f"; new columns: {', '.join(added)}" if added else ""
+        print(f"{run.name}: " + ("; ".join(found) if found else f"identical ({rows} rows, {snapshots} snapshots{new})"))
         ok &= not found
     return 0 if ok else 1
 
