@@ -4,6 +4,7 @@ Layers, each a sub-package; imports run one way, from the top of this list down
 (tests/system/test_architecture.py enforces it):
 
 - ``cli``        the ``cogmech`` commands, one module each
+- ``api``        the same application for scripts: load, run, read a run (docs/python.md)
 - ``study``      results of runs and sweeps: reading, sweeps on Dask, metrics, reports, figures
 - ``master``     the run loop: seed batch, connected FMU system, scenario, recorder, step log
 - ``experiment`` the experiment file: schema, and its names bound to FMU variables
