@@ -211,6 +211,8 @@ def temporal(
         top = max(top, float(np.nanmax(high[min(10, len(mean) - 1) :])))
     if top > 0:  # the first steps (D's arbitrary slot, not yet aligned) may lie off the scale
         ax.set_ylim(top=min(1.1 * top, bounds[1]) if np.isfinite(bounds[1]) else 1.1 * top)
+    if np.isfinite(bounds[0]):  # no room below what the metric can take
+        ax.set_ylim(bottom=bounds[0] - 0.03 * (ax.get_ylim()[1] - bounds[0]))
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(f"{title}\n(seed mean +- 2 SEM, {SMOOTHING_STEPS}-step moving average)", fontsize=9)

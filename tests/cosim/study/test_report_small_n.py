@@ -92,6 +92,7 @@ def test_bands_stay_within_what_the_metric_can_take(drawn, tmp_path):
     (band_polygon,) = [c for c in ax.collections if isinstance(c, PolyCollection)]
     y = np.concatenate([path.vertices[:, 1] for path in band_polygon.get_paths()])
     assert y.min() >= 1.0 and y.max() <= 6.0
+    assert 0.8 < ax.get_ylim()[0] < 1.0  # the axis does not reach far below the lowest level
     assert "6-step moving average" in ax.get_title()  # the smoothing window, stated
     assert [t.get_text() for t in ax.get_legend().get_texts()] == ["AIF (n = 2)"]
 
