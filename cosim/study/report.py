@@ -85,18 +85,25 @@ def build_report(
         "figures": {k: str(Path(v).relative_to(out)) for k, v in made.items()},
         "skipped": skipped,
     }
+    report.update(_what_was_learned(runs, spec, context_names))
+    (out / "report.json").write_text(json.dumps(report, indent=2))
+    (out / "report.md").write_text(markdown(report))
+    return out
+
+
+def _what_was_learned(runs: dict, spec, context_names: list[str]) -> dict:
+    """The settled strategies (efficiency), A's entropy first and last, the reservoir clusters' purity."""
+    learned: dict = {}
     if spec.kind == "efficiency":
-        report["strategies"] = {a: case_metrics.strategies(r, context_names) for a, r in runs.items()}
-    report["a_entropy_first_last"] = {
+        learned["strategies"] = {a: case_metrics.strategies(r, context_names) for a, r in runs.items()}
+    learned["a_entropy_first_last"] = {
         agent: {m: [float(v[:, 0].mean()), float(v[:, -1].mean())] for m, v in run.a_entropy.items()}
         for agent, run in runs.items()
         if run.a_entropy
     }
     purity = {a: case_metrics.cluster_purity(r) for a, r in runs.items()}
-    report["cluster_purity"] = {a: float(np.median(p)) for a, p in purity.items() if p is not None}
-    (out / "report.json").write_text(json.dumps(report, indent=2))
-    (out / "report.md").write_text(markdown(report))
-    return out
+    learned["cluster_purity"] = {a: float(np.median(p)) for a, p in purity.items() if p is not None}
+    return learned
 
 
 def _trajectories(results: Results, spec, n_contexts: int, action_names: list[str]) -> dict:
