@@ -4,37 +4,17 @@ seed the run does not have, an edited model's error naming the key, not a tempor
 from __future__ import annotations
 
 import pytest
+from experiment_files import inflow_tank_experiment
 
 import cosim
 
-TANK = """
-[[fmu]]
-path = "{fmu}"
-
-[[action]]
-name = "valve"
-input = "valve_setting"
-levels = [1, 2]
-
-[[sensor]]
-output = "level"
-
-[window]
-samples = 3
-
-[schedule]
-prelearning = 2
-active = 3
-
-[results]
-windows = {windows}
-"""
-
 
 def tank(tmp_path, fmu, windows: bool):
-    path = tmp_path / f"tank-{windows}.toml"
-    path.write_text(TANK.format(fmu=fmu, windows=str(windows).lower()))
-    return path
+    """The drain tank under its inflow, 2 + 3 interactions of 3 samples, with or without the windows stored."""
+    directory = tmp_path / f"windows-{windows}"
+    directory.mkdir()
+    results = f"[results]\nwindows = {str(windows).lower()}\n"
+    return inflow_tank_experiment(directory, fmu, prelearning=2, active=3, context=results, samples=3)
 
 
 def test_a_run_read_again_is_the_run_and_its_samples_need_the_windows(tmp_path, drain_tank_fmu):

@@ -15,6 +15,7 @@ import tomllib
 import pandas as pd
 import pytest
 import tomli_w
+from experiment_files import inflow_tank_experiment
 from repo_paths import EXAMPLES
 
 from cosim.master.run import run_experiment
@@ -144,11 +145,7 @@ def test_a_complete_run_or_a_log_the_replay_contradicts_is_not_resumed(tmp_path,
 
 
 def test_a_log_made_before_window_clean_existed_resumes(tmp_path, drain_tank_fmu):
-    path = tmp_path / "tank.toml"
-    path.write_text(
-        f'[[fmu]]\npath = "{drain_tank_fmu}"\n[[action]]\nname = "q"\ninput = "inflow"\nlevels = [0.05, 0.2]\n'
-        '[[sensor]]\noutput = "level"\n[window]\nsamples = 2\n[schedule]\nprelearning = 5\nactive = 5\n'
-    )
+    path = inflow_tank_experiment(tmp_path, drain_tank_fmu, prelearning=5, active=5, samples=2)
     run_dir = run_experiment(path, [0], out=tmp_path / "run")
     summary = run_dir / "summary.json"
     summary.write_text(summary.read_text().replace('"complete"', '"interrupted"'))

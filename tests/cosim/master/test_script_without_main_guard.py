@@ -9,28 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from experiment_files import inflow_tank_experiment
 from repo_paths import REPO
-
-TANK = """
-[[fmu]]
-path = "{fmu}"
-instance = "tank"
-
-[[action]]
-name = "valve"
-input = "valve_setting"
-levels = [0, 1, 2, 3]
-
-[[sensor]]
-output = "level"
-
-[window]
-samples = 4
-
-[schedule]
-prelearning = 5
-active = 5
-"""
 
 # a script as a new user writes it: no guard, run at import
 SCRIPT = """
@@ -46,8 +26,7 @@ print(json.dumps({{"status": summary["status"], "rows": summary["rows"], "worker
 
 
 def test_a_script_without_a_main_guard_runs_a_foreign_fmu_in_worker_processes(tmp_path, drain_tank_fmu):
-    experiment = tmp_path / "tank.toml"
-    experiment.write_text(TANK.format(fmu=drain_tank_fmu))
+    experiment = inflow_tank_experiment(tmp_path, drain_tank_fmu, prelearning=5, active=5)
     script = tmp_path / "script.py"
     script.write_text(SCRIPT.format())
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
