@@ -40,6 +40,13 @@ class Modality:
     factors: tuple[int, ...]  # indices into GenerativeModel.factors
     learned: bool
     log_preferences: tuple[float, ...]
+    # outcomes held in reserve for re-clustering (agent/novelty.py): never observed, zero
+    # counts, until a new cluster takes one; 0 without novelty detection
+    reserve_outcomes: int = 0
+
+    @property
+    def outcomes_in_use(self) -> int:
+        return self.n_outcomes - self.reserve_outcomes
 
 
 def _softmax(x: np.ndarray) -> np.ndarray:
@@ -81,13 +88,17 @@ class GenerativeModel:
             names = getattr(settings.modality_dependencies, name)
             return tuple(sorted(index[n] for n in names)) if names else tuple(range(len(factors)))
 
+        # with novelty detection, the modality is allocated at its bound from the start, so that
+        # the batched agent's shapes never change; the clusters beyond pre-learning's are reserve
+        clusters = settings.novelty.max_clusters if settings.novelty.enabled else settings.context_slots
         modalities = [
             Modality(
                 CLUSTER_MODALITY,
-                settings.context_slots,
+                clusters,
                 dependencies(CLUSTER_MODALITY),
                 True,
-                preference(CLUSTER_MODALITY, settings.context_slots),
+                preference(CLUSTER_MODALITY, clusters),
+                clusters - settings.context_slots,
             ),
             Modality(
                 SIGNAL_NORM_MODALITY,
@@ -134,14 +145,22 @@ class GenerativeModel:
                 A.append(np.broadcast_to(identity, (len(seeds),) + identity.shape).copy())
                 continue
             per_seed = []
+            in_use = (modality.outcomes_in_use,) + shape[1:]
             for seed in seeds:
                 # one stream per (seed, modality): adding a modality does not change the others' draws
                 rng = np.random.default_rng([seed, m])
-                noisy = 1.0 / modality.n_outcomes + rng.normal(0.0, np.sqrt(self.prior_noise_variance), shape)
-                noisy = np.clip(noisy, 1e-6, None)
-                per_seed.append(noisy / noisy.sum(axis=0, keepdims=True))
+                noisy = self.uninformative_outcomes(rng, modality.outcomes_in_use, in_use)
+                padded = np.zeros(shape)  # reserve outcomes: probability 0 until a cluster takes one
+                padded[: in_use[0]] = noisy / noisy.sum(axis=0, keepdims=True)
+                per_seed.append(padded)
             A.append(np.stack(per_seed))
         return A
+
+    def uninformative_outcomes(self, rng: np.random.Generator, n_outcomes: int, shape: tuple[int, ...]) -> np.ndarray:
+        """The initial law of A's entries, before normalisation: ``1/n_outcomes + N(0, variance)``,
+        clipped at 1e-6, drawn ``shape``; the Dirichlet counts are ``prior_concentration`` times it."""
+        noisy = 1.0 / n_outcomes + rng.normal(0.0, np.sqrt(self.prior_noise_variance), shape)
+        return np.clip(noisy, 1e-6, None)
 
     def observation_prior(self, A: list[np.ndarray]) -> list[np.ndarray]:
         """pA: Dirichlet concentrations of A (identity modalities keep their identity)."""

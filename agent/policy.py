@@ -38,9 +38,10 @@ from agent.exported_step import WindowStep
 from agent.generative_model import GenerativeModel
 from agent.levels import RetainedLevels
 from agent.model_reduction import best_reduction, prune_factor
+from agent.online_clusters import OnlineClusters
 from agent.principal_plane import principal_plane
 from agent.reservoir import EchoStateReservoir
-from agent.settings import parse_settings
+from agent.settings import CLUSTER_MODALITY, parse_settings
 from agent.signal_norm import SignalNormLevels, signal_energy
 from agent.standardizer import ChannelStandardizer
 from agent.step_report import LevelMap, columns, host_report
@@ -53,6 +54,7 @@ from agent.window_pipeline import (
     WindowInputs,
     encode,
     prelearning_features,
+    reservoir_feature,
     with_learned,
 )
 
@@ -99,6 +101,7 @@ class ActiveInferencePolicy:
         self.reduced = False
         self._before_reduction: dict[str, np.ndarray] = {}  # A just before model reduction, once done
         self._prelearned = False
+        self._online: OnlineClusters | None = None  # with novelty detection on, once prelearned
         self._n_controlled = len(self.action_levels)
         self._identity_factors = [self.model.factor_index(m.name) for m in self.model.modalities[2:]]
         enable_compilation_cache()  # before the process's first compilation
@@ -178,7 +181,12 @@ class ActiveInferencePolicy:
         self.signal_norm = SignalNormLevels(
             encoder.signal_levels, encoder.lower_percentile, encoder.upper_percentile
         ).fit(signal_energy(per_seed), assigned, slots)
-        self._encoder = Encoder(reservoir, to_device(self.clusters.centroids_, np.float32))
+        centroids = self.clusters.centroids_
+        novelty = self.settings.agent.novelty
+        if novelty.enabled:
+            self._online = OnlineClusters(novelty, self.clusters, features, assigned, self.signal_norm)
+            centroids = self._online.clusters.centroids_  # allocated at the bound, the reserve ones FAR
+        self._encoder = Encoder(reservoir, to_device(centroids, np.float32))
         self._prelearned = True
 
     def device_reservoir(self) -> esn_kernel.PackedReservoir | DenseReservoir:
@@ -213,6 +221,8 @@ class ActiveInferencePolicy:
         floats, observed, next_actions = (np.asarray(output) for output in outputs)
         self.steps_done += 1
         report = host_report(self.model, self._columns, floats, observed, energy, actions)
+        if self._online is not None:
+            report |= self._recluster(inputs.standardized, energy)
         next_actions = next_actions.astype(np.int64)
         reduction = self.settings.schedule.model_reduction
         if reduction and not self.reduced and self.steps_done == reduction.step:
@@ -228,7 +238,10 @@ class ActiveInferencePolicy:
         floats = np.zeros((batch, width), np.float32)
         observed = np.zeros((batch, 2), np.int64)
         actions = np.zeros((batch, self._n_controlled), np.int64)
-        return host_report(self.model, self._columns, floats, observed, np.zeros(batch), actions)
+        report = host_report(self.model, self._columns, floats, observed, np.zeros(batch), actions)
+        if self.settings.agent.novelty.enabled:
+            report |= OnlineClusters.template(batch)
+        return report
 
     def snapshot(self) -> dict[str, np.ndarray]:
         """The observation model in original level indices (NaN where a state was pruned)."""
@@ -354,6 +367,27 @@ class ActiveInferencePolicy:
             actions[:, self._identity_factors].astype(np.int32),
             reduced.astype(np.int32),
         )
+
+    def _recluster(self, standardized: np.ndarray, energy: np.ndarray) -> dict[str, np.ndarray]:
+        """The window's novelty columns; the seeds it triggered get a cluster, and an outcome in A."""
+        import jax
+
+        assert self._online is not None
+        feature = np.asarray(reservoir_feature(self._encoder, standardized))
+        columns, grown = self._online.observe(feature, energy)
+        if grown:
+            carry = jax.device_get(self._carry)
+            m = [modality.name for modality in self.model.modalities].index(CLUSTER_MODALITY)
+            pA, A = self._online.grown_counts(self.model, carry.pA[m], carry.A[m], grown, self.seeds)
+            self._carry = jax.device_put(
+                carry._replace(
+                    A=[A if i == m else a for i, a in enumerate(carry.A)],
+                    pA=[pA if i == m else p for i, p in enumerate(carry.pA)],
+                ),
+                jax.devices()[0],
+            )
+            self._encoder = self._encoder._replace(centroids=to_device(self._online.clusters.centroids_, np.float32))
+        return columns
 
     # ---- the agent --------------------------------------------------------------------
 

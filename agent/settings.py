@@ -101,6 +101,24 @@ class ModalityDependencies(_Section):
     signal_norm: Names | None = None
 
 
+class NoveltySettings(_Section):
+    """Novelty detection and online re-clustering (agent/novelty.py; docs/agent.md, "Novelty").
+
+    Off by default: the encoder's clusters are then those of pre-learning, as in the paper.
+    """
+
+    enabled: Annotated[bool, Field(strict=True)] = False
+    # the per-window statistic: the reservoir feature's distance to its nearest centroid over
+    # that cluster's radius (the radius_percentile-th percentile of its members' distances)
+    statistic: Literal["distance"] = "distance"
+    radius_percentile: Annotated[float, Field(strict=True, gt=0.0, lt=100.0)] = 95.0
+    # a regime is new when the statistic stays above threshold for `windows` windows running
+    threshold: Positive = 1.5
+    windows: Count = 5
+    # the bound on the clusters, pre-learning's context_slots included
+    max_clusters: Count = 6
+
+
 class AgentSettings(_Section):
     """The generative model's description and the agent's hyper-parameters.
 
@@ -137,6 +155,15 @@ class AgentSettings(_Section):
     # "sample_policy" (a policy from softmax(action_precision * ln q(pi))).
     action_selection: Literal["sample", "argmax", "sample_policy"] = "sample"
     action_precision: Positive = 16.0
+    novelty: NoveltySettings = NoveltySettings()
+
+    @field_validator("novelty")
+    @classmethod
+    def _room_for_a_new_cluster(cls, novelty: NoveltySettings, info: ValidationInfo) -> NoveltySettings:
+        slots = info.data.get("context_slots")
+        if novelty.enabled and slots is not None and novelty.max_clusters <= slots:
+            raise ValueError(f"max_clusters = {novelty.max_clusters} leaves no room above context_slots = {slots}")
+        return novelty
 
     @field_validator("controlled_factors")
     @classmethod

@@ -124,6 +124,8 @@ def features(encoder: Encoder, standardized: np.ndarray | jnp.ndarray) -> jnp.nd
 
 # pre-learning's features, outside the window pipeline: every window of every seed at once
 prelearning_features = jax.jit(window_features)
+# one window's features, outside it too: for novelty detection on the host (agent/online_clusters.py)
+reservoir_feature = jax.jit(features)
 
 
 def observe(encoder: Encoder, inputs: WindowInputs) -> tuple[jnp.ndarray, jnp.ndarray]:
