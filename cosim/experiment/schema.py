@@ -8,7 +8,7 @@ of FMU variables are checked later, against the FMUs themselves (``cosim.experim
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Literal, Self
+from typing import Annotated, Any, Literal, Self
 
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator, model_validator
 
@@ -68,6 +68,9 @@ class ContextSection(_Section):
     values: dict[str, dict[str, Scalar]]  # context name -> {input: value}; order = index
     switching_probability: float = Field(ge=0.0, le=1.0)  # per interaction, to any other context
     initial: str = ""  # context at the first interaction; default: the first one
+    # context name -> the first interaction (0-based, pre-learning's included) the chain may
+    # enter it; a context not named is available from 0
+    available_from: dict[str, Annotated[int, Field(strict=True, ge=0)]] = Field(default_factory=dict)
 
     @model_validator(mode="after")
     def _initial_is_a_context(self) -> ContextSection:
@@ -77,7 +80,19 @@ class ContextSection(_Section):
             self.initial = next(iter(self.values))
         elif self.initial not in self.values:
             raise ValueError(f"initial = {self.initial!r} is not one of the contexts {list(self.values)}")
+        unknown = sorted(set(self.available_from) - set(self.values))
+        if unknown:
+            raise ValueError(f"available_from names {unknown}; expected contexts among {list(self.values)}")
+        if self.available_from.get(self.initial, 0) != 0:
+            raise ValueError(
+                f"available_from: the initial context {self.initial!r} is available from interaction "
+                f"{self.available_from[self.initial]}; it must be from 0 (choose another initial context)"
+            )
         return self
+
+    def first_interactions(self) -> tuple[int, ...]:
+        """The first interaction each context (in index order) may be entered."""
+        return tuple(self.available_from.get(name, 0) for name in self.values)
 
 
 class ActionEntry(_Section):
@@ -192,6 +207,17 @@ class Experiment(_Section):
         unknown = [name for name in self.metric.effort or () if name not in actions]
         if unknown:
             raise ValueError(f"metric.effort: {unknown} are not action factors (expected some of {actions})")
+        return self
+
+    @model_validator(mode="after")
+    def _contexts_become_available_within_the_schedule(self) -> Experiment:
+        total = self.schedule.prelearning + self.schedule.active
+        for name, first in (self.context.available_from if self.context else {}).items():
+            if first >= total:
+                raise ValueError(
+                    f"context.available_from.{name} = {first}: expected an interaction below the schedule's "
+                    f"{total} (prelearning + active)"
+                )
         return self
 
     @property

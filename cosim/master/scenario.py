@@ -27,6 +27,7 @@ class Scenario:
             context.switching_probability if context else 0.0,
             self.names.index(context.initial) if context else 0,
             [s.context for s in streams],
+            context.first_interactions() if context else None,
         )
         self.noise_levels = np.array([s.noise for s in bindings.sensors])
         self._noise = NoiseDraws([s.noise for s in streams], (bindings.samples, len(bindings.sensors)))

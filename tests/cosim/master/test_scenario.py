@@ -142,3 +142,95 @@ def test_the_batch_noise_is_each_seeds_noise_bit_for_bit(samples):
         batch = with_noise(clean, levels, draws.take(rows))
         expected = np.stack([add_sensor_noise(c, levels, alone[b]) for c, b in zip(clean, rows)])
         np.testing.assert_array_equal(batch, expected)
+
+
+def reference_chain(seed: int, n_contexts: int, p: float, steps: int) -> list[int]:
+    """The chain by its definition: two draws per interaction, a switch to (c + offset) mod K."""
+    rng, current, path = np.random.default_rng(seed), 0, [0]
+    for _ in range(1, steps):
+        switch = rng.random() < p
+        offset = int(rng.integers(1, n_contexts))
+        current = (current + offset) % n_contexts if switch else current
+        path.append(current)
+    return path
+
+
+def test_without_availability_the_chain_is_todays_draw_for_draw():
+    chain = HiddenContext(
+        3, 0.3, initial=0, rngs=[np.random.default_rng(s) for s in range(4)], first_interactions=(0, 0, 0)
+    )
+    path = [chain.current.copy()] + [chain.advance() for _ in range(1, 300)]
+    for s in range(4):
+        assert [int(row[s]) for row in path] == reference_chain(s, 3, 0.3, 300)
+
+
+def test_a_context_is_never_entered_before_its_interaction_and_shares_the_switches_after():
+    p, first, steps = 0.2, 500, 2000
+    rngs = [np.random.default_rng(seed) for seed in range(40)]
+    chain = HiddenContext(3, p, initial=0, rngs=rngs, first_interactions=(0, 0, first))
+    path = np.stack([chain.current.copy()] + [chain.advance() for _ in range(1, steps)])
+    assert not np.any(path[:first] == 2)
+    assert np.any(path[first:] == 2)
+    # before: every switch goes to the one other available context, at the configured rate
+    before, after = path[: first - 1].ravel(), path[1:first].ravel()
+    assert_proportion(int((before != after).sum()), before.size, p)
+    # after: as the chain without availability, a switch to each other context with 1/2
+    before, after = path[first:-1].ravel(), path[first + 1 :].ravel()
+    switched = before != after
+    assert_proportion(int(switched.sum()), switched.size, p)
+    leaving = (before == 0) & switched
+    assert_proportion(int((after[leaving] == 2).sum()), int(leaving.sum()), 0.5)
+
+
+CONTEXT_RUN = """
+[[fmu]]
+path = "{fmu}"
+[context]
+switching_probability = 0.3
+{available}
+[context.values]
+filling = {{ pump_on = true }}
+idle = {{ pump_on = false }}
+[[action]]
+name = "valve"
+input = "valve_setting"
+levels = [1, 2]
+[[sensor]]
+output = "level"
+[window]
+samples = 1
+[schedule]
+prelearning = 30
+active = 30
+"""
+
+
+@pytest.mark.parametrize(
+    "available, message",
+    [
+        (
+            "available_from = { idle = 60 }",
+            "context.available_from.idle = 60: expected an interaction below the schedule's 60",
+        ),
+        ("available_from = { idle = -1 }", r"context.available_from.idle: .*greater than or equal to 0"),
+        ("available_from = { idle = 2.5 }", r"context.available_from.idle: .*valid integer"),
+        ("available_from = { dry = 3 }", r"available_from names \['dry'\]; expected contexts among"),
+        ("available_from = { filling = 3 }", "the initial context 'filling' is available from interaction 3"),
+    ],
+)
+def test_availability_is_checked_with_the_key_named(tmp_path, drain_tank_fmu, available, message):
+    from cosim.experiment.loader import load_experiment
+    from cosim.experiment.schema import ExperimentError
+
+    path = tmp_path / "tank.toml"
+    path.write_text(CONTEXT_RUN.format(fmu=drain_tank_fmu, available=available))
+    with pytest.raises(ExperimentError, match=message):
+        load_experiment(path)
+
+
+def test_a_run_enters_a_context_only_from_its_interaction(tmp_path, drain_tank_fmu):
+    path = tmp_path / "tank.toml"
+    path.write_text(CONTEXT_RUN.format(fmu=drain_tank_fmu, available="available_from = { idle = 40 }"))
+    log = read_step_log(run_experiment(path, [0, 1, 2], out=tmp_path / "run"))
+    assert set(log[log["step"] < 40]["context"]) == {"filling"}
+    assert "idle" in set(log[log["step"] >= 40]["context"])  # 3 seeds x 20 interactions at p = 0.3
