@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import sys
 import time
 from pathlib import Path
@@ -63,6 +64,11 @@ def controller_spec(run_dir: Path, seed: int | None, identifier: str, capacity: 
 
     path = run_dir / "experiment.toml"
     controller = load(controller_file(run_dir, seed))
+    if json.loads(controller.settings.experiment_settings)["agent"].get("novelty", {}).get("enabled"):
+        raise ValueError(
+            f"{run_dir}: the agent re-clusters online (agent.novelty.enabled), which the controller FMU does not; "
+            "export from a run without novelty detection"
+        )
     experiment, _ = load_experiment(path)
     bindings = bind(experiment, path)  # the run's FMUs, where the run found them: names and types
     builder = importlib.import_module("fmu_build.controller_codegen")
