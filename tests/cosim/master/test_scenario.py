@@ -182,27 +182,18 @@ def test_a_context_is_never_entered_before_its_interaction_and_shares_the_switch
     assert_proportion(int((after[leaving] == 2).sum()), int(leaving.sum()), 0.5)
 
 
-CONTEXT_RUN = """
-[[fmu]]
-path = "{fmu}"
+def _tank_with_available(tmp_path, fmu, available: str):
+    """The tank's two contexts at p = 0.3 with ``available`` under [context], 30 + 30 interactions."""
+    context = f"""
 [context]
 switching_probability = 0.3
 {available}
 [context.values]
 filling = {{ pump_on = true }}
 idle = {{ pump_on = false }}
-[[action]]
-name = "valve"
-input = "valve_setting"
-levels = [1, 2]
-[[sensor]]
-output = "level"
-[window]
-samples = 1
-[schedule]
-prelearning = 30
-active = 30
 """
+    actions = "[[action]]\nname = 'valve'\ninput = 'valve_setting'\nlevels = [1, 2]\n"
+    return _tank(tmp_path, fmu, context, actions, samples=1, prelearning=30, active=30)
 
 
 @pytest.mark.parametrize(
@@ -222,15 +213,13 @@ def test_availability_is_checked_with_the_key_named(tmp_path, drain_tank_fmu, av
     from cosim.experiment.loader import load_experiment
     from cosim.experiment.schema import ExperimentError
 
-    path = tmp_path / "tank.toml"
-    path.write_text(CONTEXT_RUN.format(fmu=drain_tank_fmu, available=available))
+    path = _tank_with_available(tmp_path, drain_tank_fmu, available)
     with pytest.raises(ExperimentError, match=message):
         load_experiment(path)
 
 
 def test_a_run_enters_a_context_only_from_its_interaction(tmp_path, drain_tank_fmu):
-    path = tmp_path / "tank.toml"
-    path.write_text(CONTEXT_RUN.format(fmu=drain_tank_fmu, available="available_from = { idle = 40 }"))
+    path = _tank_with_available(tmp_path, drain_tank_fmu, "available_from = { idle = 40 }")
     log = read_step_log(run_experiment(path, [0, 1, 2], out=tmp_path / "run"))
     assert set(log[log["step"] < 40]["context"]) == {"filling"}
     assert "idle" in set(log[log["step"] >= 40]["context"])  # 3 seeds x 20 interactions at p = 0.3
