@@ -45,6 +45,7 @@ from agent.settings import CLUSTER_MODALITY, parse_settings
 from agent.signal_norm import SignalNormLevels, signal_energy
 from agent.standardizer import ChannelStandardizer
 from agent.step_report import LevelMap, columns, host_report
+from agent.surprise import empirical_prior, surprise
 from agent.variants import variant as find_variant
 from agent.window_pipeline import (
     Carry,
@@ -215,14 +216,19 @@ class ActiveInferencePolicy:
         names = [f.name for f in self.model.factors]
         reduced = self.levels.to_reduced(actions, self.seeds, names) if self.reduced else actions
         inputs = self._inputs(windows, energy, actions, reduced)
+        before = self._before_window(reduced) if self._online is not None else None
         self._carry, outputs = self._window_step(self._carry, self._agent, self._encoder, self._level_map, inputs)
         # one np.asarray per output: jax.device_get's tree walk and asynchronous copies cost
         # 0.2 ms a window for these three small arrays, ten times the copies themselves
         floats, observed, next_actions = (np.asarray(output) for output in outputs)
         self.steps_done += 1
         report = host_report(self.model, self._columns, floats, observed, energy, actions)
-        if self._online is not None:
+        if before is not None:
             report |= self._recluster(inputs.standardized, energy)
+            A, prior = before
+            report["novelty_surprise"] = surprise(
+                A, [observed[:, 0], observed[:, 1] - 1], prior, self._learned_dependencies
+            )
         next_actions = next_actions.astype(np.int64)
         reduction = self.settings.schedule.model_reduction
         if reduction and not self.reduced and self.steps_done == reduction.step:
@@ -240,7 +246,7 @@ class ActiveInferencePolicy:
         actions = np.zeros((batch, self._n_controlled), np.int64)
         report = host_report(self.model, self._columns, floats, observed, np.zeros(batch), actions)
         if self.settings.agent.novelty.enabled:
-            report |= OnlineClusters.template(batch)
+            report |= OnlineClusters.template(batch) | {"novelty_surprise": np.zeros(batch)}
         return report
 
     def snapshot(self) -> dict[str, np.ndarray]:
@@ -367,6 +373,19 @@ class ActiveInferencePolicy:
             actions[:, self._identity_factors].astype(np.int32),
             reduced.astype(np.int32),
         )
+
+    def _before_window(self, reduced: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """A of the learned modalities and the empirical prior, before this window: its surprise's terms."""
+        import jax
+
+        A, qs, first = jax.device_get((self._carry.A[:2], self._carry.qs, self._carry.first))
+        context_action = np.zeros((len(self.seeds), 1), np.int64)  # the context factor's one control
+        applied = np.concatenate([reduced, context_action], axis=1)
+        return list(A), empirical_prior(self._arrays["B"], qs, applied, self._arrays["D"], bool(first))
+
+    @property
+    def _learned_dependencies(self) -> list[list[int]]:
+        return self.model.A_dependencies[:2]  # context_cluster, signal_norm
 
     def _recluster(self, standardized: np.ndarray, energy: np.ndarray) -> dict[str, np.ndarray]:
         """The window's novelty columns; the seeds it triggered get a cluster, and an outcome in A."""

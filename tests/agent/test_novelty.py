@@ -188,3 +188,44 @@ def test_the_policy_recluster_a_pattern_pre_learning_never_saw_and_observes_it_a
     assert np.all(before[:, 3:] == 0.0)
     after = policy.snapshot()["pA_context_cluster"]
     assert np.all(after[:, 3] > 0.0) and np.all(after[:, 4] == 0.0)
+
+
+def test_surprise_is_the_marginal_likelihood_summed_over_every_joint_state():
+    from agent.surprise import empirical_prior, surprise
+
+    rng = np.random.default_rng(3)
+    sizes, batch = (4, 3), 2
+    A = [
+        rng.dirichlet(np.ones(5), size=(batch, 4, 3)).transpose(0, 3, 1, 2),
+        rng.dirichlet(np.ones(6), size=(batch, 3)).transpose(0, 2, 1),
+    ]
+    dependencies = [[0, 1], [1]]
+    B = [np.stack([rng.dirichlet(np.ones(n), size=(n, 2)).transpose(2, 0, 1) for _ in range(batch)]) for n in sizes]
+    q = [rng.dirichlet(np.ones(n), size=batch) for n in sizes]
+    actions = np.array([[1, 0], [0, 1]])
+    prior = empirical_prior(B, q, actions, [np.full((batch, n), 1.0 / n) for n in sizes], first=False)
+    outcomes = [np.array([4, 0]), np.array([2, 5])]
+    got = surprise(A, outcomes, prior, dependencies)
+    for b in range(batch):
+        p = [B[f][b][:, :, actions[b, f]] @ q[f][b] for f in range(2)]
+        total = sum(
+            p[0][i] * p[1][j] * A[0][b, outcomes[0][b], i, j] * A[1][b, outcomes[1][b], j]
+            for i in range(4)
+            for j in range(3)
+        )
+        assert got[b] == pytest.approx(-np.log(total), rel=1e-12)
+
+
+def test_the_first_surprise_of_a_flat_model_is_the_log_of_its_outcomes_in_use():
+    from agent_synthetic_environment import SyntheticContexts
+
+    from agent import ActiveInferencePolicy
+
+    env = SyntheticContexts([0, 1])
+    settings = {"encoder": {"reservoir_size": 30}, "agent": {"novelty": {"enabled": True, "max_clusters": 5}}}
+    policy = ActiveInferencePolicy((4,), 3, 10, settings, "aif", [0, 1])
+    policy.prelearn(*env.prelearning(60)[:2])
+    _, report = policy.act(env.step(np.zeros(2, int)), policy.initial_actions())
+    # A is flat up to N(0, 5e-4) noise: p(o) = 1/3 clusters in use x 1/6 levels; the reserve outcomes count nothing
+    assert report["novelty_surprise"] == pytest.approx(np.log(3 * 6), abs=0.2)
+    assert list(report) == list(policy.report_template())
