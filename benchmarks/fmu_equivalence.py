@@ -5,8 +5,9 @@ the old code in one directory and those of the new code in another:
 
     .venv/bin/python -m benchmarks.fmu_equivalence OLD_DIR NEW_DIR [--new-start NAME=VALUE ...]
 
-Both FMUs of each structure are driven through fmpy's FMU2Slave with the same input
-sequences and every output read is compared as raw bits:
+Both FMUs of each structure are driven through fmpy's FMU2Slave (FMU3Slave for an FMI 3.0
+FMU: an FMI 3.0 build is compared with an FMI 2.0 one so) with the same input sequences and
+every output read is compared as raw bits:
 
 - beam: every support x (the agent's 10 positions, 30 random ones, both range ends) x
   mass {1, 2.5} kg x Young's modulus {E0, E0 / 2}, with communication steps of 1 ms to
@@ -30,43 +31,57 @@ from pathlib import Path
 import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave
 
 
 class Driven:
-    """One FMU instance, addressed by variable names."""
+    """One FMU instance (FMI 2.0 or 3.0), addressed by variable names."""
 
     def __init__(self, path: Path, unzip_dir: str, start: dict[str, float]) -> None:
         md = read_model_description(path)
+        self.fmi3 = md.fmiVersion.startswith("3")
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
         self.types = {v.name: v.type for v in md.modelVariables}
         self.outputs = [v.name for v in md.modelVariables if v.causality == "output"]
-        self.slave = FMU2Slave(
-            guid=md.guid,
-            unzipDirectory=extract(path, unzipdir=unzip_dir),
-            modelIdentifier=md.coSimulation.modelIdentifier,
-        )
-        self.slave.instantiate()
-        self.slave.setupExperiment(startTime=0.0)
-        self.slave.enterInitializationMode()
+        unzipped = extract(path, unzipdir=unzip_dir)
+        identifier = md.coSimulation.modelIdentifier
+        if self.fmi3:
+            self.slave = FMU3Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=identifier)
+            self.slave.instantiate()
+            self.slave.enterInitializationMode(startTime=0.0)
+        else:
+            self.slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=identifier)
+            self.slave.instantiate()
+            self.slave.setupExperiment(startTime=0.0)
+            self.slave.enterInitializationMode()
         self.set(**start)
         self.slave.exitInitializationMode()
         self.t = 0.0
 
     def set(self, **values: float) -> None:
         for name, value in values.items():
-            if self.types[name] == "Integer":
-                self.slave.setInteger([self.vr[name]], [int(value)])
+            if self.types[name] in ("Integer", "Int32"):
+                setter = self.slave.setInt32 if self.fmi3 else self.slave.setInteger
+                setter([self.vr[name]], [int(value)])
             else:
-                self.slave.setReal([self.vr[name]], [float(value)])
+                (self.slave.setFloat64 if self.fmi3 else self.slave.setReal)([self.vr[name]], [float(value)])
+
+    def get(self, names: list[str]) -> list[float]:
+        return (self.slave.getFloat64 if self.fmi3 else self.slave.getReal)([self.vr[n] for n in names])
 
     def read(self) -> list[float]:
-        return self.slave.getReal([self.vr[n] for n in self.outputs])
+        return self.get(self.outputs)
 
     def step(self, h: float) -> None:
         self.slave.doStep(self.t, h)
         self.t += h
 
     def serialized_state(self) -> bytes:
+        if self.fmi3:
+            state = self.slave.getFMUState()
+            data = bytes(self.slave.serializeFMUState(state))
+            self.slave.freeFMUState(state)
+            return data
         state = self.slave.getFMUstate()
         data = bytes(self.slave.serializeFMUstate(state))
         self.slave.freeFMUstate(state)
@@ -76,7 +91,7 @@ class Driven:
 def beam_sequence(fmu: Driven) -> tuple[list[list[float]], list[bytes]]:
     rng = np.random.default_rng(11)
     positions = np.concatenate([np.round(np.arange(0.05, 0.951, 0.1), 12), rng.uniform(0.05, 0.95, 30), [0.05, 0.95]])
-    E0 = fmu.slave.getReal([fmu.vr["young_modulus"]])[0]
+    E0 = fmu.get(["young_modulus"])[0]
     rows, states, k = [], [], 0
     for support in (0, 1, 2):
         for mass in (1.0, 2.5):

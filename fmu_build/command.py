@@ -1,4 +1,4 @@
-"""`cogmech build beam|frame [--out DIR] [--degree 1|2]`: DOLFINx model -> modal ROM -> FMI 2.0 CS FMU.
+"""`cogmech build beam|frame [--out DIR] [--degree 1|2] [--fmi 2|3]`: DOLFINx model -> modal ROM -> FMI CS FMU.
 
 Writes, in DIR (default build/fmus):
     <name>.fmu              the FMU
@@ -49,19 +49,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="Lagrange degree of the full-order model's displacement field (default: 1, the paper's linear "
         "elements; 2 removes their shear locking, at about 6 times the DOFs)",
     )
+    parser.add_argument(
+        "--fmi", type=int, choices=(2, 3), default=2, help="the FMI version of the FMU, 2.0 or 3.0 (default: 2)"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
-    paths = build(args.structure, args.out, args.degree)
+    paths = build(args.structure, args.out, args.degree, args.fmi)
     report = json.loads(paths["validation"].read_text())
     print(summary(args.structure, report, paths["fmu"]))
     return 0 if report.get("passed", False) else 1
 
 
-def build(structure: str, out_dir: str | Path, degree: int = 1) -> dict[str, Path]:
+def build(structure: str, out_dir: str | Path, degree: int = 1, fmi_version: int = 2) -> dict[str, Path]:
     """Build one structure's FMU, validation report and ROM file in ``out_dir``; return their paths.
 
-    ``degree`` is the Lagrange degree of the full-order model (1 or 2).
+    ``degree`` is the Lagrange degree of the full-order model (1 or 2); ``fmi_version`` 2 or 3.
     """
     import importlib
 
@@ -79,7 +82,7 @@ def build(structure: str, out_dir: str | Path, degree: int = 1) -> dict[str, Pat
     rom, report = module.build_rom(getattr(module, options_name)(degree=degree))
     rom = replace(rom, metadata={**rom.metadata, **documented_constants(structure, report)})
     rom_done = time.perf_counter()
-    fmu = build_fmu(rom, identifier, out_dir, description)
+    fmu = build_fmu(rom, identifier, out_dir, description, fmi_version=fmi_version)
     done = time.perf_counter()
     rom_path = out_dir / f"{identifier}.rom.npz"
     with atomic_path(rom_path) as partial:

@@ -28,6 +28,11 @@ from fmu_build.model_data import ModelData, c_array, c_double, c_ints, model_dat
 from fmu_build.variables import ModelVariable
 
 SELECTIONS = ("sample", "argmax", "sample_policy")  # cm_selection's values, in order
+SELECTION_MEANINGS = (
+    "sample each factor from softmax(alpha ln p(u))",
+    "argmax p(u)",
+    "a policy from softmax(alpha ln q(pi))",
+)
 EFE_OUTPUTS = (
     ("efe_utility", "utility E_q(o)[C] of policy p, nats"),
     ("efe_state_info_gain", "state information gain of policy p, nats"),
@@ -190,6 +195,7 @@ def _parameters(spec: ControllerSpec) -> list[ModelVariable]:
             min=0.0,
             max=1.0,
             role="learning",
+            fmi3_type="Boolean",
         ),
         ModelVariable(
             "action_selection",
@@ -202,6 +208,8 @@ def _parameters(spec: ControllerSpec) -> list[ModelVariable]:
             min=0.0,
             max=2.0,
             role="action_selection",
+            fmi3_type="Enumeration",
+            items=tuple(zip(SELECTIONS, SELECTION_MEANINGS)),
         ),
         ModelVariable(
             "window_length",

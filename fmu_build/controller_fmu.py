@@ -19,10 +19,13 @@ CONTROLLER_KERNEL = KernelFiles(
 )
 
 
-def build_controller_fmu(spec: ControllerSpec, target: str | Path, communication_step: float, compiler: str = "gcc"):
+def build_controller_fmu(
+    spec: ControllerSpec, target: str | Path, communication_step: float, compiler: str = "gcc", fmi_version: int = 2
+):
     """Write the controller FMU to ``target`` (write-then-rename) and return its path.
 
-    ``communication_step`` (s) is the DefaultExperiment's step: one sensor sample.
+    ``communication_step`` (s) is the DefaultExperiment's step: one sensor sample;
+    ``fmi_version``: 2 or 3 (FMI 3.0: ``learning`` a Boolean, ``action_selection`` an Enumeration).
     """
     if not communication_step > 0:
         raise ValueError(f"communication_step {communication_step} s must be positive")
@@ -31,4 +34,4 @@ def build_controller_fmu(spec: ControllerSpec, target: str | Path, communication
     n_l = spec.controller.sizes.samples_per_window
     experiment = {"startTime": 0.0, "stopTime": n_l * communication_step, "stepSize": communication_step}
     data = generate_controller_data(spec)
-    return package_fmu(data, CONTROLLER_KERNEL, target, spec.description, experiment, compiler)
+    return package_fmu(data, CONTROLLER_KERNEL, target, spec.description, experiment, compiler, fmi_version)

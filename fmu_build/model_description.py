@@ -11,9 +11,10 @@ import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 
 from fmu_build.model_data import ModelData
+from fmu_build.variables import ModelVariable
 
 # SI base-unit exponents of the units the models use; other units are declared by name.
-_BASE_UNITS = {
+BASE_UNITS = {
     "m": {"m": 1},
     "kg": {"kg": 1},
     "s": {"s": 1},
@@ -32,7 +33,7 @@ LOG_CATEGORIES = {
 }
 
 
-def _number(value: float) -> str:
+def xml_number(value: float) -> str:
     return repr(int(value)) if float(value).is_integer() and abs(value) < 1e15 else repr(float(value))
 
 
@@ -56,11 +57,11 @@ def model_description(
         },
     )
     _co_simulation(root, data.model_identifier, source_files)
-    _unit_definitions(root, data.variables)
+    unit_definitions(root, data.variables)
     categories = ET.SubElement(root, "LogCategories")
     for name, text in LOG_CATEGORIES.items():
         ET.SubElement(categories, "Category", {"name": name, "description": text})
-    ET.SubElement(root, "DefaultExperiment", {k: _number(v) for k, v in default_experiment.items()})
+    ET.SubElement(root, "DefaultExperiment", {k: xml_number(v) for k, v in default_experiment.items()})
     outputs = _model_variables(root, data.variables)
     structure = ET.SubElement(root, "ModelStructure")
     for section in ("Outputs", "InitialUnknowns"):
@@ -94,12 +95,27 @@ def _co_simulation(root: ET.Element, model_identifier: str, source_files: tuple[
         ET.SubElement(files, "File", {"name": name})
 
 
-def _unit_definitions(root: ET.Element, variables) -> None:
+def unit_definitions(root: ET.Element, variables) -> None:
+    """<UnitDefinitions>: every unit the variables name, with its SI base-unit exponents when known."""
     units = ET.SubElement(root, "UnitDefinitions")
     for name in sorted({v.unit for v in variables if v.unit is not None}):
         unit = ET.SubElement(units, "Unit", {"name": name})
-        if name in _BASE_UNITS:
-            ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in _BASE_UNITS[name].items()})
+        if name in BASE_UNITS:
+            ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in BASE_UNITS[name].items()})
+
+
+def variable_attributes(vr: int, v: ModelVariable) -> dict[str, str]:
+    """The attributes a variable has in either FMI version: name, value reference, causality, ..."""
+    attributes = {
+        "name": v.name,
+        "valueReference": str(vr),
+        "description": v.description,
+        "causality": v.causality,
+        "variability": v.variability,
+    }
+    if v.causality == "output":
+        attributes["initial"] = "calculated"
+    return attributes
 
 
 def _model_variables(root: ET.Element, variables) -> list[int]:
@@ -107,17 +123,9 @@ def _model_variables(root: ET.Element, variables) -> list[int]:
     element = ET.SubElement(root, "ModelVariables")
     outputs = []
     for vr, v in enumerate(variables):
-        attributes = {
-            "name": v.name,
-            "valueReference": str(vr),
-            "description": v.description,
-            "causality": v.causality,
-            "variability": v.variability,
-        }
         if v.causality == "output":
-            attributes["initial"] = "calculated"
             outputs.append(vr + 1)
-        scalar = ET.SubElement(element, "ScalarVariable", attributes)
+        scalar = ET.SubElement(element, "ScalarVariable", variable_attributes(vr, v))
         typed = {}
         if v.unit is not None and v.type == "Real":
             typed["unit"] = v.unit

@@ -37,7 +37,12 @@ LOAD_MEANINGS = {
 
 @dataclass(frozen=True)
 class ModelVariable:
-    """One FMI 2.0 ScalarVariable."""
+    """One model variable: an FMI 2.0 ScalarVariable, and how FMI 3.0 declares it.
+
+    ``fmi3_type``: None for the FMI 2.0 type's counterpart (Real: Float64, Integer: Int32),
+    or "Boolean" / "Enumeration" for an Integer that FMI 3.0 declares so; ``items``: an
+    Enumeration's (name, description) pairs, of the values 0, 1, ...
+    """
 
     name: str
     type: str  # "Real" or "Integer"
@@ -49,6 +54,8 @@ class ModelVariable:
     min: float | None = None
     max: float | None = None
     role: str | None = None  # kernel slot: "mass_position", "k_c", "output", ...
+    fmi3_type: str | None = None
+    items: tuple[tuple[str, str], ...] = ()
 
 
 def fmu_variables(rom: StaticModalROM | NewmarkModalROM) -> tuple[ModelVariable, ...]:

@@ -24,63 +24,98 @@ from agent.controller_description import ControllerDescription
 TERMS = ("efe_utility", "efe_state_info_gain", "efe_parameter_info_gain")
 
 
+class ControllerSlave:
+    """An exported controller FMU through fmpy, FMI 2.0 (FMU2Slave) or 3.0 (FMU3Slave), by type name."""
+
+    def __init__(self, fmu: Path, parameters: dict[str, int | float]) -> None:
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+        from fmpy.fmi3 import FMU3Slave
+
+        self.description = read_model_description(str(fmu))
+        self.fmi3 = self.description.fmiVersion.startswith("3")
+        self.variables = {v.name: v for v in self.description.modelVariables}
+        self.folder = extract(str(fmu), tempfile.mkdtemp(prefix="controller-replay-"))
+        kind = FMU3Slave if self.fmi3 else FMU2Slave
+        self.slave = kind(
+            guid=self.description.guid,
+            unzipDirectory=self.folder,
+            modelIdentifier=self.description.coSimulation.modelIdentifier,
+            instanceName="controller",
+        )
+        self.slave.instantiate()
+        if self.fmi3:
+            self.slave.enterInitializationMode(startTime=0.0)
+        else:
+            self.slave.setupExperiment(startTime=0.0)
+            self.slave.enterInitializationMode()
+        for name, value in parameters.items():
+            self.set([name], [value])
+        self.slave.exitInitializationMode()
+
+    def _access(self, verb: str, name: str):
+        kind = self.variables[name].type
+        if not self.fmi3:
+            return getattr(self.slave, verb + kind)
+        suffix = {"Enumeration": "Int64", "Boolean": "Boolean"}.get(kind, kind)
+        return getattr(self.slave, verb + suffix)
+
+    def set(self, names: list[str], values: list) -> None:
+        refs = [self.variables[n].valueReference for n in names]
+        if self.variables[names[0]].type == "Boolean":
+            values = [bool(v) for v in values]
+        self._access("set", names[0])(refs, values)
+
+    def get(self, names: list[str]) -> list:
+        return self._access("get", names[0])([self.variables[n].valueReference for n in names])
+
+    def close(self) -> None:
+        try:
+            self.slave.terminate()
+        finally:
+            self.slave.freeInstance()
+            shutil.rmtree(self.folder, ignore_errors=True)
+
+
 def fmu_replay(fmu: Path, windows: np.ndarray, step, parameters: dict[str, int | float]) -> dict:
     """The FMU's outputs and counts after each of ``windows`` ``(T, N_l, N_s)``.
 
-    ``step`` (s) is the communication step, or a list of steps taken in turn.
+    ``step`` (s) is the communication step, or a list of steps taken in turn; the FMU is
+    FMI 2.0 or 3.0 (``parameters`` by name, in the FMU's types).
     """
     steps = itertools.cycle(step if isinstance(step, list) else [step])
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
-
-    description = read_model_description(str(fmu))
-    variables = {v.name: v for v in description.modelVariables}
-    vr = {name: v.valueReference for name, v in variables.items()}
-    sensors = [v.valueReference for v in description.modelVariables if v.causality == "input"]
-    levels = [vr[name] for name in vr if name.endswith("_level") and variables[name].causality == "output"]
-    groups: dict[str, list[int]] = {}
-    for name in vr:  # "belief_context[2]" -> group "belief_context"; order of the description = index order
+    fmu_slave = ControllerSlave(fmu, parameters)
+    variables = fmu_slave.variables
+    sensors = [name for name, v in variables.items() if v.causality == "input"]
+    levels = [name for name in variables if name.endswith("_level") and variables[name].causality == "output"]
+    groups: dict[str, list[str]] = {}
+    for name in variables:  # "belief_context[2]" -> group "belief_context"; order of the description = index order
         match = re.fullmatch(r"(.+)\[[0-9,]+\]", name)
         if match:
-            groups.setdefault(match.group(1), []).append(vr[name])
-    folder = extract(str(fmu), tempfile.mkdtemp(prefix="controller-replay-"))
-    slave = FMU2Slave(
-        guid=description.guid,
-        unzipDirectory=folder,
-        modelIdentifier=description.coSimulation.modelIdentifier,
-        instanceName="controller",
-    )
+            groups.setdefault(match.group(1), []).append(name)
     out: dict[str, list] = {}
+    get = fmu_slave.get
     try:
-        slave.instantiate()
-        slave.setupExperiment(startTime=0.0)
-        slave.enterInitializationMode()
-        for name, value in parameters.items():
-            setter = slave.setInteger if variables[name].type == "Integer" else slave.setReal
-            setter([vr[name]], [value])
-        slave.exitInitializationMode()
         time = 0.0
         for window in windows:
             for sample in window:
-                slave.setReal(sensors, [float(x) for x in sample])
+                fmu_slave.set(sensors, [float(x) for x in sample])
                 h = next(steps)
-                slave.doStep(time, h)
+                fmu_slave.slave.doStep(time, h)
                 time += h
             row = {
-                "action": slave.getInteger(levels),
-                "cluster": slave.getInteger([vr["context_cluster"]])[0],
-                "signal_norm": slave.getInteger([vr["signal_norm"]])[0],
-                "signal_energy": slave.getReal([vr["signal_energy"]])[0],
-                "windows": slave.getInteger([vr["windows"]])[0],
-                **{f"chosen_{t}": slave.getReal([vr[f"chosen_{t}"]])[0] for t in (*TERMS, "efe")},
-                **{group: slave.getReal(refs) for group, refs in groups.items()},
+                "action": get(levels),
+                "cluster": get(["context_cluster"])[0],
+                "signal_norm": get(["signal_norm"])[0],
+                "signal_energy": get(["signal_energy"])[0],
+                "windows": get(["windows"])[0],
+                **{f"chosen_{t}": get([f"chosen_{t}"])[0] for t in (*TERMS, "efe")},
+                **{group: get(names) for group, names in groups.items()},
             }
             for key, value in row.items():
                 out.setdefault(key, []).append(np.asarray(value))
-        slave.terminate()
     finally:
-        slave.freeInstance()
-        shutil.rmtree(folder, ignore_errors=True)
+        fmu_slave.close()
     return {key: np.stack(values) for key, values in out.items()}
 
 

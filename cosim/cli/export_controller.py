@@ -8,7 +8,7 @@ after the structure output it reads; one output per action factor, named after t
 structure input it drives, and of that input's type, Real or Integer) and the level
 values. The description and the names go to ``fmu_build.controller_fmu`` (which reads the
 description through its structural type, fmu_build/fitted_controller.py), which generates
-the C data and builds the FMI 2.0 Co-Simulation FMU with gcc (docs/controller_fmu.md).
+the C data and builds the FMI 2.0 (or, with ``--fmi 3``, 3.0) Co-Simulation FMU with gcc (docs/controller_fmu.md).
 
 ``fmu_build`` is wired in here, at the application's edge, as the ``build`` command is
 (cosim/cli/__init__.py): cosim's library code never imports it, so the module is loaded
@@ -33,6 +33,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=int,
         default=None,
         help="the longest window (samples) the FMU buffers, its window_length's maximum (default: 4 x the run's N_l)",
+    )
+    parser.add_argument(
+        "--fmi", type=int, choices=(2, 3), default=2, help="the FMI version of the FMU, 2.0 or 3.0 (default: 2)"
     )
 
 
@@ -98,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         spec, step = controller_spec(run_dir, args.seed, identifier, args.window_capacity)
         package = importlib.import_module("fmu_build.controller_fmu")
-        path = package.build_controller_fmu(spec, out, step)
+        path = package.build_controller_fmu(spec, out, step, fmi_version=args.fmi)
     except (ValueError, ExperimentError, FileNotFoundError) as error:
         print(f"cogmech export-controller: {error}", file=sys.stderr)
         return 2

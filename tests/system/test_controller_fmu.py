@@ -129,6 +129,31 @@ def test_fmpy_validate_finds_no_problems(beam_controllers, frame_controllers):
         assert validate_fmu(str(fmu)) == [], fmu
 
 
+@pytest.mark.parametrize("fixture", ["beam_controllers", "frame_controllers"])
+def test_the_fmi3_controller_acts_as_the_fmi2_one_bit_for_bit(request, fixture, tmp_path):
+    """`export-controller --fmi 3`: validated, its switches a Boolean and an Enumeration, and every
+    output after every window (argmax, sampled and policy selection) the FMI 2.0 controller's bits."""
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    from cosim.cli import main
+
+    run_dir, fmus = request.getfixturevalue(fixture)
+    fmu3 = tmp_path / "controller_0.fmu"
+    assert main(["export-controller", str(run_dir), "--seed", "0", "--out", str(fmu3), "--fmi", "3"]) == 0
+    assert validate_fmu(str(fmu3)) == []
+    types = {v.name: v.type for v in read_model_description(str(fmu3)).modelVariables}
+    assert (types["learning"], types["action_selection"], types["window_length"]) == ("Boolean", "Enumeration", "Int32")
+    _, windows = _active_rows(run_dir, 0)
+    step = 0.1 if fixture == "beam_controllers" else 0.01
+    for parameters in (ARGMAX_LEARNING, {"action_selection": 0, "learning": 0, "action_precision": 2.0},
+                       {"action_selection": 2, "learning": 1}):  # fmt: skip
+        fmi2, fmi3 = fmu_replay(fmus[0], windows, step, parameters), fmu_replay(fmu3, windows, step, parameters)
+        assert fmi3.keys() == fmi2.keys()
+        for key, values in fmi2.items():
+            np.testing.assert_array_equal(np.asarray(fmi3[key]).view(np.uint8), np.asarray(values).view(np.uint8), key)
+
+
 def test_a_serialized_state_continues_bit_for_bit(beam_controllers):
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
