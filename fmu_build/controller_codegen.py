@@ -173,7 +173,6 @@ def _counts(spec: ControllerSpec) -> list[ModelVariable]:
 
 def _parameters(spec: ControllerSpec) -> list[ModelVariable]:
     settings = spec.controller.settings
-    selection = SELECTIONS.index(settings.action_selection)
     n_l = spec.controller.sizes.samples_per_window
     return [
         ModelVariable(
@@ -185,6 +184,36 @@ def _parameters(spec: ControllerSpec) -> list[ModelVariable]:
             start=float(spec.controller.sizes.seed),
             role="rng_seed",
         ),
+        *_switches(spec),
+        ModelVariable(
+            "window_length",
+            "Integer",
+            "parameter",
+            "fixed",
+            f"N_l: samples (communication steps) per window; pre-learning used {n_l}",
+            start=float(n_l),
+            min=1.0,
+            max=float(spec.window_capacity),
+            role="window_length",
+        ),
+        ModelVariable(
+            "action_precision",
+            "Real",
+            "parameter",
+            "tunable",
+            "alpha of the action selection",
+            start=float(settings.action_precision),
+            min=0.0,
+            role="action_precision",
+        ),
+    ]
+
+
+def _switches(spec: ControllerSpec) -> list[ModelVariable]:
+    """``learning`` and ``action_selection``: Integers (FMI 2.0), a Boolean and an Enumeration in FMI 3.0."""
+    settings = spec.controller.settings
+    selection = SELECTIONS.index(settings.action_selection)
+    return [
         ModelVariable(
             "learning",
             "Integer",
@@ -210,27 +239,6 @@ def _parameters(spec: ControllerSpec) -> list[ModelVariable]:
             role="action_selection",
             fmi3_type="Enumeration",
             items=tuple(zip(SELECTIONS, SELECTION_MEANINGS)),
-        ),
-        ModelVariable(
-            "window_length",
-            "Integer",
-            "parameter",
-            "fixed",
-            f"N_l: samples (communication steps) per window; pre-learning used {n_l}",
-            start=float(n_l),
-            min=1.0,
-            max=float(spec.window_capacity),
-            role="window_length",
-        ),
-        ModelVariable(
-            "action_precision",
-            "Real",
-            "parameter",
-            "tunable",
-            "alpha of the action selection",
-            start=float(settings.action_precision),
-            min=0.0,
-            role="action_precision",
         ),
     ]
 
