@@ -36,6 +36,12 @@ def _kernel_data(c_type: str, rom, arrays: tuple[str, ...], fields: list[str]) -
     )
 
 
+def _noise_slots(variables, slots) -> str:
+    """The kernel's ``cm_sensor_noise`` (runtime/sensor_noise.h): the slots of the noise variables."""
+    level, seed, sample = (slot(variables, slots, role) for role in ("noise_level", "noise_seed", "noise_sample"))
+    return f"    .noise = {{.slot_level = {level}, .slot_seed = {seed}, .slot_sample = {sample}}},"
+
+
 def _static_modal(rom: StaticModalROM, variables, slots) -> str:
     S, n = rom.omega2.shape
     fields = [
@@ -53,6 +59,7 @@ def _static_modal(rom: StaticModalROM, variables, slots) -> str:
         ],
         f"    .slot_first_output = {slot(variables, slots, 'output')},",
         f"    .slot_support = {slot(variables, slots, 'support')},",
+        _noise_slots(variables, slots),
     ]
     arrays = ("omega2", "output_matrix", "load_breakpoints", "modal_load_density", "self_weight_response")
     return _kernel_data("cm_static_modal", rom, arrays, fields)
@@ -67,6 +74,7 @@ def _newmark_modal(rom: NewmarkModalROM, variables, slots) -> str:
         *[f"    .slot_{role} = {slot(variables, slots, role)}," for role in roles],
         f"    .slot_first_load = {slot(variables, slots, 'load')},",
         f"    .slot_first_output = {slot(variables, slots, 'output')},",
+        _noise_slots(variables, slots),
     ]
     arrays = ("stiffness_columns", "stiffness_beam", "load_shapes", "output_matrix")
     return _kernel_data("cm_newmark_modal", rom, arrays, fields)

@@ -63,7 +63,9 @@ class KernelFiles:
     headers: tuple[str, ...]
 
 
-ROM_KERNELS = KernelFiles(("static_modal.c", "newmark_modal.c"), ("static_modal.h", "newmark_modal.h"))
+ROM_KERNELS = KernelFiles(
+    ("static_modal.c", "newmark_modal.c", "sensor_noise.c"), ("static_modal.h", "newmark_modal.h", "sensor_noise.h")
+)
 
 
 def source_files(kernel: KernelFiles = ROM_KERNELS, fmi_version: int = 2) -> tuple[str, ...]:

@@ -87,6 +87,43 @@ def _geometry(rom, defaults: dict[str, float]) -> dict[str, float]:
     return {key: float(metadata.get(key, value)) for key, value in defaults.items()}
 
 
+def sensor_noise_variables() -> tuple[ModelVariable, ...]:
+    """The outputs' noise (runtime/sensor_noise.c), last so that the other value references stay
+    what they were: off at the start values, the master's law for a one-sample window."""
+    return (
+        ModelVariable(
+            "sensor_noise",
+            "Real",
+            "parameter",
+            "fixed",
+            "relative sensor noise level: every output at every communication step gets additive zero-mean "
+            "Gaussian noise of std sensor_noise * |output| (the master's law for a one-sample window); 0: off",
+            unit="1",
+            start=0.0,
+            min=0.0,
+            role="noise_level",
+        ),
+        ModelVariable(
+            "sensor_noise_seed",
+            "Integer",
+            "parameter",
+            "fixed",
+            "seed of the sensor noise (a counter-based generator: the draw of an output at a sample depends on "
+            "the seed, the output and the sample alone)",
+            start=0,
+            role="noise_seed",
+        ),
+        ModelVariable(
+            "sensor_noise_sample",
+            "Integer",
+            "local",
+            "discrete",
+            "communication steps done since the start: the sample whose noise the outputs carry",
+            role="noise_sample",
+        ),
+    )
+
+
 def _outputs(rom) -> list[ModelVariable]:
     return [
         ModelVariable(c.name, "Real", "output", "continuous", c.description, unit=c.unit, role="output")
@@ -106,7 +143,13 @@ def _parameter(name: str, variability: str, description: str, unit: str, start: 
 
 
 def _beam_variables(rom: StaticModalROM) -> tuple[ModelVariable, ...]:
-    return (*_beam_inputs(rom), *_beam_parameters(rom), *_outputs(rom), *_beam_constants(rom))
+    return (
+        *_beam_inputs(rom),
+        *_beam_parameters(rom),
+        *_outputs(rom),
+        *_beam_constants(rom),
+        *sensor_noise_variables(),
+    )
 
 
 def _beam_inputs(rom: StaticModalROM) -> tuple[ModelVariable, ...]:
@@ -198,7 +241,13 @@ def _beam_constants(rom: StaticModalROM) -> tuple[ModelVariable, ...]:
 
 
 def _frame_variables(rom: NewmarkModalROM) -> tuple[ModelVariable, ...]:
-    return (*_frame_inputs(rom), *_frame_parameters(rom), *_outputs(rom), *_frame_constants(rom))
+    return (
+        *_frame_inputs(rom),
+        *_frame_parameters(rom),
+        *_outputs(rom),
+        *_frame_constants(rom),
+        *sensor_noise_variables(),
+    )
 
 
 def _frame_inputs(rom: NewmarkModalROM) -> tuple[ModelVariable, ...]:

@@ -176,6 +176,7 @@ static void update_outputs(cm_instance *instance, const cm_newmark_modal *model,
         for (i = 0; i < n; i++) y += model->output_matrix[(size_t)j * n + i] * a[i];
         instance->reals[model->slot_first_output + j] = y;
     }
+    cm_add_sensor_noise(instance, &model->noise, model->slot_first_output, model->n_outputs);
 }
 
 static fmi2Status equilibrate(cm_instance *instance, const cm_newmark_modal *model, workspace w) {
@@ -234,6 +235,7 @@ static fmi2Status do_step(cm_instance *instance, double step) {
         }
     }
     instance->header->time = t0 + (double)count * h;
+    cm_next_noise_sample(instance, &model->noise);
     update_outputs(instance, model, a);
     return fmi2OK;
 }

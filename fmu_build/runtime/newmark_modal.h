@@ -5,6 +5,7 @@
 #define COGMECH_NEWMARK_MODAL_H
 
 #include "cogmech_model.h"
+#include "sensor_noise.h"
 
 typedef struct {
     int n_modes, n_outputs, n_loads;
@@ -15,6 +16,7 @@ typedef struct {
     /* real slots */
     int slot_k_c, slot_k_b, slot_first_load, slot_load_frequency, slot_rayleigh_alpha, slot_rayleigh_beta,
         slot_integration_step, slot_first_output;
+    cm_sensor_noise noise; /* the outputs' noise (off at its start value) */
 } cm_newmark_modal;
 
 extern const cm_kernel cm_newmark_modal_kernel;

@@ -100,11 +100,13 @@ static fmi2Status refresh(cm_instance *instance) {
         if (gravity != 0.0) y += gravity * model->self_weight_response[(size_t)support * m + j];
         instance->reals[model->slot_first_output + j] = y * (model->reference_young_modulus / young_modulus);
     }
+    cm_add_sensor_noise(instance, &model->noise, model->slot_first_output, m);
     return fmi2OK;
 }
 
 static fmi2Status do_step(cm_instance *instance, double step) {
     instance->header->time += step;
+    cm_next_noise_sample(instance, &data_of(instance)->noise);
     return refresh(instance);
 }
 

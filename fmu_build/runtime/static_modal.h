@@ -6,6 +6,7 @@
 #define COGMECH_STATIC_MODAL_H
 
 #include "cogmech_model.h"
+#include "sensor_noise.h"
 
 typedef struct {
     int n_supports, n_modes, n_outputs, n_breakpoints;
@@ -21,6 +22,7 @@ typedef struct {
     int slot_mass_position, slot_mass, slot_young_modulus, slot_gravity, slot_first_output;
     /* integer slots */
     int slot_support;
+    cm_sensor_noise noise; /* the outputs' noise (off at its start value) */
 } cm_static_modal;
 
 extern const cm_kernel cm_static_modal_kernel;
