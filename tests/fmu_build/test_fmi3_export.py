@@ -115,9 +115,7 @@ def test_fmi3_errors_name_the_fmi3_function_and_the_fmi3_type(both_versions, tmp
     md = read_model_description(path)
     vr = {v.name: v.valueReference for v in md.modelVariables}
     messages: list[str] = []
-    slave = FMU3Slave(
-        guid=md.guid, unzipDirectory=extract(path, str(tmp_path / "u")), modelIdentifier="pinball_beam"
-    )
+    slave = FMU3Slave(guid=md.guid, unzipDirectory=extract(path, str(tmp_path / "u")), modelIdentifier="pinball_beam")
     slave.instantiate(logMessage=lambda env, status, category, message: messages.append(message.decode()))
     slave.enterInitializationMode(startTime=0.0)
     with pytest.raises(Exception):
@@ -127,7 +125,8 @@ def test_fmi3_errors_name_the_fmi3_function_and_the_fmi3_type(both_versions, tmp
     slave.enterInitializationMode(startTime=0.0)
     with pytest.raises(Exception):
         slave.getInt32([vr["mass_position"]])  # a Float64
-    assert messages[-1] == f"fmi3GetInt32: FMU 'pinball_beam' has no Int32 variable with value reference {vr['mass_position']}"
+    reference = vr["mass_position"]
+    assert messages[-1] == f"fmi3GetInt32: FMU 'pinball_beam' has no Int32 variable with value reference {reference}"
     slave.reset()
     with pytest.raises(Exception):
         slave.doStep(0.0, 0.1)
