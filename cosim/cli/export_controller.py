@@ -1,4 +1,5 @@
-"""`cogmech export-controller RUN_DIR [--seed S] --out controller.fmu`: a seed's pre-learned agent as an FMU.
+"""`cogmech export-controller RUN_DIR [--seed S] --out controller.fmu [--fmi 2|3] [--ssp loop.ssp]`: a seed's
+pre-learned agent as an FMU, and the closed loop with the run's structure as one SSP archive.
 
 The run directory holds the resolved experiment (``experiment.toml``) and, after
 pre-learning, each seed's fitted controller (``controller/seed_<S>.npz``: the policy's
@@ -27,7 +28,7 @@ from pathlib import Path
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("run_dir", help="a run (or sweep batch) directory whose pre-learning is done")
     parser.add_argument("--seed", type=int, default=None, help="the seed to export (default: the run's only seed)")
-    parser.add_argument("--out", required=True, help="the FMU to write, e.g. controller.fmu")
+    parser.add_argument("--out", default=None, help="the FMU to write, e.g. controller.fmu (needed without --ssp)")
     parser.add_argument(
         "--window-capacity",
         type=int,
@@ -36,6 +37,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--fmi", type=int, choices=(2, 3), default=2, help="the FMI version of the FMU, 2.0 or 3.0 (default: 2)"
+    )
+    parser.add_argument(
+        "--ssp",
+        default=None,
+        help="also write the closed loop as one SSP archive (the run's structure FMU, this controller, their "
+        "connections, the initial context and the FMU's sensor noise as a parameter set, the step)",
     )
 
 
@@ -92,21 +99,64 @@ def controller_spec(run_dir: Path, seed: int | None, identifier: str, capacity: 
     return spec, float(experiment.window.step or 1.0)
 
 
+def closed_loop(run_dir: Path, controller_fmu: Path, seed: int, step: float):
+    """The ``fmu_build.closed_loop_ssp.ClosedLoop`` of the run: its one structure FMU and the controller,
+    connected by the sensors' and actions' names, started in the initial context with the FMU's noise."""
+    from cosim.experiment.bindings import bind
+    from cosim.experiment.loader import load_experiment
+
+    path = run_dir / "experiment.toml"
+    experiment, _ = load_experiment(path)
+    bindings = bind(experiment, path)
+    if len(bindings.fmus) != 1 or bindings.connections:
+        raise ValueError(f"{path}: the closed loop's SSP holds one structure FMU; the run has {len(bindings.fmus)}")
+    structure = bindings.fmus[0]
+    values: dict[str, float | int | bool] = {ref.name: value for ref, value in structure.parameters}
+    if experiment.context is not None:
+        initial = next(c for c in bindings.contexts if c.name == experiment.context.initial)
+        values.update({ref.name: value for ref, value in initial.assignments})
+    levels = sorted({sensor.noise for sensor in bindings.sensors})
+    if any(v.name == "sensor_noise" for v in structure.description.modelVariables):
+        if len(levels) > 1:
+            raise ValueError(f"{path}: the sensors' noise levels {levels} differ; the FMU has one sensor_noise")
+        values.update(sensor_noise=levels[0] if levels else 0.0, sensor_noise_seed=seed)
+    connections = [("structure", s.output.name, "controller", s.output.name) for s in bindings.sensors]
+    connections += [("controller", a.input.name, "structure", a.input.name) for a in bindings.actions]
+    ssp = importlib.import_module("fmu_build.closed_loop_ssp")
+    stop = step * bindings.samples * max(experiment.schedule.active, 1)
+    return ssp.ClosedLoop(structure.path, controller_fmu, tuple(connections), {"structure": values}, step, stop)
+
+
+def export(args: argparse.Namespace, work: Path) -> str:
+    """Build what ``args`` ask for (the FMU, the SSP) and return the summary line."""
+    run_dir = Path(args.run_dir)
+    if args.out is None and args.ssp is None:
+        raise ValueError("give --out FMU, --ssp ARCHIVE or both")
+    out = Path(args.out) if args.out else work / "controller.fmu"
+    identifier = out.stem if out.stem.isidentifier() else "cognitive_controller"
+    spec, step = controller_spec(run_dir, args.seed, identifier, args.window_capacity)
+    package = importlib.import_module("fmu_build.controller_fmu")
+    path = package.build_controller_fmu(spec, out, step, fmi_version=args.fmi)
+    seed = spec.controller.sizes.seed
+    line = f"seed {seed}, {len(spec.sensor_inputs)} sensor inputs, outputs {', '.join(spec.action_outputs)}"
+    written = [str(path)] if args.out else []
+    if args.ssp:
+        loop = closed_loop(run_dir, path, seed, step)
+        written.append(str(importlib.import_module("fmu_build.closed_loop_ssp").write_closed_loop_ssp(loop, args.ssp)))
+    return f"{', '.join(written)}: {line}"
+
+
 def run(args: argparse.Namespace) -> int:
+    import tempfile
+
     from cosim.experiment.schema import ExperimentError
 
-    run_dir, out = Path(args.run_dir), Path(args.out)
-    identifier = out.stem if out.stem.isidentifier() else "cognitive_controller"
     started = time.perf_counter()
     try:
-        spec, step = controller_spec(run_dir, args.seed, identifier, args.window_capacity)
-        package = importlib.import_module("fmu_build.controller_fmu")
-        path = package.build_controller_fmu(spec, out, step, fmi_version=args.fmi)
+        with tempfile.TemporaryDirectory(prefix="cogmech-export-") as work:
+            summary = export(args, Path(work))
     except (ValueError, ExperimentError, FileNotFoundError) as error:
         print(f"cogmech export-controller: {error}", file=sys.stderr)
         return 2
-    print(
-        f"{path}: seed {spec.controller.sizes.seed}, {len(spec.sensor_inputs)} sensor inputs, "
-        f"outputs {', '.join(spec.action_outputs)}; built in {time.perf_counter() - started:.1f} s"
-    )
+    print(f"{summary}; built in {time.perf_counter() - started:.1f} s")
     return 0

@@ -52,6 +52,7 @@ CROSS_PACKAGE = {
         "fmu_build.command",
         "fmu_build.controller_codegen",
         "fmu_build.controller_fmu",
+        "fmu_build.closed_loop_ssp",  # export-controller --ssp: the closed loop's archive
     },
     "benchmarks": {"agent.*", "cosim.*", "fmu_build.*"},  # they measure every part
 }

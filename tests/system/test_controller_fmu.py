@@ -259,6 +259,8 @@ def test_export_says_what_is_missing(beam_controllers, tmp_path, capsys):
     assert "holds the seeds [0, 1, 2]; choose one with --seed" in capsys.readouterr().err
     assert main(["export-controller", str(run_dir), "--seed", "7", "--out", str(tmp_path / "c.fmu")]) == 2
     assert "holds no seed 7" in capsys.readouterr().err
+    assert main(["export-controller", str(run_dir), "--seed", "0"]) == 2  # neither an FMU nor an SSP to write
+    assert "give --out FMU, --ssp ARCHIVE or both" in capsys.readouterr().err
 
 
 def test_export_refuses_a_run_that_needs_model_reduction(beam_controllers):
@@ -364,3 +366,46 @@ def test_plain_c_host_closes_the_loop_and_the_mass_moves_to_the_free_end(
             assert energy[chosen].mean() >= 1.3 * energy.mean(), (seed, support, np.bincount(chosen, minlength=10))
             pooled += np.bincount(np.abs(chosen - free_end), minlength=10)
     assert pooled.argmax() == 0 and pooled[0] > pooled[1], pooled
+
+
+def test_the_closed_loop_ssp_runs_in_libcosim(beam_controllers, tmp_path):
+    """`export-controller --ssp`: the run's beam FMU and seed 0's controller, connected, in the run's
+    initial context with the FMU's 5 % noise, 400 windows in libcosim (a Jacobi master: the
+    structure gets the controller's action one communication step later)."""
+    pytest.importorskip("libcosimpy")
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    from cosim.cli import main
+
+    run_dir, _ = beam_controllers
+    ssp = tmp_path / "loop.ssp"
+    assert main(["export-controller", str(run_dir), "--seed", "0", "--ssp", str(ssp)]) == 0
+    names = set(zipfile.ZipFile(ssp).namelist())
+    assert {"SystemStructure.ssd", "resources/structure.fmu", "resources/controller.fmu"} <= names
+    log_output_level(CosimLogLevel.ERROR)
+    execution = CosimExecution.from_ssp_file(ssp_path=str(ssp))  # the step from the SSD's annotation
+    slaves = {s.name.decode(): s.index for s in execution.slave_infos()}
+    refs = {(name, v.name.decode()): v.reference for name in slaves for v in execution.slave_variables(slaves[name])}
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer=observer)
+
+    def reals(slave, *variables):
+        return observer.last_real_values(slaves[slave], [refs[slave, v] for v in variables])
+
+    def integers(slave, *variables):
+        return observer.last_integer_values(slaves[slave], [refs[slave, v] for v in variables])
+
+    first_window, positions = [], []
+    for k in range(4000):
+        execution.step(1)
+        if k < 10:
+            first_window.append(reals("controller", "displacement_x050")[0])
+        if k % 10 == 9:
+            positions.append(reals("structure", "mass_position")[0])
+    assert integers("controller", "windows") == [400]
+    assert integers("structure", "support", "sensor_noise_seed") == [0, 0]  # left_clamped, the run's seed
+    assert reals("structure", "sensor_noise") == [0.05]
+    assert len(set(first_window[1:])) == 9  # the static beam's samples differ: the FMU's noise
+    assert set(np.round(positions, 12)) <= set(POSITIONS) and len(set(positions)) > 1
