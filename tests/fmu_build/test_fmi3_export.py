@@ -200,20 +200,11 @@ def test_the_master_runs_the_fmi3_beam_with_the_fmi2_beams_step_log(both_version
 def test_fmpy_compile_rebuilds_the_fmi3_binary_from_the_build_description(both_versions, tmp_path):
     """sources/buildDescription.xml names what to compile: fmpy compile (cmake) rebuilds a binary
     that computes what the shipped one does."""
-    import sys
-
     from fmpy import simulate_fmu
+    from fmu_rebuild import rebuilt_from_sources
 
     original = both_versions[3] / "pinball_beam.fmu"
-    rebuilt = tmp_path / "pinball_beam.fmu"
-    with zipfile.ZipFile(original) as source, zipfile.ZipFile(rebuilt, "w", zipfile.ZIP_DEFLATED) as target:
-        for item in source.infolist():
-            if not item.filename.startswith("binaries/"):  # sources only
-                target.writestr(item, source.read(item))
-    result = subprocess.run(
-        [sys.executable, "-m", "fmpy.cli", "compile", str(rebuilt)], capture_output=True, text=True, timeout=300
-    )
-    assert result.returncode == 0, result.stdout + result.stderr
+    rebuilt = rebuilt_from_sources(original, tmp_path / "pinball_beam.fmu")
     assert "binaries/x86_64-linux/pinball_beam.so" in zipfile.ZipFile(rebuilt).namelist()
     start = {"mass_position": 0.3, "support": 1}
     again, shipped = simulate_fmu(str(rebuilt), start_values=start), simulate_fmu(str(original), start_values=start)

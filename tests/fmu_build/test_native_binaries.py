@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import shutil
 import subprocess
-import sys
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 from fmpy import read_model_description
+from fmu_rebuild import rebuilt_from_sources
 from fmu_slave import open_fmu
 from repo_paths import TESTS
 
@@ -106,15 +106,7 @@ def test_c_program_steps_the_frame_like_the_reference(loader, frame_fmu, frame_r
 @pytest.mark.parametrize("fixture", ["beam_fmu", "frame_fmu"])
 def test_fmpy_compile_rebuilds_a_working_binary_from_the_sources(request, fixture, tmp_path):
     original = request.getfixturevalue(fixture)
-    rebuilt = tmp_path / original.name
-    with zipfile.ZipFile(original) as source, zipfile.ZipFile(rebuilt, "w", zipfile.ZIP_DEFLATED) as target:
-        for item in source.infolist():
-            if not item.filename.startswith("binaries/"):  # sources only
-                target.writestr(item, source.read(item))
-    result = subprocess.run(
-        [sys.executable, "-m", "fmpy.cli", "compile", str(rebuilt)], capture_output=True, text=True, timeout=300
-    )
-    assert result.returncode == 0, result.stdout + result.stderr
+    rebuilt = rebuilt_from_sources(original, tmp_path / original.name)
     identifier = read_model_description(rebuilt).coSimulation.modelIdentifier
     assert f"binaries/linux64/{identifier}.so" in zipfile.ZipFile(rebuilt).namelist()
 
