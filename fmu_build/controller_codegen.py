@@ -28,6 +28,11 @@ from fmu_build.model_data import ModelData, c_array, c_double, c_ints, model_dat
 from fmu_build.variables import ModelVariable
 
 SELECTIONS = ("sample", "argmax", "sample_policy")  # cm_selection's values, in order
+SELECTION_MEANINGS = (
+    "sample each factor from softmax(alpha ln p(u))",
+    "argmax p(u)",
+    "a policy from softmax(alpha ln q(pi))",
+)
 EFE_OUTPUTS = (
     ("efe_utility", "utility E_q(o)[C] of policy p, nats"),
     ("efe_state_info_gain", "state information gain of policy p, nats"),
@@ -168,7 +173,6 @@ def _counts(spec: ControllerSpec) -> list[ModelVariable]:
 
 def _parameters(spec: ControllerSpec) -> list[ModelVariable]:
     settings = spec.controller.settings
-    selection = SELECTIONS.index(settings.action_selection)
     n_l = spec.controller.sizes.samples_per_window
     return [
         ModelVariable(
@@ -180,29 +184,7 @@ def _parameters(spec: ControllerSpec) -> list[ModelVariable]:
             start=float(spec.controller.sizes.seed),
             role="rng_seed",
         ),
-        ModelVariable(
-            "learning",
-            "Integer",
-            "parameter",
-            "tunable",
-            "1: Dirichlet update of A after every window; 0: off",
-            start=float(settings.learn),
-            min=0.0,
-            max=1.0,
-            role="learning",
-        ),
-        ModelVariable(
-            "action_selection",
-            "Integer",
-            "parameter",
-            "tunable",
-            "0: sample each factor from softmax(alpha ln p(u)); 1: argmax p(u); 2: a policy from "
-            "softmax(alpha ln q(pi))",
-            start=float(selection),
-            min=0.0,
-            max=2.0,
-            role="action_selection",
-        ),
+        *_switches(spec),
         ModelVariable(
             "window_length",
             "Integer",
@@ -223,6 +205,40 @@ def _parameters(spec: ControllerSpec) -> list[ModelVariable]:
             start=float(settings.action_precision),
             min=0.0,
             role="action_precision",
+        ),
+    ]
+
+
+def _switches(spec: ControllerSpec) -> list[ModelVariable]:
+    """``learning`` and ``action_selection``: Integers (FMI 2.0), a Boolean and an Enumeration in FMI 3.0."""
+    settings = spec.controller.settings
+    selection = SELECTIONS.index(settings.action_selection)
+    return [
+        ModelVariable(
+            "learning",
+            "Integer",
+            "parameter",
+            "tunable",
+            "1: Dirichlet update of A after every window; 0: off",
+            start=float(settings.learn),
+            min=0.0,
+            max=1.0,
+            role="learning",
+            fmi3_type="Boolean",
+        ),
+        ModelVariable(
+            "action_selection",
+            "Integer",
+            "parameter",
+            "tunable",
+            "0: sample each factor from softmax(alpha ln p(u)); 1: argmax p(u); 2: a policy from "
+            "softmax(alpha ln q(pi))",
+            start=float(selection),
+            min=0.0,
+            max=2.0,
+            role="action_selection",
+            fmi3_type="Enumeration",
+            items=tuple(zip(SELECTIONS, SELECTION_MEANINGS)),
         ),
     ]
 

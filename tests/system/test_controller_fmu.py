@@ -129,6 +129,31 @@ def test_fmpy_validate_finds_no_problems(beam_controllers, frame_controllers):
         assert validate_fmu(str(fmu)) == [], fmu
 
 
+@pytest.mark.parametrize("fixture", ["beam_controllers", "frame_controllers"])
+def test_the_fmi3_controller_acts_as_the_fmi2_one_bit_for_bit(request, fixture, tmp_path):
+    """`export-controller --fmi 3`: validated, its switches a Boolean and an Enumeration, and every
+    output after every window (argmax, sampled and policy selection) the FMI 2.0 controller's bits."""
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    from cosim.cli import main
+
+    run_dir, fmus = request.getfixturevalue(fixture)
+    fmu3 = tmp_path / "controller_0.fmu"
+    assert main(["export-controller", str(run_dir), "--seed", "0", "--out", str(fmu3), "--fmi", "3"]) == 0
+    assert validate_fmu(str(fmu3)) == []
+    types = {v.name: v.type for v in read_model_description(str(fmu3)).modelVariables}
+    assert (types["learning"], types["action_selection"], types["window_length"]) == ("Boolean", "Enumeration", "Int32")
+    _, windows = _active_rows(run_dir, 0)
+    step = 0.1 if fixture == "beam_controllers" else 0.01
+    for parameters in (ARGMAX_LEARNING, {"action_selection": 0, "learning": 0, "action_precision": 2.0},
+                       {"action_selection": 2, "learning": 1}):  # fmt: skip
+        fmi2, fmi3 = fmu_replay(fmus[0], windows, step, parameters), fmu_replay(fmu3, windows, step, parameters)
+        assert fmi3.keys() == fmi2.keys()
+        for key, values in fmi2.items():
+            np.testing.assert_array_equal(np.asarray(fmi3[key]).view(np.uint8), np.asarray(values).view(np.uint8), key)
+
+
 def test_a_serialized_state_continues_bit_for_bit(beam_controllers):
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
@@ -234,6 +259,8 @@ def test_export_says_what_is_missing(beam_controllers, tmp_path, capsys):
     assert "holds the seeds [0, 1, 2]; choose one with --seed" in capsys.readouterr().err
     assert main(["export-controller", str(run_dir), "--seed", "7", "--out", str(tmp_path / "c.fmu")]) == 2
     assert "holds no seed 7" in capsys.readouterr().err
+    assert main(["export-controller", str(run_dir), "--seed", "0"]) == 2  # neither an FMU nor an SSP to write
+    assert "give --out FMU, --ssp ARCHIVE or both" in capsys.readouterr().err
 
 
 def test_export_refuses_a_run_that_needs_model_reduction(beam_controllers):
@@ -339,3 +366,46 @@ def test_plain_c_host_closes_the_loop_and_the_mass_moves_to_the_free_end(
             assert energy[chosen].mean() >= 1.3 * energy.mean(), (seed, support, np.bincount(chosen, minlength=10))
             pooled += np.bincount(np.abs(chosen - free_end), minlength=10)
     assert pooled.argmax() == 0 and pooled[0] > pooled[1], pooled
+
+
+def test_the_closed_loop_ssp_runs_in_libcosim(beam_controllers, tmp_path):
+    """`export-controller --ssp`: the run's beam FMU and seed 0's controller, connected, in the run's
+    initial context with the FMU's 5 % noise, 400 windows in libcosim (a Jacobi master: the
+    structure gets the controller's action one communication step later)."""
+    pytest.importorskip("libcosimpy")
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    from cosim.cli import main
+
+    run_dir, _ = beam_controllers
+    ssp = tmp_path / "loop.ssp"
+    assert main(["export-controller", str(run_dir), "--seed", "0", "--ssp", str(ssp)]) == 0
+    names = set(zipfile.ZipFile(ssp).namelist())
+    assert {"SystemStructure.ssd", "resources/structure.fmu", "resources/controller.fmu"} <= names
+    log_output_level(CosimLogLevel.ERROR)
+    execution = CosimExecution.from_ssp_file(ssp_path=str(ssp))  # the step from the SSD's annotation
+    slaves = {s.name.decode(): s.index for s in execution.slave_infos()}
+    refs = {(name, v.name.decode()): v.reference for name in slaves for v in execution.slave_variables(slaves[name])}
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer=observer)
+
+    def reals(slave, *variables):
+        return observer.last_real_values(slaves[slave], [refs[slave, v] for v in variables])
+
+    def integers(slave, *variables):
+        return observer.last_integer_values(slaves[slave], [refs[slave, v] for v in variables])
+
+    first_window, positions = [], []
+    for k in range(4000):
+        execution.step(1)
+        if k < 10:
+            first_window.append(reals("controller", "displacement_x050")[0])
+        if k % 10 == 9:
+            positions.append(reals("structure", "mass_position")[0])
+    assert integers("controller", "windows") == [400]
+    assert integers("structure", "support", "sensor_noise_seed") == [0, 0]  # left_clamped, the run's seed
+    assert reals("structure", "sensor_noise") == [0.05]
+    assert len(set(first_window[1:])) == 9  # the static beam's samples differ: the FMU's noise
+    assert set(np.round(positions, 12)) <= set(POSITIONS) and len(set(positions)) > 1
