@@ -1,6 +1,7 @@
-"""`cogmech build beam|frame [--out DIR] [--degree 1|2]`: DOLFINx model -> modal ROM -> FMI 2.0 CS FMU.
+"""`cogmech build beam|frame|STRUCTURE.toml [--out DIR] [--degree 1|2]`: model -> modal ROM -> FMI 2.0 CS FMU.
 
-Writes, in DIR (default build/fmus):
+A structure file (docs/structures.md) is built into its ROM and validation report; its
+FMU comes with the next milestone. Writes, in DIR (default build/fmus):
     <name>.fmu              the FMU
     <name>.validation.json  the ROM-vs-FOM validation report of build_rom, plus the mode
                             count, the GUID and the build times (s)
@@ -37,7 +38,11 @@ STRUCTURES = {
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("structure", choices=sorted(STRUCTURES), help="which structure to build")
+    parser.add_argument(
+        "structure",
+        metavar="STRUCTURE",
+        help=f"{' or '.join(sorted(STRUCTURES))}, or a structure file (.toml, docs/structures.md)",
+    )
     parser.add_argument(
         "--out", type=Path, default=DEFAULT_OUT, metavar="DIR", help=f"output directory (default: {DEFAULT_OUT})"
     )
@@ -46,12 +51,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=int,
         choices=(1, 2),
         default=1,
-        help="Lagrange degree of the full-order model's displacement field (default: 1, the paper's linear "
-        "elements; 2 removes their shear locking, at about 6 times the DOFs)",
+        help="Lagrange degree of the beam's or frame's full-order model (default: 1, the paper's linear "
+        "elements; 2 removes their shear locking, at about 6 times the DOFs); a structure file gives its own",
     )
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.structure not in STRUCTURES:
+        return run_structure_file(args.structure, args.out)
     paths = build(args.structure, args.out, args.degree)
     report = json.loads(paths["validation"].read_text())
     print(summary(args.structure, report, paths["fmu"]))
@@ -139,3 +146,61 @@ def _errors_text(errors) -> str:
     if isinstance(errors, dict):
         return ", ".join(f"{k} {v:.2e}" for k, v in errors.items())
     return f"{errors:.2e}" if isinstance(errors, (int, float)) else "n/a"
+
+
+def run_structure_file(path: str, out_dir: str | Path) -> int:
+    """Build a structure file's ROM and validation report; a user's mistake is one line and exit 2."""
+    import sys
+
+    from fmu_build.structure_file import StructureError
+
+    if not path.endswith(".toml") and not Path(path).is_file():
+        print(
+            f"cogmech build: {path!r} is neither {' nor '.join(sorted(STRUCTURES))} nor a structure file (.toml)",
+            file=sys.stderr,
+        )
+        return 2
+    try:
+        paths, report = build_structure_file(path, out_dir)
+    except StructureError as error:
+        print(f"cogmech build: {error}", file=sys.stderr)
+        return 2
+    print(structure_summary(report, paths))
+    return 0 if report["passed"] else 1
+
+
+def build_structure_file(path: str | Path, out_dir: str | Path) -> tuple[dict[str, Path], dict]:
+    """The ROM (.rom.npz) and validation report (.validation.json) of a structure file, written to ``out_dir``.
+
+    Nothing is written (``out_dir`` not even created) unless the ROM was built.
+    """
+    from fmu_build.atomic_file import atomic_path
+    from fmu_build.structure_build import build_structure_rom, structure_identifier
+
+    rom, report = build_structure_rom(path)
+    identifier = structure_identifier(path)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = {"rom": out_dir / f"{identifier}.rom.npz", "validation": out_dir / f"{identifier}.validation.json"}
+    with atomic_path(paths["rom"]) as partial:
+        rom.save(partial)
+    report = {**report, "model_identifier": identifier, "n_modes": rom.n_modes}
+    with atomic_path(paths["validation"]) as partial:
+        partial.write_text(json.dumps(report, indent=2))
+    return paths, report
+
+
+def structure_summary(report: dict, paths: dict[str, Path]) -> str:
+    model = report["model"]
+    return "\n".join(
+        [
+            f"{report['structure']}: {paths['rom']}",
+            f"  FOM: {model['dofs']} DOFs ({model['source']}), supports: {', '.join(report['supports'])}",
+            f"  modes: {report['n_modes']}",
+            f"  max relative ROM-vs-FOM error: {_errors_text(report['max_relative_error'])} "
+            f"(tolerance {report['tolerance']})",
+            f"  validation: {'passed' if report['passed'] else 'FAILED'}",
+            f"  build time: {report['timings_s']['total']:.1f} s",
+            "  the FMU of a general structure comes with the next milestone: this build wrote its ROM and report",
+        ]
+    )

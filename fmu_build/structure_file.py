@@ -1,0 +1,197 @@
+"""The structure file's schema: what a structure is made of, in the FMU's own terms (docs/structures.md).
+
+One pydantic model per section, unknown keys refused (``extra="forbid"``), as the
+experiment file's (``cosim/experiment/schema.py``). Every quantity is in SI units
+(m, kg, s, N, Pa, Hz); a deck or matrices in other units say so in ``[model] units`` and
+are converted when read. Reading the file and naming its errors is
+``fmu_build.structure_loader``'s job; whether the sets and groups it names exist is
+checked against the model itself (``fmu_build.structure_checks``).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
+
+Name = str  # an FMU variable name: a C identifier (checked by Structure)
+Point = tuple[float, float, float]  # m
+
+
+class StructureError(ValueError):
+    """A structure file (or the model it names) that cannot be built as written; one line, naming file and key."""
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+def _nonzero(vector: tuple[float, float, float]) -> tuple[float, float, float]:
+    if sum(v * v for v in vector) == 0:
+        raise ValueError("a direction must not be the zero vector")
+    return vector
+
+
+Vector = Annotated[tuple[float, float, float], AfterValidator(_nonzero)]  # a direction; normalised when used
+
+
+SOURCE_KEYS = {
+    "gmsh": {"file", "young_modulus", "poisson_ratio", "density", "degree"},
+    "calculix": {"file", "units", "timeout"},
+    "matrices": {"stiffness", "mass", "dof_map", "node_sets", "group_stiffness", "units"},
+}
+REQUIRED_KEYS = {
+    "gmsh": {"file", "young_modulus", "poisson_ratio", "density"},
+    "calculix": {"file"},
+    "matrices": {"stiffness", "mass", "dof_map"},
+}
+
+
+class ModelSection(_Section):
+    """``[model]``: where the full-order model comes from."""
+
+    source: Literal["gmsh", "calculix", "matrices"]
+    file: str | None = None  # .geo/.msh (gmsh) or .inp (calculix), relative to the structure file
+    units: Literal["SI", "mm-t-s"] = "SI"  # of the deck or matrices: SI, or mm, tonne, s, N, MPa
+    young_modulus: float | None = Field(default=None, gt=0.0)  # Pa (gmsh)
+    poisson_ratio: float | None = Field(default=None, gt=-1.0, lt=0.5)  # 1 (gmsh)
+    density: float | None = Field(default=None, gt=0.0)  # kg/m^3 (gmsh)
+    degree: Literal[1, 2] = 1  # Lagrange degree of the displacement field (gmsh)
+    timeout: float = Field(default=600.0, gt=0.0)  # s one ccx run may take (calculix)
+    stiffness: str | None = None  # Matrix Market file of K (matrices)
+    mass: str | None = None  # Matrix Market file of M (matrices)
+    dof_map: str | None = None  # CSV: node, direction, x, y, z per matrix row (matrices)
+    node_sets: str | None = None  # TOML: set name = [node ids] (matrices)
+    group_stiffness: dict[str, str] = Field(default_factory=dict)  # group -> Matrix Market file of its K_i
+
+    @model_validator(mode="after")
+    def _keys_fit_the_source(self) -> ModelSection:
+        given = {key for key in self.model_fields_set if key != "source"}
+        foreign = sorted(given - SOURCE_KEYS[self.source])
+        if foreign:
+            raise ValueError(f"{foreign[0]} is not a key of source = {self.source!r}")
+        missing = sorted(REQUIRED_KEYS[self.source] - given)
+        if missing:
+            raise ValueError(f"source = {self.source!r} needs {missing[0]}")
+        return self
+
+
+class AnalysisSection(_Section):
+    """``[analysis]``: static (as the beam) or Newmark (as the frame)."""
+
+    kind: Literal["static", "newmark"] = "static"
+    damping_ratio: float = Field(default=0.05, ge=0.0, lt=1.0)  # Rayleigh, at the two frequencies (newmark)
+    damping_frequencies: tuple[float, float] | None = None  # Hz; default: the first two modes (newmark)
+    integration_step: float = Field(default=1e-3, gt=0.0)  # s, Newmark sub-step (newmark)
+
+
+class SupportEntry(_Section):
+    """``[[support]]``: one support alternative, the FMU's Integer input ``support`` chooses among them."""
+
+    name: Name
+    node_sets: list[str] = Field(min_length=1)  # every node of these sets is constrained ...
+    directions: list[Literal[1, 2, 3, 4, 5, 6]] = Field(default=[1, 2, 3], min_length=1)  # ... in these DOFs
+
+
+class MassSection(_Section):
+    """``[mass]``: a point mass the agent moves over named positions (its weight, in a static analysis)."""
+
+    name: Name = "mass_position"  # the FMU input that picks the position (an index)
+    mass: float = Field(gt=0.0)  # kg
+    positions: list[str | Point] = Field(min_length=1)  # node sets (spread over their nodes) or points (a node)
+    gravity: float = Field(default=9.81, ge=0.0)  # m/s^2, turns the mass into its weight
+    direction: Vector = (0.0, 0.0, -1.0)  # of gravity
+
+
+class LoadEntry(_Section):
+    """``[[load]]``: a force on a node set, shared equally by its nodes; its amplitude is an FMU input."""
+
+    name: Name
+    node_set: str
+    amplitude: float  # N, the total force (the input's start value)
+    direction: Vector
+    frequency: float = Field(default=0.0, ge=0.0)  # Hz; 0: static, else amplitude * sin(2 pi f t) (newmark)
+
+
+class StiffnessEntry(_Section):
+    """``[[stiffness]]``: a multiplier of the stiffness of element sets (CalculiX) or physical groups (gmsh)."""
+
+    name: Name
+    groups: list[str] = Field(min_length=1)
+    range: tuple[float, float] = (0.7, 1.3)  # admissible multipliers; the ROM is validated at the ends
+
+    @field_validator("range")
+    @classmethod
+    def _range_holds_one(cls, value: tuple[float, float]) -> tuple[float, float]:
+        if not 0.0 < value[0] <= 1.0 <= value[1]:
+            raise ValueError(f"expected [low, high] with 0 < low <= 1 <= high, got {list(value)}")
+        return value
+
+
+class SelfWeightSection(_Section):
+    """``[self_weight]``: the structure's own weight, rho g over its mass matrix."""
+
+    gravity: float = Field(default=9.81, ge=0.0)  # m/s^2, the FMU parameter's start value
+    direction: Vector = (0.0, 0.0, -1.0)
+
+
+class OutputEntry(_Section):
+    """``[[output]]``: a sensor, an FMU output."""
+
+    name: Name
+    quantity: Literal["displacement", "acceleration", "strain"]
+    node_set: str | None = None  # the mean over its nodes, or ...
+    point: Point | None = None  # ... the node at this point (m)
+    direction: Vector  # of the displacement or acceleration read, or of the strain gauge's axis
+    gauge_length: float = Field(default=0.01, gt=0.0)  # m, strain: (u(p + g/2 d) - u(p - g/2 d)) . d / g
+
+    @model_validator(mode="after")
+    def _one_place(self) -> OutputEntry:
+        if (self.node_set is None) == (self.point is None):
+            raise ValueError("give exactly one of node_set and point")
+        if self.quantity == "strain" and self.point is None:
+            raise ValueError("a strain output needs a point (the gauge's centre)")
+        return self
+
+
+class RomSection(_Section):
+    """``[rom]``: how many modes: a count, or the fewest that meet a tolerance against the full-order model."""
+
+    modes: int | None = Field(default=None, ge=1)
+    tolerance: float = Field(default=0.005, gt=0.0, lt=1.0)  # max relative sensor error (validation)
+    signal_floor: float = Field(default=0.01, ge=0.0, lt=1.0)  # a case's error is relative to >= this x the largest
+
+
+class Structure(_Section):
+    """The whole structure file."""
+
+    model: ModelSection
+    analysis: AnalysisSection = Field(default_factory=AnalysisSection)
+    support: list[SupportEntry] = Field(min_length=1)
+    mass: MassSection | None = None
+    load: list[LoadEntry] = Field(default_factory=list)
+    stiffness: list[StiffnessEntry] = Field(default_factory=list)
+    self_weight: SelfWeightSection | None = None
+    output: list[OutputEntry] = Field(min_length=1)
+    rom: RomSection = Field(default_factory=RomSection)
+
+    @model_validator(mode="after")
+    def _names_are_variables(self) -> Structure:
+        entries = [
+            *(("support", s.name) for s in self.support),
+            *(("load", e.name) for e in self.load),
+            *(("stiffness", e.name) for e in self.stiffness),
+            *(("output", e.name) for e in self.output),
+            *((("mass", self.mass.name),) if self.mass else ()),
+        ]
+        supports = [s.name for s in self.support]
+        if len(set(supports)) < len(supports):
+            raise ValueError(f"support names must differ, got {supports}")
+        seen: set[str] = set()
+        for section, name in entries:
+            if not name.isidentifier():
+                raise ValueError(f"{section} name {name!r} is not an FMU variable name (letters, digits, _)")
+            if name in seen and section != "support":
+                raise ValueError(f"{section} name {name!r} is used twice; input and output names must differ")
+            seen.add(name)
+        return self
