@@ -21,16 +21,16 @@ if command -v pyenv >/dev/null 2>&1; then \
 exit 1
 endef
 
-.PHONY: demo test test-fast lint fmus venv clean
+.PHONY: demo test test-fast lint fmus venv system-packages clean
 
-demo: $(STAMP) $(FMUS)
+demo: system-packages $(STAMP) $(FMUS)
 	$(VENV)/bin/cogmech demo --fmu-dir $(FMU_DIR)
 
-test: $(STAMP) $(FMUS)
+test: system-packages $(STAMP) $(FMUS)
 	$(VPY) -m pytest $(PYTEST_ARGS)
 
 # the inner loop: everything but the tests marked slow (51 s with the machine busy, FMUs built)
-test-fast: $(STAMP) $(FMUS)
+test-fast: system-packages $(STAMP) $(FMUS)
 	$(VPY) -m pytest -m 'not slow' $(PYTEST_ARGS)
 
 lint: $(STAMP)
@@ -41,6 +41,18 @@ lint: $(STAMP)
 fmus: $(FMUS)
 
 venv: $(STAMP)
+
+# CalculiX (ccx) and its test decks, for structure files from CalculiX/Abaqus decks and their tests
+# (docs/structures.md). Quick when installed; installed with apt-get where the machine allows it
+# (root); else a note says how, and the tests that need ccx skip, except in CI (CI set), where they fail.
+CCX_PACKAGES := calculix-ccx calculix-ccx-test
+system-packages:
+	@if command -v ccx >/dev/null 2>&1 && [ -d /usr/share/doc/calculix-ccx-test/examples/test ]; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+	  echo "installing $(CCX_PACKAGES)"; \
+	  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(CCX_PACKAGES) >/dev/null 2>&1 || \
+	  { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(CCX_PACKAGES); }; \
+	else echo "note: CalculiX is missing; install it with: sudo apt-get install $(CCX_PACKAGES)" >&2; fi
 
 $(STAMP): pyproject.toml constraints.txt
 	@py="$$( $(find_python) )" || { echo "error: no Python >= 3.12 found on PATH or through pyenv" >&2; exit 1; }; \

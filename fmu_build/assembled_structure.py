@@ -15,10 +15,13 @@ may use (element sets of a deck, physical groups of a gmsh model, the matrices' 
 
 from __future__ import annotations
 
+from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
+
+from fmu_build.structure_file import Structure, StructureError
 
 
 @dataclass
@@ -102,3 +105,16 @@ class AssembledStructure:
         names = ("translation along x", "translation along y", "translation along z")
         names += ("rotation about x", "rotation about y", "rotation about z")
         return modes, names
+
+
+def check_group_names(
+    structure: Structure, available: Collection[str], where: str, source: str, spelling: Callable[[str], str] = str
+) -> None:
+    """Every ``[[stiffness]]`` group is one of ``available`` (``where``: what they are, in which file)."""
+    for i, entry in enumerate(structure.stiffness):
+        for name in entry.groups:
+            if spelling(name) not in available:
+                raise StructureError(
+                    f"{source}: stiffness[{i}].groups: no {where} {name!r}; "
+                    f"it has: {', '.join(sorted(available)) or 'none'}"
+                )

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse as sp
 
-from fmu_build.assembled_structure import AssembledStructure
+from fmu_build.assembled_structure import AssembledStructure, check_group_names
 from fmu_build.calculix_deck import CalculixDeck, read_deck, write_matrix_deck
 from fmu_build.structure_file import Structure, StructureError
 
@@ -40,7 +40,10 @@ def calculix_structure(structure: Structure, source: str) -> AssembledStructure:
     ccx = shutil.which("ccx")
     if ccx is None:
         raise StructureError(f"{source}: model.source: CalculiX's ccx is not installed; {INSTALL_HINT}")
-    deck = read_deck(model.file or "")
+    try:
+        deck = read_deck(model.file or "")
+    except StructureError as error:  # names the deck's line; say which structure file and key led there
+        raise StructureError(f"{source}: model.file: {error}") from None
     groups = group_elements(deck, structure, source)
     grouped = np.concatenate([*groups.values(), np.zeros(0, int)])
     rest = np.setdiff1d(np.array(sorted(deck.elements)), grouped)
@@ -74,17 +77,11 @@ def calculix_structure(structure: Structure, source: str) -> AssembledStructure:
 
 def group_elements(deck: CalculixDeck, structure: Structure, source: str) -> dict[str, np.ndarray]:
     """The elements of every ``[[stiffness]]`` entry (a union of element sets); the groups must not overlap."""
+    check_group_names(structure, deck.element_sets, f"element set in {deck.path.name}", source, str.upper)
     groups: dict[str, np.ndarray] = {}
     owner: dict[int, int] = {}
     for i, entry in enumerate(structure.stiffness):
-        members = []
-        for name in entry.groups:
-            if name.upper() not in deck.element_sets:
-                raise StructureError(
-                    f"{source}: stiffness[{i}].groups: no element set {name!r} in {deck.path.name}; "
-                    f"it has: {', '.join(sorted(deck.element_sets)) or 'none'}"
-                )
-            members.append(deck.element_sets[name.upper()])
+        members = [deck.element_sets[name.upper()] for name in entry.groups]
         elements = np.unique(np.concatenate(members))
         for element in elements.tolist():
             if element in owner:

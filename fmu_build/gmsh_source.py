@@ -19,7 +19,7 @@ import dolfinx_solver  # noqa: F401  (loads MPI before dolfinx)
 
 import numpy as np
 
-from fmu_build.assembled_structure import AssembledStructure
+from fmu_build.assembled_structure import AssembledStructure, check_group_names
 from fmu_build.structure_file import Structure, StructureError
 
 
@@ -43,15 +43,8 @@ def gmsh_structure(structure: Structure, source: str) -> AssembledStructure:
         measure = sum((dx(t) for t in tags[1:]), dx(tags[0]))
         return assemble_csr(stiffness_form(V, material, measure))
 
-    grouped: dict[str, list[int]] = {}
-    for i, entry in enumerate(structure.stiffness):
-        for name in entry.groups:
-            if name not in volumes:
-                raise StructureError(
-                    f"{source}: stiffness[{i}].groups: no physical volume {name!r} in {Path(model.file or '').name}; "
-                    f"it has: {', '.join(sorted(volumes))}"
-                )
-        grouped[entry.name] = [volumes[name] for name in entry.groups]
+    check_group_names(structure, volumes, f"physical volume in {Path(model.file or '').name}", source)
+    grouped = {entry.name: [volumes[name] for name in entry.groups] for entry in structure.stiffness}
     rest = sorted(set(volumes.values()) - {t for tags in grouped.values() for t in tags})
     n = V.dofmap.index_map.size_local * V.dofmap.bs
     base = stiffness_over(rest) if rest else None

@@ -15,6 +15,7 @@ entry); every error names the ``[model]`` key of the file at fault.
 from __future__ import annotations
 
 import csv
+import json
 import tomllib
 from pathlib import Path
 
@@ -22,7 +23,7 @@ import numpy as np
 import scipy.io
 import scipy.sparse as sp
 
-from fmu_build.assembled_structure import AssembledStructure
+from fmu_build.assembled_structure import AssembledStructure, check_group_names
 from fmu_build.calculix_source import UNIT_SCALES
 from fmu_build.structure_file import Structure, StructureError
 
@@ -39,15 +40,9 @@ def matrix_structure(structure: Structure, source: str) -> AssembledStructure:
         group: k_scale * read_matrix(path, f"model.group_stiffness.{group}", source, size=stiffness.shape[0])
         for group, path in model.group_stiffness.items()
     }
-    groups = {}
-    for i, entry in enumerate(structure.stiffness):
-        for group in entry.groups:
-            if group not in matrices:
-                raise StructureError(
-                    f"{source}: stiffness[{i}].groups: no group {group!r} in model.group_stiffness; "
-                    f"it has: {', '.join(matrices) or 'none'}"
-                )
-        groups[entry.name] = sum((matrices[g] for g in entry.groups), sp.csr_matrix(stiffness.shape)).tocsr()
+    check_group_names(structure, matrices, "group in model.group_stiffness", source)
+    zero = sp.csr_matrix(stiffness.shape)
+    groups = {e.name: sum((matrices[g] for g in e.groups), zero).tocsr() for e in structure.stiffness}
     base = stiffness - sum(matrices.values(), sp.csr_matrix(stiffness.shape))
     return AssembledStructure(
         stiffness_base=base.tocsr(),
@@ -115,3 +110,25 @@ def read_node_sets(path: str, source: str) -> dict[str, np.ndarray]:
             raise StructureError(f"{source}: model.node_sets: {name} must be a list of node ids")
         sets[name] = np.unique(np.array(members, dtype=int))
     return sets
+
+
+def export_matrices(model: AssembledStructure, directory: str | Path) -> dict[str, Path]:
+    """Write ``model`` in the form this source reads (SI): K.mtx, M.mtx, one K_<group>.mtx per group, dofs.csv,
+    node_sets.toml; K.mtx is the whole stiffness at k = 1. Returns the paths by ``[model]`` key."""
+    directory = Path(directory)
+    paths = {"stiffness": directory / "K.mtx", "mass": directory / "M.mtx", "dof_map": directory / "dofs.csv"}
+    scipy.io.mmwrite(paths["stiffness"], model.stiffness(), symmetry="symmetric", precision=17)
+    scipy.io.mmwrite(paths["mass"], model.mass, symmetry="symmetric", precision=17)
+    groups = {}
+    for name, matrix in model.stiffness_groups.items():
+        groups[name] = directory / f"K_{name}.mtx"
+        scipy.io.mmwrite(groups[name], matrix, symmetry="symmetric", precision=17)
+    with open(paths["dof_map"], "w", newline="", encoding="utf-8") as file:
+        writer = csv.writer(file)
+        writer.writerow(DOF_MAP_HEADER)
+        for node, direction, (x, y, z) in zip(model.nodes, model.directions, model.coordinates):
+            writer.writerow([int(node), int(direction), repr(float(x)), repr(float(y)), repr(float(z))])
+    paths["node_sets"] = directory / "node_sets.toml"
+    lines = [f"{json.dumps(name)} = [{', '.join(map(str, nodes.tolist()))}]" for name, nodes in model.node_sets.items()]
+    paths["node_sets"].write_text("\n".join(lines) + "\n")
+    return {**paths, **{f"group_stiffness.{name}": path for name, path in groups.items()}}

@@ -38,8 +38,11 @@ def load_structure(path: str | Path) -> Structure:
 
 
 def first_problem(error: ValidationError) -> str:
-    """``key: message`` for pydantic's first error, the key as written in TOML (``output[1].direction``)."""
-    problem = error.errors()[0]
+    """``key: message`` for pydantic's first error, the key as written in TOML (``output[1].direction``).
+
+    An unknown key comes first: a misspelt key is also reported missing under its right name.
+    """
+    problem = sorted(error.errors(), key=lambda p: p["type"] != "extra_forbidden")[0]
     key = ""
     for part in problem["loc"]:
         if isinstance(part, int):

@@ -1,0 +1,117 @@
+"""Structures for the structure-file tests, generated at test time (no checked-in decks or meshes).
+
+``box_deck`` writes a CalculiX deck of a box [0, L] x [0, W] x [0, H] meshed by a regular
+grid of C3D8 or C3D20 bricks, with node sets at the ends and element sets of its halves;
+``box_geo`` the same box as a gmsh ``.geo`` (transfinite, recombined into hexahedra) with
+the same names as physical groups. ``ccx_test_deck`` copies a deck of CalculiX's own test
+suite (Debian's calculix-ccx-test). ``require_ccx`` skips a test when ccx is missing,
+except in CI (``CI`` set), where it fails: no test is silently skipped there.
+"""
+
+from __future__ import annotations
+
+import gzip
+import os
+import shutil
+from itertools import product
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+CCX_TESTS = Path("/usr/share/doc/calculix-ccx-test/examples/test")
+
+
+def require_ccx() -> None:
+    if shutil.which("ccx") is None or not CCX_TESTS.is_dir():
+        reason = "CalculiX (ccx, calculix-ccx-test) is not installed; `make system-packages` installs it"
+        if os.environ.get("CI"):
+            pytest.fail(f"in CI: {reason}")
+        pytest.skip(reason)
+
+
+def ccx_test_deck(name: str, directory: Path) -> Path:
+    """A copy of CalculiX's test deck ``name``.inp in ``directory`` (gunzipped when shipped compressed)."""
+    target = directory / f"{name}.inp"
+    plain, packed = CCX_TESTS / f"{name}.inp", CCX_TESTS / f"{name}.inp.gz"
+    target.write_bytes(plain.read_bytes() if plain.is_file() else gzip.decompress(packed.read_bytes()))
+    return target
+
+
+def ccx_reference(name: str) -> str:
+    plain, packed = CCX_TESTS / f"{name}.dat.ref", CCX_TESTS / f"{name}.dat.ref.gz"
+    return plain.read_text() if plain.is_file() else gzip.decompress(packed.read_bytes()).decode()
+
+
+def box_deck(
+    path: Path,
+    size=(1.0, 0.04, 0.01),
+    cells=(20, 4, 3),
+    element: str = "C3D8",
+    material=(70e9, 0.33, 2700.0),
+    extra: str = "",
+) -> Path:
+    """A brick-meshed box; sets FIXED (x = 0), TIP (x = L), ALLNODES, LEFT and RIGHT (element halves along x)."""
+    quadratic = element.startswith("C3D20")
+    refine = 2 if quadratic else 1
+    grid = [np.linspace(0.0, s, refine * c + 1) for s, c in zip(size, cells)]
+    used: dict[tuple[int, int, int], int] = {}
+    elements = []
+    for i, j, k in product(*(range(c) for c in cells)):
+        corners = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0), (0, 0, 1), (1, 0, 1), (1, 1, 1), (0, 1, 1)]
+        local = [tuple(refine * c for c in corner) for corner in corners]
+        if quadratic:
+            edges = [(0, 1), (1, 2), (2, 3), (3, 0), (4, 5), (5, 6), (6, 7), (7, 4), (0, 4), (1, 5), (2, 6), (3, 7)]
+            local += [tuple((a + b) // 2 for a, b in zip(local[p], local[q])) for p, q in edges]
+        ids = []
+        for offset in local:
+            key = (refine * i + offset[0], refine * j + offset[1], refine * k + offset[2])
+            ids.append(used.setdefault(key, len(used) + 1))
+        elements.append((len(elements) + 1, ids, i < cells[0] / 2))
+    lines = ["** a generated box", "*NODE, NSET=ALLNODES"]
+    lines += [
+        f"{n}, {float(grid[0][a])!r}, {float(grid[1][b])!r}, {float(grid[2][c])!r}" for (a, b, c), n in used.items()
+    ]
+    lines.append(f"*ELEMENT, TYPE={element}, ELSET=EALL")
+    for number, ids, _ in elements:
+        values = [number, *ids]
+        chunks = [values[p : p + 15] for p in range(0, len(values), 15)]
+        lines += [", ".join(map(str, c)) + ("," if q < len(chunks) - 1 else "") for q, c in enumerate(chunks)]
+    for name, half in (("LEFT", True), ("RIGHT", False)):
+        lines += [f"*ELSET, ELSET={name}", *(str(n) for n, _, left in elements if left == half)]
+    last = refine * cells[0]
+    for name, column in (("FIXED", 0), ("TIP", last)):
+        lines += [f"*NSET, NSET={name}", *(str(n) for key, n in used.items() if key[0] == column)]
+    E, nu, rho = material
+    lines += ["*MATERIAL, NAME=AL", "*ELASTIC", f"{E!r}, {nu!r}", "*DENSITY", f"{rho!r}"]
+    lines += ["*SOLID SECTION, ELSET=EALL, MATERIAL=AL", extra]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def box_geo(path: Path, size=(1.0, 0.04, 0.01), cells=(20, 4, 3)) -> Path:
+    """The box of ``box_deck`` as a gmsh model: hexahedra on the same grid, physical groups of the same names."""
+    L, W, H = size
+    nx, ny, nz = cells
+    path.write_text(
+        f"""// a generated box of hexahedra, in two halves along x
+Point(1) = {{0, 0, 0}};
+a[] = Extrude {{{L / 2!r}, 0, 0}} {{ Point{{1}}; Layers{{{nx // 2}}}; }};
+b[] = Extrude {{{L / 2!r}, 0, 0}} {{ Point{{a[0]}}; Layers{{{nx // 2}}}; }};
+sa[] = Extrude {{0, {W!r}, 0}} {{ Curve{{a[1]}}; Layers{{{ny}}}; Recombine; }};
+sb[] = Extrude {{0, {W!r}, 0}} {{ Curve{{b[1]}}; Layers{{{ny}}}; Recombine; }};
+va[] = Extrude {{0, 0, {H!r}}} {{ Surface{{sa[1]}}; Layers{{{nz}}}; Recombine; }};
+vb[] = Extrude {{0, 0, {H!r}}} {{ Surface{{sb[1]}}; Layers{{{nz}}}; Recombine; }};
+eps = 1e-9;
+Physical Volume("LEFT") = {{va[1]}};
+Physical Volume("RIGHT") = {{vb[1]}};
+Physical Surface("FIXED") = {{Surface In BoundingBox{{-eps, -eps, -eps, eps, {W!r} + eps, {H!r} + eps}}}};
+Physical Surface("TIP") = {{Surface In BoundingBox{{{L!r} - eps, -eps, -eps, {L!r} + eps, {W!r} + eps, {H!r} + eps}}}};
+"""
+    )
+    return path
+
+
+def write_structure(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path

@@ -1,0 +1,107 @@
+"""A structure file that cannot be built is one line naming file and key, exit 2, and nothing in --out."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+from structure_models import box_deck, require_ccx
+
+from cosim.cli import main
+
+SUPPORT = '[[support]]\nname = "clamped"\nnode_sets = ["FIXED"]\n'
+OUTPUT = '[[output]]\nname = "tip"\nquantity = "displacement"\nnode_set = "TIP"\ndirection = [0, 0, 1]\n'
+MODEL = '[model]\nsource = "calculix"\nfile = "box.inp"\n'
+
+
+def build_fails(tmp_path, capsys, text: str, *expected: str) -> str:
+    """Build ``text`` as a structure file; assert exit 2, one line holding the file and ``expected``, no output."""
+    structure = tmp_path / "bad.toml"
+    structure.write_text(text)
+    out = tmp_path / "out"
+    status = main(["build", str(structure), "--out", str(out)])
+    message = capsys.readouterr().err.strip()
+    assert status == 2, message
+    assert len(message.splitlines()) == 1, message
+    for part in (str(structure), *expected):
+        assert part in message, message
+    assert not out.exists()
+    return message
+
+
+@pytest.fixture
+def deck(tmp_path):
+    require_ccx()
+    return box_deck(tmp_path / "box.inp", cells=(4, 1, 1))
+
+
+def test_an_unknown_key_is_named(tmp_path, capsys, deck):
+    build_fails(tmp_path, capsys, MODEL + SUPPORT.replace("node_sets", "nodesets") + OUTPUT, "support[0].nodesets")
+
+
+def test_a_key_of_another_source_is_named(tmp_path, capsys, deck):
+    build_fails(tmp_path, capsys, MODEL + "degree = 2\n" + SUPPORT + OUTPUT, "model", "degree")
+
+
+def test_a_node_set_that_the_deck_lacks_is_named(tmp_path, capsys, deck):
+    text = MODEL + SUPPORT.replace('"FIXED"', '"NOPE"') + OUTPUT
+    build_fails(tmp_path, capsys, text, "support[0].node_sets", "'NOPE'", "FIXED")
+
+
+def test_an_element_set_that_the_deck_lacks_is_named(tmp_path, capsys, deck):
+    stiffness = '[[stiffness]]\nname = "k_web"\ngroups = ["WEB"]\n'
+    build_fails(tmp_path, capsys, MODEL + SUPPORT + stiffness + OUTPUT, "stiffness[0].groups", "'WEB'")
+
+
+def test_an_unsupported_element_type_is_named_with_its_line(tmp_path, capsys):
+    (tmp_path / "box.inp").write_text("*NODE\n1, 0, 0, 0\n2, 1, 0, 0\n*ELEMENT, TYPE=B31, ELSET=E\n1, 1, 2\n")
+    message = build_fails(tmp_path, capsys, MODEL + SUPPORT + OUTPUT, "box.inp:4", "B31")
+    assert "C3D8" in message  # what is supported
+
+
+def test_an_unsupported_keyword_is_named_with_its_line(tmp_path, capsys):
+    deck = box_deck(tmp_path / "box.inp", cells=(4, 1, 1), extra="*EQUATION\n2\n1, 1, 1., 2, 1, -1.")
+    line = deck.read_text().splitlines().index("*EQUATION") + 1
+    build_fails(tmp_path, capsys, MODEL + SUPPORT + OUTPUT, f"box.inp:{line}", "*EQUATION")
+
+
+def test_a_support_that_leaves_rigid_body_modes_is_refused(tmp_path, capsys, deck):
+    # the fixed face held along z only: it may still slide in x and y and turn about z
+    text = MODEL + SUPPORT + "directions = [3]\n" + OUTPUT
+    build_fails(tmp_path, capsys, text, "support[0]", "'clamped'", "rigid-body")
+
+
+def test_a_mass_position_outside_the_model_is_refused(tmp_path, capsys, deck):
+    mass = "[mass]\nmass = 1.0\npositions = [[0.5, 0.0, 0.01], [2.0, 0.0, 0.0]]\n"
+    build_fails(tmp_path, capsys, MODEL + SUPPORT + mass + OUTPUT, "mass.positions[1]", "not a node")
+
+
+def test_a_mass_position_set_that_does_not_exist_is_named(tmp_path, capsys, deck):
+    mass = '[mass]\nmass = 1.0\npositions = ["TIP", "MIDDLE"]\n'
+    build_fails(tmp_path, capsys, MODEL + SUPPORT + mass + OUTPUT, "mass.positions[1]", "'MIDDLE'")
+
+
+def test_a_missing_ccx_says_how_to_install_it(tmp_path, capsys, monkeypatch):
+    box_deck(tmp_path / "box.inp", cells=(4, 1, 1))
+    monkeypatch.setenv("PATH", str(tmp_path / "empty"))
+    build_fails(tmp_path, capsys, MODEL + SUPPORT + OUTPUT, "model.source", "apt-get install calculix-ccx")
+
+
+def test_a_missing_model_file_is_named(tmp_path, capsys):
+    build_fails(tmp_path, capsys, MODEL + SUPPORT + OUTPUT, "model.file", "box.inp")
+
+
+def test_the_error_is_one_line_without_a_traceback_from_the_command(tmp_path):
+    structure = tmp_path / "bad.toml"
+    structure.write_text(MODEL + SUPPORT + OUTPUT + "[rom]\nmodes = 0\n")
+    result = subprocess.run(
+        [sys.executable, "-m", "cosim.cli", "build", str(structure), "--out", str(tmp_path / "out")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [result.stderr.strip()]
+    assert "rom.modes" in result.stderr and "Traceback" not in result.stderr
+    assert not (tmp_path / "out").exists()
