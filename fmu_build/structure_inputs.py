@@ -93,7 +93,11 @@ class _Places:
             names = sorted(self.model.node_sets)
             listed = ", ".join(names[:12]) + (", ..." if len(names) > 12 else "")
             raise StructureError(f"{self.source}: {key}: no node set {name!r} in the model; it has: {listed or 'none'}")
-        return self.model.node_sets[found]
+        # a deck's set may list nodes no element uses: they carry no DOF, and no share of a load
+        members = np.intersect1d(self.model.node_sets[found], self.node_ids)
+        if len(members) == 0:
+            raise StructureError(f"{self.source}: {key}: node set {name!r} has no node that an element uses")
+        return members
 
     def node_at(self, key: str, point) -> int:
         distance = np.linalg.norm(self.node_points - np.asarray(point, dtype=float), axis=1)

@@ -105,3 +105,10 @@ def test_the_error_is_one_line_without_a_traceback_from_the_command(tmp_path):
     assert result.stderr.strip().splitlines() == [result.stderr.strip()]
     assert "rom.modes" in result.stderr and "Traceback" not in result.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_a_node_set_of_nodes_no_element_uses_is_refused(tmp_path, capsys):
+    require_ccx()
+    box_deck(tmp_path / "box.inp", cells=(4, 1, 1), extra="*NODE, NSET=LONE\n9999, 5.0, 5.0, 5.0")
+    load = '[[load]]\nname = "push"\nnode_set = "LONE"\namplitude = 1.0\ndirection = [0, 0, 1]\n'
+    build_fails(tmp_path, capsys, MODEL + SUPPORT + load + OUTPUT, "load[0].node_set", "'LONE'", "no node")
