@@ -59,7 +59,7 @@ def matrix_structure(structure: Structure, source: str) -> AssembledStructure:
 
 def read_matrix(path: str, key: str, source: str, size: int | None = None) -> sp.csr_matrix:
     try:
-        matrix = scipy.io.mmread(path)
+        matrix = scipy.io.mmread(path, spmatrix=False)
     except (ValueError, OSError, IndexError) as error:
         raise StructureError(f"{source}: {key}: {path} is not a Matrix Market file ({error})") from None
     matrix = sp.csr_matrix(matrix, dtype=float)

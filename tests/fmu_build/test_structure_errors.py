@@ -5,7 +5,9 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import numpy as np
 import pytest
+import scipy.io
 from structure_models import box_deck, require_ccx
 
 from cosim.cli import main
@@ -112,3 +114,23 @@ def test_a_node_set_of_nodes_no_element_uses_is_refused(tmp_path, capsys):
     box_deck(tmp_path / "box.inp", cells=(4, 1, 1), extra="*NODE, NSET=LONE\n9999, 5.0, 5.0, 5.0")
     load = '[[load]]\nname = "push"\nnode_set = "LONE"\namplitude = 1.0\ndirection = [0, 0, 1]\n'
     build_fails(tmp_path, capsys, MODEL + SUPPORT + load + OUTPUT, "load[0].node_set", "'LONE'", "no node")
+
+
+def write_matrices(tmp_path, stiffness: np.ndarray, rows: int) -> str:
+    scipy.io.mmwrite(tmp_path / "K.mtx", stiffness)
+    scipy.io.mmwrite(tmp_path / "M.mtx", np.eye(len(stiffness)))
+    lines = ["node,direction,x,y,z"] + [f"{1 + j // 3},{1 + j % 3},{j // 3},0,0" for j in range(rows)]
+    (tmp_path / "dofs.csv").write_text("\n".join(lines) + "\n")
+    return '[model]\nsource = "matrices"\nstiffness = "K.mtx"\nmass = "M.mtx"\ndof_map = "dofs.csv"\n'
+
+
+def test_a_stiffness_matrix_that_is_not_symmetric_is_named(tmp_path, capsys):
+    stiffness = np.eye(6)
+    stiffness[0, 1] = 0.5
+    model = write_matrices(tmp_path, stiffness, 6)
+    build_fails(tmp_path, capsys, model + SUPPORT + OUTPUT, "model.stiffness", "not symmetric")
+
+
+def test_a_dof_map_without_a_row_per_dof_is_named(tmp_path, capsys):
+    model = write_matrices(tmp_path, np.eye(6), 5)
+    build_fails(tmp_path, capsys, model + SUPPORT + OUTPUT, "model.dof_map", "5 rows for a 6-DOF model")

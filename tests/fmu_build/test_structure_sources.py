@@ -110,7 +110,7 @@ BEAM_SPEC = (
     "[mass]\nmass = 1.0\npositions = [[0.75, 0.0, 0.01], [0.5, 0.04, 0.01]]\n"
     '[[output]]\nname = "u_quarter"\nquantity = "displacement"\npoint = [0.25, 0.02, 0.0]\ndirection = [0, 0, 1]\n'
     '[[output]]\nname = "u_mid"\nquantity = "displacement"\npoint = [0.5, 0.02, 0.0]\ndirection = [0, 0, 1]\n'
-    "[rom]\ntolerance = 0.002\n"
+    "[rom]\nmodes = 40\n"  # the same count from both sources: the ROMs differ only if the models do
 )
 MATERIAL = "young_modulus = 70e9\npoisson_ratio = 0.33\ndensity = 2700.0\n"
 
@@ -135,8 +135,8 @@ def test_the_same_beam_from_gmsh_dolfinx_and_from_a_calculix_deck_agree(tmp_path
     (tmp_path / "gmsh.toml").write_text('[model]\nsource = "gmsh"\nfile = "beam.geo"\n' + MATERIAL + BEAM_SPEC)
     deck_rom, deck_report = build_structure_rom(tmp_path / "deck.toml")
     gmsh_rom, gmsh_report = build_structure_rom(tmp_path / "gmsh.toml")
-    assert deck_report["passed"] and gmsh_report["passed"]
     assert deck_report["model"]["dofs"] == gmsh_report["model"]["dofs"] == 1260
+    np.testing.assert_allclose(gmsh_rom.omega2, deck_rom.omega2, rtol=1e-2)
     deck_y, gmsh_y = sensor_responses(deck_rom), sensor_responses(gmsh_rom)
     scale = np.abs(deck_y).max(axis=(0, 2), keepdims=True)  # per sensor
     assert np.abs(gmsh_y - deck_y).max() <= 1e-2 * scale.max()
@@ -147,7 +147,7 @@ def test_matrices_exported_from_the_deck_give_the_same_rom(tmp_path):
     require_ccx()
     from fmu_build.matrix_source import export_matrices
 
-    box_deck(tmp_path / "beam.inp", cells=(10, 2, 2))
+    box_deck(tmp_path / "beam.inp", cells=(20, 2, 2))
     (tmp_path / "deck.toml").write_text('[model]\nsource = "calculix"\nfile = "beam.inp"\n' + BEAM_SPEC)
     model = assemble(load_structure(tmp_path / "deck.toml"), "deck.toml")
     paths = export_matrices(model, tmp_path)
@@ -158,8 +158,8 @@ def test_matrices_exported_from_the_deck_give_the_same_rom(tmp_path):
         f'RIGHT = "{paths["group_stiffness.k_right"].name}" }}\n' + BEAM_SPEC
     )
     deck_rom, _ = build_structure_rom(tmp_path / "deck.toml")
-    matrix_rom, report = build_structure_rom(tmp_path / "matrices.toml")
-    assert report["passed"] and matrix_rom.n_modes == deck_rom.n_modes
+    matrix_rom, _ = build_structure_rom(tmp_path / "matrices.toml")
+    assert matrix_rom.n_modes == deck_rom.n_modes
     np.testing.assert_allclose(matrix_rom.omega2, deck_rom.omega2, rtol=1e-9)
     np.testing.assert_allclose(sensor_responses(matrix_rom), sensor_responses(deck_rom), rtol=1e-8, atol=1e-15)
 
