@@ -176,6 +176,14 @@ class Structure(_Section):
     rom: RomSection = Field(default_factory=RomSection)
 
     @model_validator(mode="after")
+    def _static_loads_are_static(self) -> Structure:
+        if self.analysis.kind == "static":
+            for i, entry in enumerate(self.load):
+                if entry.frequency > 0:
+                    raise ValueError(f"load[{i}].frequency: a harmonic load needs analysis.kind = 'newmark'")
+        return self
+
+    @model_validator(mode="after")
     def _names_are_variables(self) -> Structure:
         entries = [
             *(("support", s.name) for s in self.support),

@@ -59,6 +59,10 @@ def test_a_valid_file_gets_its_defaults_and_an_absolute_deck_path(tmp_path):
         ("[mass]\nmass = 1.0\npositions = []\n", "mass.positions"),
         ('[analysis]\nkind = "explicit"\n', "analysis.kind"),
         ("[self_weight]\ngravity = -9.81\n", "self_weight.gravity"),
+        (
+            '[[load]]\nname = "q"\nnode_set = "TIP"\namplitude = 1.0\ndirection = [0, 0, 1]\nfrequency = 10.0\n',
+            "load[0].frequency: a harmonic load needs analysis.kind = 'newmark'",
+        ),
     ],
 )
 def test_a_bad_section_is_named_by_its_key(tmp_path, addition, key):
