@@ -15,6 +15,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]  # cosim/cli/demo.py -> the repository
 DEFAULT_EXPERIMENT = REPO / "examples" / "pinball_beam.toml"
+DEMO_MARKER = ".cogmech-demo"  # a directory holding it is a demo's, and may be replaced
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -27,7 +28,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--experiment", default=str(DEFAULT_EXPERIMENT), help="experiment file (default: examples/pinball_beam.toml)"
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the run (default 0)")
-    parser.add_argument("--out", default="runs/demo", help="run directory, replaced if it exists (default runs/demo)")
+    parser.add_argument(
+        "--out",
+        default="runs/demo",
+        help="output directory (default runs/demo); a previous demo's is replaced, any other non-empty one refused",
+    )
 
 
 def validation_summary(fmu_dir: Path) -> list[str]:
@@ -48,9 +53,30 @@ def validation_summary(fmu_dir: Path) -> list[str]:
     return lines
 
 
+def claim(out: Path) -> str | None:
+    """Make ``out`` the demo's: new, empty or a previous demo's (whose outputs are removed).
+
+    Returns why not, for anything else: a user's directory is never emptied.
+    """
+    import shutil
+
+    if out.exists() and not out.is_dir():
+        return f"--out {out}: a file, not a directory"
+    if out.exists() and not (out / DEMO_MARKER).is_file() and any(out.iterdir()):
+        return (
+            f"--out {out}: the directory holds files that are not a cogmech demo's; nothing in it is removed: "
+            "choose an empty or new directory"
+        )
+    for name in ("run", "report"):  # a previous demo's outputs, replaced
+        if (out / name).is_dir():
+            shutil.rmtree(out / name)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / DEMO_MARKER).write_text("a cogmech demo's output directory; `cogmech demo --out` replaces it\n")
+    return None
+
+
 def run(args: argparse.Namespace) -> int:
     import math
-    import shutil
     import time
     import tomllib
 
@@ -61,17 +87,20 @@ def run(args: argparse.Namespace) -> int:
     from cosim.study.report import build_report
     from cosim.study.results import read_summary
 
+    out = Path(args.out)
+    refusal = claim(out)
+    if refusal:
+        print(f"cogmech demo: {refusal}", file=sys.stderr)
+        return 2
     fmu_dir = Path(args.fmu_dir).resolve()
     print("\n".join(validation_summary(fmu_dir)))
     experiment_path = Path(args.experiment)
     document = tomllib.loads(experiment_path.read_text())
     for entry in document["fmu"]:  # point the experiment at the FMUs this demo was given
         entry["path"] = str(fmu_dir / Path(entry["path"]).name)
-    out = Path(args.out)
-    if out.exists():
-        shutil.rmtree(out)
-    out.mkdir(parents=True)
     source = out / experiment_path.name
+    if source.exists() and source.resolve() == experiment_path.resolve():  # never over its input
+        source = out / f"{experiment_path.stem}.demo.toml"
     source.write_text(tomli_w.dumps(document))
     print(f"running {experiment_path.name} (policy {document.get('policy', 'random')}, seed {args.seed}) ...")
     started = time.perf_counter()

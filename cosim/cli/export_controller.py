@@ -60,8 +60,9 @@ def controller_spec(run_dir: Path, seed: int | None, identifier: str, capacity: 
     from agent.controller_description import load
     from cosim.experiment.bindings import bind
     from cosim.experiment.loader import load_experiment
+    from cosim.master.run_directory import resolved_experiment
 
-    path = run_dir / "experiment.toml"
+    path = resolved_experiment(run_dir)
     controller = load(controller_file(run_dir, seed))
     experiment, _ = load_experiment(path)
     bindings = bind(experiment, path)  # the run's FMUs, where the run found them: names and types

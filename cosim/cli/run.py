@@ -72,6 +72,7 @@ def _run(args: argparse.Namespace) -> int:
     from cosim.master.recorder import ReplayDiverged
     from cosim.master.resume import NothingToResume, resume_run
     from cosim.master.run import run_experiment
+    from cosim.master.run_directory import NotARunDirectory
     from cosim.master.run_lock import RunDirectoryBusy
     from cosim.master.stop_signals import RunInterrupted
     from cosim.study.results import read_summary
@@ -95,7 +96,14 @@ def _run(args: argparse.Namespace) -> int:
     except ReplayDiverged as error:
         print(f"cogmech run: cannot resume {args.resume}: {error}; the log is left as it was", file=sys.stderr)
         return 2
-    except (ExperimentError, FMUDescriptionError, FileExistsError, RunDirectoryBusy, NothingToResume) as error:
+    except (
+        ExperimentError,
+        FMUDescriptionError,
+        FileExistsError,
+        RunDirectoryBusy,
+        NothingToResume,
+        NotARunDirectory,
+    ) as error:
         print(f"cogmech run: {error}", file=sys.stderr)
         return 2
     except RunInterrupted as interrupted:

@@ -37,6 +37,7 @@ from cosim.master.prepare import check_memory, prepare
 from cosim.master.process_memory import run_is_set_up
 from cosim.master.recorder import Recorder
 from cosim.master.reservoir_space_file import ReservoirSpaceFile
+from cosim.master.run_directory import check_writable, mark, resolved_name
 from cosim.master.run_lock import RunLock
 from cosim.master.run_observer import RunObserver
 from cosim.master.seeding import check_seeds
@@ -78,11 +79,14 @@ def run_experiment(
         stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
         out = experiment_path.parent / "runs" / f"{experiment_path.stem}-{stamp}"
     run_dir = Path(out)
+    check_writable(run_dir, (experiment_path,))  # what a user owns is never replaced
     run_dir.mkdir(parents=True, exist_ok=True)
     with RunLock(run_dir):  # a second run into the same directory is refused here, at once
         if (run_dir / "steps").exists() and any((run_dir / "steps").iterdir()):
             raise FileExistsError(f"{run_dir} already holds a step log; choose another --out")
-        write_atomically(run_dir / "experiment.toml", resolved_document(experiment))
+        name = resolved_name(run_dir, experiment_path)
+        mark(run_dir, name)
+        write_atomically(run_dir / name, resolved_document(experiment))
         return Run(experiment, bindings, seeds, run_dir, progress, separate_processes, policy_factory).execute()
 
 

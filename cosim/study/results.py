@@ -11,6 +11,7 @@ import numpy as np
 
 from cosim.experiment.loader import parse_experiment
 from cosim.experiment.schema import Experiment
+from cosim.master.run_directory import resolved_experiment
 from cosim.master.step_log import PART_PATTERN
 from cosim.policy.registry import POLICY_NAMES
 from cosim.study import sweep_layout
@@ -67,7 +68,7 @@ def _alive(pid: int | None, host: str | None) -> bool:
 
 def read_experiment(run_dir: str | Path) -> Experiment:
     """The resolved experiment the run used (absolute paths, defaults filled in), parsed."""
-    path = Path(run_dir) / "experiment.toml"
+    path = resolved_experiment(run_dir)
     return parse_experiment(tomllib.loads(path.read_text()), str(path))
 
 
