@@ -154,3 +154,53 @@ def test_a_log_made_before_window_clean_existed_resumes(tmp_path, drain_tank_fmu
     done = subprocess.run(cogmech("--resume", str(run_dir)), capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert read_summary(run_dir)["status"] == "complete" and len(read_step_log(run_dir)) == 10
+
+
+def _stopped_tank_run(tmp_path, drain_tank_fmu):
+    """A finished tank run of several parts, its summary made to say it was interrupted."""
+    path = inflow_tank_experiment(tmp_path, drain_tank_fmu, prelearning=5, active=5, samples=2)
+    run_dir = run_experiment(path, [0], out=tmp_path / "run")
+    summary = run_dir / "summary.json"
+    summary.write_text(summary.read_text().replace('"complete"', '"interrupted"'))
+    return run_dir, summary
+
+
+def test_a_log_holding_one_part_twice_is_refused_and_the_summary_kept(tmp_path, drain_tank_fmu):
+    run_dir, summary = _stopped_tank_run(tmp_path, drain_tank_fmu)
+    steps = run_dir / "steps"
+    first = sorted(steps.glob("part-*.parquet"))[0]
+    count = len(list(steps.glob("part-*.parquet")))
+    (steps / f"part-{count:06d}.parquet").write_bytes(first.read_bytes())  # a part copied in again
+    before = summary.read_bytes()
+    refused = subprocess.run(cogmech("--resume", str(run_dir)), capture_output=True, text=True, timeout=120)
+    assert refused.returncode == 2 and len(refused.stderr.strip().splitlines()) == 1, refused.stderr
+    assert f"part-{count:06d}.parquet repeats seed 0, step 0 of {first.name}" in refused.stderr
+    assert summary.read_bytes() == before and len(read_step_log(run_dir)) == 10 + len(pd.read_parquet(first))
+
+
+def test_a_replay_the_log_contradicts_leaves_the_summary_byte_for_byte(tmp_path, drain_tank_fmu):
+    run_dir, summary = _stopped_tank_run(tmp_path, drain_tank_fmu)
+    part = sorted((run_dir / "steps").glob("part-*.parquet"))[-1]
+    log = pd.read_parquet(part)
+    log.loc[0, "action_inflow"] = 1 - log.loc[0, "action_inflow"]
+    log.to_parquet(part, index=False)
+    before = summary.read_bytes()
+    refused = subprocess.run(cogmech("--resume", str(run_dir)), capture_output=True, text=True, timeout=120)
+    assert refused.returncode == 2 and "cannot resume" in refused.stderr, refused.stderr
+    assert summary.read_bytes() == before
+
+
+def test_a_truncated_part_or_summary_is_a_user_error_naming_the_file(tmp_path, drain_tank_fmu):
+    run_dir, summary = _stopped_tank_run(tmp_path, drain_tank_fmu)
+    part = sorted((run_dir / "steps").glob("part-*.parquet"))[0]
+    whole = part.read_bytes()
+    part.write_bytes(whole[: len(whole) // 2])
+    refused = subprocess.run(cogmech("--resume", str(run_dir)), capture_output=True, text=True, timeout=120)
+    assert refused.returncode == 2 and len(refused.stderr.strip().splitlines()) == 1, refused.stderr
+    assert str(part) in refused.stderr and "Traceback" not in refused.stderr
+    part.write_bytes(whole)
+    for damaged in (summary.read_text()[:40], "{}"):
+        summary.write_text(damaged)
+        refused = subprocess.run(cogmech("--resume", str(run_dir)), capture_output=True, text=True, timeout=120)
+        assert refused.returncode == 2 and len(refused.stderr.strip().splitlines()) == 1, refused.stderr
+        assert str(summary) in refused.stderr
