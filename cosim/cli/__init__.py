@@ -20,6 +20,11 @@ import tempfile
 import traceback
 from pathlib import Path
 
+from cosim.master.run_directory import DEMO_MARKER, MARKER
+from cosim.master.storage_errors import storage_problem
+
+OUTPUT_MARKERS = (MARKER, DEMO_MARKER)  # the directories that are cogmech's own output
+
 SUBCOMMANDS = {
     "build": ("fmu_build.command", "build a structure's FMU (DOLFINx -> modal ROM -> FMI 2.0 CS)"),
     "inspect": ("cosim.cli.inspect", "list the variables and capabilities of an FMU (FMI 2.0 or 3.0) or an SSP system"),
@@ -64,6 +69,10 @@ def main(argv: list[str] | None = None) -> int:
         os.dup2(devnull, sys.stdout.fileno())  # Python's final flush of stdout would fail again
         return 141  # 128 + SIGPIPE, what a tool killed by the signal reports
     except Exception as error:
+        problem = storage_problem(error)  # a full or read-only disk, a permission: the user's environment
+        if problem is not None:
+            print(f"cogmech {args.command}: {problem}", file=sys.stderr)
+            return 2
         where = _write_traceback(getattr(args, "out", None))
         print(
             f"cogmech {args.command}: internal error ({type(error).__name__}: {error}); "
@@ -74,12 +83,16 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _write_traceback(out: str | None) -> Path:
-    """The current exception's traceback, in the command's output directory if it has one."""
+    """The current exception's traceback, in the command's output directory if it is a run's or a demo's
+    (never into a directory of the user's), else in a temporary file."""
     text = traceback.format_exc()
-    if out and Path(out).is_dir():
+    if out and any((Path(out) / marker).is_file() for marker in OUTPUT_MARKERS):
         path = Path(out) / "traceback.txt"
-        path.write_text(text)
-        return path
+        try:
+            path.write_text(text)
+            return path
+        except OSError:
+            pass  # a full or read-only output directory: the temporary file below
     handle, name = tempfile.mkstemp(prefix="cogmech-", suffix="-traceback.txt")
     with open(handle, "w") as file:
         file.write(text)

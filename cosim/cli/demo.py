@@ -15,7 +15,6 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]  # cosim/cli/demo.py -> the repository
 DEFAULT_EXPERIMENT = REPO / "examples" / "pinball_beam.toml"
-DEMO_MARKER = ".cogmech-demo"  # a directory holding it is a demo's, and may be replaced
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -59,6 +58,8 @@ def claim(out: Path) -> str | None:
     Returns why not, for anything else: a user's directory is never emptied.
     """
     import shutil
+
+    from cosim.master.run_directory import DEMO_MARKER
 
     if out.exists() and not out.is_dir():
         return f"--out {out}: a file, not a directory"

@@ -64,10 +64,12 @@ def controller_spec(run_dir: Path, seed: int | None, identifier: str, capacity: 
 
     path = resolved_experiment(run_dir)
     controller = load(controller_file(run_dir, seed))
+    n_l = controller.sizes.samples_per_window
+    if capacity is not None and capacity < n_l:
+        raise ValueError(f"--window-capacity {capacity}: below the run's window of {n_l} samples; give at least {n_l}")
     experiment, _ = load_experiment(path)
     bindings = bind(experiment, path)  # the run's FMUs, where the run found them: names and types
     builder = importlib.import_module("fmu_build.controller_codegen")
-    n_l = controller.sizes.samples_per_window
     kinds = {"float": "Real", "integer": "Integer"}
     for action in bindings.actions:
         if action.input.kind not in kinds:
@@ -96,6 +98,11 @@ def run(args: argparse.Namespace) -> int:
     run_dir, out = Path(args.run_dir), Path(args.out)
     identifier = out.stem if out.stem.isidentifier() else "cognitive_controller"
     started = time.perf_counter()
+    if out.is_dir():  # the FMU is a file: a directory of the user's is not replaced
+        example = out / "controller.fmu"
+        message = f"cogmech export-controller: --out {out} is a directory; name the FMU file, e.g. {example}"
+        print(message, file=sys.stderr)
+        return 2
     try:
         spec, step = controller_spec(run_dir, args.seed, identifier, args.window_capacity)
         package = importlib.import_module("fmu_build.controller_fmu")

@@ -29,6 +29,10 @@ def write_atomically(path: Path, content: str | bytes | Callable[[Path], None]) 
         else:
             partial.write_text(content)
         os.replace(partial, path)
+    except OSError as error:
+        if error.filename is None and error.errno is not None:  # a writer's (pyarrow's) error names no file
+            raise OSError(error.errno, os.strerror(error.errno), str(path)) from error
+        raise
     finally:
         partial.unlink(missing_ok=True)
     return path

@@ -132,6 +132,10 @@ class Recorder:
     def close(self) -> None:
         self.log.close()
 
+    def interactions_logged(self) -> int:
+        """Interactions whose rows are in whole parts (replayed ones included): a block per interaction."""
+        return self.replayed + self.log.blocks_written
+
     def summary(
         self,
         status: str,
@@ -169,7 +173,13 @@ class Recorder:
             "host": socket.gethostname(),
             **(ending or {}),
         }
-        write_atomically(self.run_dir / "summary.json", json.dumps(summary, indent=2) + "\n")
+        text = json.dumps(summary, indent=2) + "\n"
+        try:
+            write_atomically(self.run_dir / "summary.json", text)
+        except OSError:  # a full disk has no room for a second file: over the old one, in its blocks
+            with open(self.run_dir / "summary.json", "r+") as file:
+                file.write(text)
+                file.truncate()
 
 
 class ReplayDiverged(RuntimeError):

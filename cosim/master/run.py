@@ -43,6 +43,7 @@ from cosim.master.run_observer import RunObserver
 from cosim.master.seeding import check_seeds
 from cosim.master.snapshots import Snapshots
 from cosim.master.stop_signals import RunInterrupted, StopSignals
+from cosim.master.storage_errors import storage_problem
 from cosim.policy.protocol import ActionFactor, Policy, PolicySpec, checked_actions, checked_report
 from cosim.policy.registry import make_policy
 
@@ -135,6 +136,7 @@ class Run:
         self.recorder.summary("running", 0, 0.0, 0.0, None)
         interactions = None
         status, ending = "error", dict[str, object]()
+        unwritable = False  # the rows not yet in a part cannot be written
         bar = tqdm(
             total=schedule.prelearning + schedule.active,
             disable=not self.progress,
@@ -154,20 +156,26 @@ class Run:
                 if first is not None:  # None: every seed failed in pre-learning
                     self._in_phase("active", self._active, interactions, policy, first, bar)
                 self.recorder.check_replay_done()
+                self.recorder.close()  # the last rows written here: a disk that refuses them fails the run
             status = "complete" if interactions.batch.alive.any() else "failed"
         except RunInterrupted as interrupted:
             status, ending = "interrupted", {"signal": interrupted.signal_name}
             interrupted.run_dir = self.recorder.run_dir
             raise
         except Exception as error:
-            ending = {"error": f"{type(error).__name__}: {error}"}
+            problem = storage_problem(error)  # a full or read-only disk: the run fails, its rows so far kept
+            if problem is not None:
+                status, self.completed = "failed", min(self.completed, self.recorder.interactions_logged())
+                unwritable = True
+            ending = {"error": problem or f"{type(error).__name__}: {error}"}
             raise
         finally:
             bar.close()
             batch = interactions.batch if interactions is not None else None
             if interactions is not None:
                 interactions.close()
-            self.recorder.close()
+            if not unwritable:
+                self.recorder.close()
             wall = time.perf_counter() - started
             if self.recorder.replayed:
                 ending = {**ending, "resumed_after": self.recorder.replayed}

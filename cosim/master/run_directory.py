@@ -15,6 +15,7 @@ import json
 from pathlib import Path
 
 MARKER = ".cogmech-run"
+DEMO_MARKER = ".cogmech-demo"  # `cogmech demo`'s output directory: it may replace what it wrote there
 RESOLVED = "experiment.toml"
 RESOLVED_BESIDE_INPUT = "experiment.resolved.toml"
 # what may already be in a new run's directory: its lock, a sweep worker's claim on it

@@ -53,6 +53,7 @@ class StepLog:
         self.pending = 0  # rows in the blocks
         self.parts = 0
         self.rows_written = 0
+        self.blocks_written = 0  # blocks (interactions) in whole parts
         self.seconds = 0.0  # wall time spent writing, s
         self._last_flush = time.monotonic()
 
@@ -119,6 +120,7 @@ class StepLog:
         write_atomically(self.directory / PART_PATTERN.format(self.parts), partial(write_part, table))
         self.parts += 1
         self.rows_written += self.pending
+        self.blocks_written += len(self.blocks)
         self.blocks, self.pending = [], 0
         self.seconds += time.perf_counter() - start
 

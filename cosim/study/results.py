@@ -20,17 +20,25 @@ from cosim.study.sweep_dataset import read_sweep, sweep_columns
 if TYPE_CHECKING:
     import pandas as pd
 
+SUMMARY_KEYS = ("status", "policy", "seeds", "steps")  # what every run's summary.json holds
+
 
 def read_step_log(run_dir: str | Path) -> pd.DataFrame:
     """Every row written so far (whole part files only), sorted by seed and step."""
     import pandas as pd
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
     steps = Path(run_dir) / "steps"
     parts = sorted(steps.glob(PART_PATTERN.replace("{:06d}", "*")))
     if not parts:
         raise FileNotFoundError(f"{steps}: no step-log parts (is {run_dir} a run directory?)")
-    frames = [pq.read_table(part).to_pandas() for part in parts]
+    frames = []
+    for part in parts:
+        try:
+            frames.append(pq.read_table(part).to_pandas())
+        except (pa.ArrowException, OSError) as error:
+            raise ValueError(f"{part}: not a whole step-log part ({error})") from None
     log = pd.concat(frames, ignore_index=True)
     return log.sort_values(["seed", "step"], kind="stable").reset_index(drop=True)
 
@@ -43,8 +51,18 @@ def windows(log: pd.DataFrame, run_dir: str | Path) -> np.ndarray:
 
 
 def read_summary(run_dir: str | Path) -> dict:
-    """The run's summary; a run that says "running" but whose process is gone says "died"."""
-    summary = json.loads((Path(run_dir) / "summary.json").read_text())
+    """The run's summary; a run that says "running" but whose process is gone says "died".
+
+    A file that is not a run's summary (truncated, edited, ``{}``) is a ValueError naming it.
+    """
+    path = Path(run_dir) / "summary.json"
+    try:
+        summary = json.loads(path.read_text())
+    except ValueError as error:
+        raise ValueError(f"{path}: not a run's summary ({error})") from None
+    missing = [key for key in SUMMARY_KEYS if not isinstance(summary, dict) or key not in summary]
+    if missing:
+        raise ValueError(f"{path}: not a run's summary (no {', '.join(missing)})")
     if summary["status"] == "running" and not _alive(summary.get("pid"), summary.get("host")):
         summary["status"] = "died"
     return summary
@@ -69,7 +87,11 @@ def _alive(pid: int | None, host: str | None) -> bool:
 def read_experiment(run_dir: str | Path) -> Experiment:
     """The resolved experiment the run used (absolute paths, defaults filled in), parsed."""
     path = resolved_experiment(run_dir)
-    return parse_experiment(tomllib.loads(path.read_text()), str(path))
+    try:
+        document = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as error:
+        raise ValueError(f"{path}: not a TOML file ({error})") from None
+    return parse_experiment(document, str(path))
 
 
 def read_snapshots(run_dir: str | Path) -> dict[int, dict[str, np.ndarray]]:
@@ -125,8 +147,13 @@ class Results:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        parts = sorted((self.path / "steps").glob("*.parquet"))
-        return list(pa.unify_schemas([pq.read_schema(p) for p in parts]).names) + ["agent"]
+        schemas = []
+        for part in sorted((self.path / "steps").glob("*.parquet")):
+            try:
+                schemas.append(pq.read_schema(part))
+            except (pa.ArrowException, OSError) as error:
+                raise ValueError(f"{part}: not a whole step-log part ({error})") from None
+        return list(pa.unify_schemas(schemas).names) + ["agent"]
 
     def summaries(self) -> dict[str, list[dict]]:
         return {agent: [read_summary(d) for d in dirs] for agent, dirs in self.run_dirs.items()}
