@@ -19,6 +19,7 @@ field under its own name, and per factor or modality ``<field>_<name>`` (``A_con
 
 from __future__ import annotations
 
+import zipfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -147,23 +148,134 @@ class ControllerDescription:
 
 
 def load(path: str | Path) -> ControllerDescription:
-    """The description a run stored; a ValueError names a file of another format version."""
-    with np.load(path) as stored:
-        arrays = {key: stored[key] for key in stored.files}
-    version = int(arrays.get("format_version", 0))
+    """The description a run stored, checked whole (``check``): a ValueError names the file and the field.
+
+    The native controller indexes its arrays by each other's sizes: a file whose arrays
+    disagree (centroids for another reservoir, a factor of other states than its B) is
+    refused here, before any C is written from it.
+    """
+    try:
+        with np.load(path) as stored:  # no pickles: a file holding Python objects is refused
+            arrays = {key: stored[key] for key in stored.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
+        raise ValueError(f"{path}: not a controller file ({error})") from None
+    version = int(arrays["format_version"]) if np.shape(arrays.get("format_version", 0)) == () else -1
     if version != FORMAT_VERSION:
         raise ValueError(f"{path}: controller file format {version}, expected {FORMAT_VERSION}; run pre-learning again")
-    return ControllerDescription(
-        _decode(ControllerSizes, arrays.__getitem__),
-        _decode(ControllerSettings, arrays.__getitem__),
-        _decode(AgentProgress, arrays.__getitem__),
-        _decode(EncoderArrays, arrays.__getitem__),
-        AgentArrays(
-            tuple(_decode_named(FactorArrays, name, arrays) for name in arrays["factor_names"]),
-            tuple(_decode_named(ModalityArrays, name, arrays) for name in arrays["modality_names"]),
-            arrays["policies"],
-        ),
-    )
+    try:
+        description = ControllerDescription(
+            _decode(ControllerSizes, arrays.__getitem__),
+            _decode(ControllerSettings, arrays.__getitem__),
+            _decode(AgentProgress, arrays.__getitem__),
+            _decode(EncoderArrays, arrays.__getitem__),
+            AgentArrays(
+                tuple(_decode_named(FactorArrays, name, arrays) for name in _names(arrays, "factor_names")),
+                tuple(_decode_named(ModalityArrays, name, arrays) for name in _names(arrays, "modality_names")),
+                _key(arrays, "policies"),
+            ),
+        )
+        check(description)
+    except ValueError as error:
+        raise ValueError(f"{path}: {error}") from None
+    return description
+
+
+def check(description: ControllerDescription) -> None:
+    """Every array of the right shape, finite and in range, and the encoder consistent with the agent;
+    a ValueError names the file's field."""
+    sizes, encoder = description.sizes, description.encoder
+    if sizes.n_sensors < 1 or sizes.samples_per_window < 1 or not sizes.action_levels:
+        raise ValueError("n_sensors, samples_per_window, action_levels: the sizes must be at least 1")
+    if min(sizes.action_levels) < 1:
+        raise ValueError(f"action_levels: {list(sizes.action_levels)}, each must be at least 1")
+    channels = sizes.n_sensors
+    neurons = _shaped("reservoir_input_weights", encoder.reservoir_input_weights, (None, channels)).shape[0]
+    _shaped("standardizer_mean", encoder.standardizer_mean, (channels,))
+    if np.any(_shaped("standardizer_scale", encoder.standardizer_scale, (channels,)) <= 0):
+        raise ValueError("standardizer_scale: every channel's scale must be > 0")
+    _shaped("reservoir_recurrent_weights", encoder.reservoir_recurrent_weights, (neurons, neurons))
+    clusters = _shaped("cluster_centroids", encoder.cluster_centroids, (None, neurons)).shape[0]
+    _shaped("signal_lower", encoder.signal_lower, (clusters,))
+    _shaped("signal_upper", encoder.signal_upper, (clusters,))
+    if encoder.signal_levels < 1 or not np.isfinite([encoder.signal_overall_lower, encoder.signal_overall_upper]).all():
+        raise ValueError("signal_levels, signal_overall_lower, signal_overall_upper: a level count >= 1, finite bounds")
+    states = _check_factors(description.agent.factors, sizes.action_levels)
+    outcomes = {"context_cluster": clusters, "signal_norm": encoder.signal_levels}
+    for modality in description.agent.modalities:
+        _check_modality(modality, states, outcomes)
+    policies = _shaped("policies", description.agent.policies, (None, len(sizes.action_levels)))
+    if policies.size and (np.any(policies < 0) or np.any(policies >= np.array(sizes.action_levels))):
+        raise ValueError(f"policies: a level outside 0..levels-1 of its factor ({list(sizes.action_levels)})")
+
+
+def _check_factors(factors: tuple[FactorArrays, ...], action_levels: tuple[int, ...]) -> list[int]:
+    """Each factor's B, D, pD and belief: distributions over its states; the controlled ones first."""
+    if len(factors) <= len(action_levels):
+        expected = f"the {len(action_levels)} controlled and the context"
+        raise ValueError(f"factor_names: {len(factors)} factors, expected {expected}")
+    states = []
+    for f, factor in enumerate(factors):
+        controls = action_levels[f] if f < len(action_levels) else None
+        count = _shaped(f"B_{factor.name}", factor.B, (None, None, controls)).shape[0]
+        _shaped(f"B_{factor.name}", factor.B, (count, count, controls))
+        _distribution(f"B_{factor.name}", factor.B)
+        _distribution(f"D_{factor.name}", _shaped(f"D_{factor.name}", factor.D, (count,)))
+        _distribution(f"belief_{factor.name}", _shaped(f"belief_{factor.name}", factor.belief, (count,)))
+        _counts(f"pD_{factor.name}", _shaped(f"pD_{factor.name}", factor.pD, (count,)))
+        states.append(count)
+    return states
+
+
+def _check_modality(modality: ModalityArrays, states: list[int], outcomes: dict[str, int]) -> None:
+    """A modality's A (and pA) over its factors' states, its outcomes the encoder's (or the factor's) levels."""
+    name, deps = modality.name, modality.dependencies
+    if not deps or list(deps) != sorted(set(deps)) or deps[-1] >= len(states) or deps[0] < 0:
+        raise ValueError(f"dependencies_{name}: {list(deps)}, expected ascending factors among 0..{len(states) - 1}")
+    expected = outcomes.get(name) if modality.learned else (states[deps[0]] if len(deps) == 1 else None)
+    shape = (expected, *(states[f] for f in deps))
+    _distribution(f"A_{name}", _shaped(f"A_{name}", modality.A, shape))
+    _counts(f"pA_{name}", _shaped(f"pA_{name}", modality.pA, modality.A.shape))
+    _shaped(f"C_{name}", modality.C, (modality.A.shape[0],))
+
+
+def _shaped(field: str, array: np.ndarray, shape: tuple[int | None, ...]) -> np.ndarray:
+    """``array`` if numeric, finite and of ``shape`` (None: any size on that axis)."""
+    array = np.asarray(array)
+    if array.dtype.kind not in "iuf":
+        raise ValueError(f"{field}: {array.dtype} values, expected numbers")
+    if array.ndim != len(shape) or any(want is not None and got != want for got, want in zip(array.shape, shape)):
+        wanted = "(" + ", ".join("*" if want is None else str(want) for want in shape) + ("," * (len(shape) == 1)) + ")"
+        raise ValueError(f"{field}: shape {tuple(array.shape)}, expected {wanted}")
+    if not np.isfinite(array).all():
+        raise ValueError(f"{field}: holds values that are not finite (NaN or infinity)")
+    return array
+
+
+def _counts(field: str, array: np.ndarray) -> None:
+    if np.any(array < 0):
+        raise ValueError(f"{field}: negative counts (min {float(array.min())})")
+
+
+def _distribution(field: str, array: np.ndarray) -> None:
+    """Probabilities over axis 0 (the outcomes, or the next states): >= 0 and summing to 1."""
+    _counts(field, array)
+    sums = array.sum(axis=0)
+    if array.size and not np.allclose(sums, 1.0, atol=1e-4):
+        worst = float(sums.flat[np.argmax(np.abs(sums - 1.0))])
+        raise ValueError(f"{field}: probabilities that sum to {worst:.6g}, not 1")
+
+
+def _names(arrays: Mapping[str, np.ndarray], key: str) -> list[str]:
+    names = _key(arrays, key)
+    if names.ndim != 1 or names.dtype.kind != "U":
+        raise ValueError(f"{key}: expected a list of names")
+    return [str(name) for name in names]
+
+
+def _key(arrays: Mapping[str, np.ndarray], key: str) -> np.ndarray:
+    if key not in arrays:
+        raise ValueError(f"{key}: missing from the file")
+    return arrays[key]
 
 
 def _encode(part: Any) -> dict[str, np.ndarray]:
@@ -172,11 +284,19 @@ def _encode(part: Any) -> dict[str, np.ndarray]:
 
 def _decode(kind: type, array_of: Callable[[str], np.ndarray]) -> Any:
     hints = get_type_hints(kind)
-    return kind(**{field.name: _value(hints[field.name], array_of(field.name)) for field in fields(kind)})
+    values = {}
+    for field in fields(kind):
+        try:
+            values[field.name] = _value(hints[field.name], array_of(field.name))
+        except KeyError as missing:
+            raise ValueError(f"{missing.args[0]}: missing from the file") from None
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"{field.name}: not a {hints[field.name]} ({error})") from None
+    return kind(**values)
 
 
-def _decode_named(kind: type, name: np.ndarray, arrays: Mapping[str, np.ndarray]) -> Any:
-    return _decode(kind, lambda field: name if field == "name" else arrays[f"{field}_{name}"])
+def _decode_named(kind: type, name: str, arrays: Mapping[str, np.ndarray]) -> Any:
+    return _decode(kind, lambda field: np.asarray(name) if field == "name" else arrays[f"{field}_{name}"])
 
 
 def _value(kind: Any, array: np.ndarray) -> Any:

@@ -107,3 +107,70 @@ def _assert_same(a, b) -> None:
             _assert_same(x, y)
     else:
         assert a == b and type(a) is type(b), (a, b)
+
+
+def _edited(prelearned, tmp_path, **changes):
+    """The first seed's file with some arrays replaced (or removed, for None)."""
+    arrays = {**prelearned[0].controller_descriptions()[0].arrays(), **changes}
+    path = tmp_path / "seed_3.npz"
+    np.savez(path, **{key: value for key, value in arrays.items() if value is not None})
+    return path
+
+
+def _refused(path, *fragments: str) -> str:
+    with pytest.raises(ValueError) as refused:
+        load(path)
+    message = str(refused.value)
+    assert message.startswith(f"{path}: ") and "\n" not in message
+    for fragment in fragments:
+        assert fragment in message, message
+    return message
+
+
+def test_a_description_the_policy_wrote_passes_every_check_before_and_after_acting(prelearned, tmp_path):
+    policy, windows = prelearned
+    for described in policy.controller_descriptions():
+        described.save(tmp_path / "seed.npz")
+        load(tmp_path / "seed.npz")
+    policy.act(windows[:2].transpose(1, 0, 2, 3)[:, 0], np.zeros((2, 1), np.int64))
+    for described in policy.controller_descriptions():
+        described.save(tmp_path / "seed.npz")
+        load(tmp_path / "seed.npz")
+
+
+def test_arrays_that_disagree_in_shape_are_refused_naming_the_field(prelearned, tmp_path):
+    rng = np.random.default_rng(0)
+    # centroids of 1000 neurons for the 30-neuron reservoir
+    _refused(_edited(prelearned, tmp_path, cluster_centroids=rng.random((4, 1000))), "cluster_centroids", "(4, 1000)")
+    # a factor with 50 states where B says 6
+    b = prelearned[0].controller_descriptions()[0].agent.factors[0].B
+    _refused(_edited(prelearned, tmp_path, D_mass_position=np.full(50, 1 / 50)), "D_mass_position", "(50,)", "(6,)")
+    _refused(_edited(prelearned, tmp_path, B_mass_position=b[:5, :5]), "B_mass_position")
+    # A's outcomes against the encoder's clusters (4), the signal-norm levels (6)
+    a = prelearned[0].controller_descriptions()[0].agent.modalities[0].A
+    wider = np.concatenate([a, np.zeros((1, *a.shape[1:]))])
+    _refused(_edited(prelearned, tmp_path, A_context_cluster=wider), "A_context_cluster", "(5, 6, 4)", "(4, 6, 4)")
+    _refused(_edited(prelearned, tmp_path, standardizer_scale=np.ones(2)), "standardizer_scale", "(2,)")
+    _refused(_edited(prelearned, tmp_path, policies=np.array([[7]])), "policies", "level outside")
+
+
+def test_values_out_of_range_are_refused_naming_the_field(prelearned, tmp_path):
+    described = prelearned[0].controller_descriptions()[0]
+    d = described.agent.factors[0].D
+    _refused(_edited(prelearned, tmp_path, D_mass_position=d * 2), "D_mass_position", "sum to 2", "not 1")
+    p_a = described.agent.modalities[1].pA.copy()
+    p_a[0, 0, 0] = -3.0
+    _refused(_edited(prelearned, tmp_path, pA_signal_norm=p_a), "pA_signal_norm", "negative counts")
+    weights = described.encoder.reservoir_recurrent_weights.copy()
+    weights[1, 2] = np.nan
+    _refused(_edited(prelearned, tmp_path, reservoir_recurrent_weights=weights), "reservoir_recurrent_weights", "NaN")
+    _refused(_edited(prelearned, tmp_path, standardizer_scale=np.zeros(3)), "standardizer_scale", "> 0")
+    _refused(_edited(prelearned, tmp_path, B_context=None), "B_context", "missing")
+
+
+def test_a_file_that_is_not_a_controller_is_refused_naming_it(prelearned, tmp_path):
+    path = tmp_path / "seed_0.npz"
+    path.write_bytes(b"PK\x03\x04 not really a zip")
+    _refused(path, "not a controller file")
+    objects = np.empty(3, dtype=object)
+    _refused(_edited(prelearned, tmp_path, signal_lower=objects), "not a controller file")

@@ -7,6 +7,7 @@ import subprocess
 import sys
 import tomllib
 
+import numpy as np
 import pytest
 import tomli_w
 from agent_synthetic_environment import SyntheticContexts
@@ -91,14 +92,31 @@ def test_export_controller_refuses_a_directory_as_out_and_writes_nothing_into_it
     assert f"--out {out} is a directory" in message and list(out.iterdir()) == []
 
 
-def test_a_window_capacity_below_the_runs_window_is_refused(tmp_path):
+def synthetic_controller(run_dir):
+    """A run directory holding one seed's fitted controller (N_l = 10, a 20-neuron reservoir), no experiment."""
     world = SyntheticContexts([0])
     windows, actions, _ = world.prelearning(30)
     settings = {"encoder": {"reservoir_size": 20}, "agent": {"controlled_factors": ["mass_position"]}}
     policy = ActiveInferencePolicy((6,), 3, 10, settings, "aif", [0])
     policy.prelearn(windows, actions)
-    (tmp_path / "controller").mkdir()
-    policy.controller_descriptions()[0].save(tmp_path / "controller" / "seed_0.npz")
+    (run_dir / "controller").mkdir()
+    policy.controller_descriptions()[0].save(run_dir / "controller" / "seed_0.npz")
+    return run_dir / "controller" / "seed_0.npz"
+
+
+def test_export_controller_refuses_a_description_whose_arrays_disagree_before_writing_c(tmp_path):
+    path = synthetic_controller(tmp_path)
+    with np.load(path) as stored:
+        arrays = dict(stored)
+    arrays["cluster_centroids"] = np.ones((arrays["cluster_centroids"].shape[0], 1000))  # not the 20 neurons
+    np.savez(path, **arrays)
+    message = one_line(cogmech("export-controller", str(tmp_path), "--out", str(tmp_path / "c.fmu")))
+    assert str(path) in message and "cluster_centroids: shape" in message
+    assert not (tmp_path / "c.fmu").exists()
+
+
+def test_a_window_capacity_below_the_runs_window_is_refused(tmp_path):
+    synthetic_controller(tmp_path)
     for capacity in ("0", "9"):
         message = one_line(
             cogmech("export-controller", str(tmp_path), "--out", str(tmp_path / "c.fmu"), "--window-capacity", capacity)
