@@ -59,15 +59,11 @@ def claim(out: Path) -> str | None:
     """
     import shutil
 
-    from cosim.master.run_directory import DEMO_MARKER
+    from cosim.master.run_directory import DEMO_MARKER, foreign_output
 
-    if out.exists() and not out.is_dir():
-        return f"--out {out}: a file, not a directory"
-    if out.exists() and not (out / DEMO_MARKER).is_file() and any(out.iterdir()):
-        return (
-            f"--out {out}: the directory holds files that are not a cogmech demo's; nothing in it is removed: "
-            "choose an empty or new directory"
-        )
+    refusal = foreign_output(out, DEMO_MARKER, "demo")
+    if refusal:
+        return refusal
     for name in ("run", "report"):  # a previous demo's outputs, replaced
         if (out / name).is_dir():
             shutil.rmtree(out / name)

@@ -30,8 +30,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from cosim.master.run_directory import foreign_output
     from cosim.study.report import build_report
 
+    refusal = foreign_output(Path(args.out), "report.json", "report") if args.out else None
+    if refusal:  # a report overwrites report.md and its figures: never in a user's directory
+        print(f"cogmech report: {refusal}", file=sys.stderr)
+        return 2
     try:
         out = build_report(args.results, args.out, args.seed, args.final_steps, time_axis=args.time)
     except (FileNotFoundError, ValueError) as error:

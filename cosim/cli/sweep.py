@@ -84,12 +84,18 @@ def run(args: argparse.Namespace) -> int:
 
     from cosim.experiment.schema import ExperimentError
     from cosim.master.process_memory import use_small_pages
+    from cosim.master.run_directory import foreign_output
     from cosim.study.sweep import SchedulerUnreachable, run_sweep
+    from cosim.study.sweep_layout import RECORD
 
     use_small_pages()  # the local cluster's workers inherit it (cosim/master/process_memory.py)
     agents = args.agents
     experiment = Path(args.experiment)
     out = Path(args.out) if args.out else experiment.parent / "results" / experiment.stem
+    refusal = foreign_output(out, RECORD, "sweep")  # a sweep's own directory holds its record, sweep.json
+    if refusal:
+        print(f"cogmech sweep: {refusal}", file=sys.stderr)
+        return 2
     try:
         record = run_sweep(
             experiment,

@@ -44,6 +44,21 @@ def check_writable(run_dir: Path, inputs: tuple[Path, ...] = ()) -> None:
         )
 
 
+def foreign_output(directory: Path, marker: str, kind: str) -> str | None:
+    """Why ``directory`` may not take a ``kind``'s output (a file; a non-empty directory without
+    ``marker``, the file that kind of output holds), or None if it may."""
+    if not directory.exists():
+        return None
+    if not directory.is_dir():
+        return f"--out {directory}: a file, not a directory"
+    if not (directory / marker).is_file() and any(directory.iterdir()):
+        return (
+            f"--out {directory}: the directory holds files that are not a cogmech {kind}'s; nothing in it is "
+            "replaced: choose an empty or new directory"
+        )
+    return None
+
+
 def resolved_name(run_dir: Path, experiment_path: Path) -> str:
     """The name of the run's resolved copy: not that of its input experiment file."""
     target = run_dir / RESOLVED

@@ -76,3 +76,17 @@ def test_a_second_run_into_a_finished_run_is_refused_by_its_log_not_its_files(tm
     assert cogmech("run", str(path), "--out", str(tmp_path / "run"), "--no-progress").returncode == 0
     again = cogmech("run", str(path), "--out", str(tmp_path / "run"), "--no-progress")
     assert again.returncode == 2 and "already holds a step log" in again.stderr
+
+
+def test_report_and_sweep_refuse_a_users_directory(tmp_path, drain_tank_fmu):
+    home = users_directory(tmp_path)
+    path = inflow_tank_experiment(tmp_path, drain_tank_fmu, prelearning=2, active=2, samples=2)
+    assert cogmech("run", str(path), "--out", str(tmp_path / "run"), "--no-progress").returncode == 0
+    for command in (["report", str(tmp_path / "run")], ["sweep", str(path), "--seeds", "1", "--agents", "random"]):
+        done = cogmech(*command, "--out", str(home))
+        assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1, done.stderr
+        assert f"--out {home}: the directory holds files that are not a cogmech" in done.stderr
+        assert unchanged(home) and sorted(p.name for p in home.iterdir()) == [".git", "notes.txt"]
+    # a report's own directory is rewritten
+    assert cogmech("report", str(tmp_path / "run"), "--out", str(tmp_path / "report")).returncode == 0
+    assert cogmech("report", str(tmp_path / "run"), "--out", str(tmp_path / "report")).returncode == 0
