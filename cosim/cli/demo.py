@@ -27,7 +27,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--experiment", default=str(DEFAULT_EXPERIMENT), help="experiment file (default: examples/pinball_beam.toml)"
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the run (default 0)")
-    parser.add_argument("--out", default="runs/demo", help="run directory, replaced if it exists (default runs/demo)")
+    parser.add_argument(
+        "--out",
+        default="runs/demo",
+        help="output directory (default runs/demo); a previous demo's is replaced, any other non-empty one refused",
+    )
 
 
 def validation_summary(fmu_dir: Path) -> list[str]:
@@ -48,9 +52,28 @@ def validation_summary(fmu_dir: Path) -> list[str]:
     return lines
 
 
+def claim(out: Path) -> str | None:
+    """Make ``out`` the demo's: new, empty or a previous demo's (whose outputs are removed).
+
+    Returns why not, for anything else: a user's directory is never emptied.
+    """
+    import shutil
+
+    from cosim.master.run_directory import DEMO_MARKER, foreign_output
+
+    refusal = foreign_output(out, DEMO_MARKER, "demo")
+    if refusal:
+        return refusal
+    for name in ("run", "report"):  # a previous demo's outputs, replaced
+        if (out / name).is_dir():
+            shutil.rmtree(out / name)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / DEMO_MARKER).write_text("a cogmech demo's output directory; `cogmech demo --out` replaces it\n")
+    return None
+
+
 def run(args: argparse.Namespace) -> int:
     import math
-    import shutil
     import time
     import tomllib
 
@@ -61,17 +84,20 @@ def run(args: argparse.Namespace) -> int:
     from cosim.study.report import build_report
     from cosim.study.results import read_summary
 
+    out = Path(args.out)
+    refusal = claim(out)
+    if refusal:
+        print(f"cogmech demo: {refusal}", file=sys.stderr)
+        return 2
     fmu_dir = Path(args.fmu_dir).resolve()
     print("\n".join(validation_summary(fmu_dir)))
     experiment_path = Path(args.experiment)
     document = tomllib.loads(experiment_path.read_text())
     for entry in document["fmu"]:  # point the experiment at the FMUs this demo was given
         entry["path"] = str(fmu_dir / Path(entry["path"]).name)
-    out = Path(args.out)
-    if out.exists():
-        shutil.rmtree(out)
-    out.mkdir(parents=True)
     source = out / experiment_path.name
+    if source.exists() and source.resolve() == experiment_path.resolve():  # never over its input
+        source = out / f"{experiment_path.stem}.demo.toml"
     source.write_text(tomli_w.dumps(document))
     print(f"running {experiment_path.name} (policy {document.get('policy', 'random')}, seed {args.seed}) ...")
     started = time.perf_counter()

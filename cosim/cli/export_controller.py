@@ -71,18 +71,21 @@ def controller_spec(run_dir: Path, seed: int | None, identifier: str, capacity: 
     from agent.controller_description import load
     from cosim.experiment.bindings import bind
     from cosim.experiment.loader import load_experiment
+    from cosim.master.run_directory import resolved_experiment
 
-    path = run_dir / "experiment.toml"
+    path = resolved_experiment(run_dir)
     controller = load(controller_file(run_dir, seed))
     if json.loads(controller.settings.experiment_settings)["agent"].get("novelty", {}).get("enabled"):
         raise ValueError(
             f"{run_dir}: the agent re-clusters online (agent.novelty.enabled), which the controller FMU does not; "
             "export from a run without novelty detection"
         )
+    n_l = controller.sizes.samples_per_window
+    if capacity is not None and capacity < n_l:
+        raise ValueError(f"--window-capacity {capacity}: below the run's window of {n_l} samples; give at least {n_l}")
     experiment, _ = load_experiment(path)
     bindings = bind(experiment, path)  # the run's FMUs, where the run found them: names and types
     builder = importlib.import_module("fmu_build.controller_codegen")
-    n_l = controller.sizes.samples_per_window
     kinds = {"float": "Real", "integer": "Integer"}
     for action in bindings.actions:
         if action.input.kind not in kinds:
@@ -158,6 +161,12 @@ def run(args: argparse.Namespace) -> int:
     from cosim.experiment.schema import ExperimentError
 
     started = time.perf_counter()
+    for option, given in (("--out", args.out), ("--ssp", args.ssp)):
+        if given and Path(given).is_dir():  # each is a file: a directory of the user's is not replaced
+            example = Path(given) / ("controller.fmu" if option == "--out" else "loop.ssp")
+            message = f"cogmech export-controller: {option} {given} is a directory; name the file, e.g. {example}"
+            print(message, file=sys.stderr)
+            return 2
     try:
         with tempfile.TemporaryDirectory(prefix="cogmech-export-") as work:
             summary = export(args, Path(work))

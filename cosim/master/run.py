@@ -37,11 +37,13 @@ from cosim.master.prepare import check_memory, prepare
 from cosim.master.process_memory import run_is_set_up
 from cosim.master.recorder import Recorder
 from cosim.master.reservoir_space_file import ReservoirSpaceFile
+from cosim.master.run_directory import check_writable, mark, resolved_name
 from cosim.master.run_lock import RunLock
 from cosim.master.run_observer import RunObserver
 from cosim.master.seeding import check_seeds
 from cosim.master.snapshots import Snapshots
 from cosim.master.stop_signals import RunInterrupted, StopSignals
+from cosim.master.storage_errors import storage_problem
 from cosim.policy.protocol import ActionFactor, Policy, PolicySpec, checked_actions, checked_report
 from cosim.policy.registry import make_policy
 
@@ -78,11 +80,14 @@ def run_experiment(
         stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
         out = experiment_path.parent / "runs" / f"{experiment_path.stem}-{stamp}"
     run_dir = Path(out)
+    check_writable(run_dir, (experiment_path,))  # what a user owns is never replaced
     run_dir.mkdir(parents=True, exist_ok=True)
     with RunLock(run_dir):  # a second run into the same directory is refused here, at once
         if (run_dir / "steps").exists() and any((run_dir / "steps").iterdir()):
             raise FileExistsError(f"{run_dir} already holds a step log; choose another --out")
-        write_atomically(run_dir / "experiment.toml", resolved_document(experiment))
+        name = resolved_name(run_dir, experiment_path)
+        mark(run_dir, name)
+        write_atomically(run_dir / name, resolved_document(experiment))
         return Run(experiment, bindings, seeds, run_dir, progress, separate_processes, policy_factory).execute()
 
 
@@ -131,6 +136,7 @@ class Run:
         self.recorder.summary("running", 0, 0.0, 0.0, None)
         interactions = None
         status, ending = "error", dict[str, object]()
+        unwritable = False  # the rows not yet in a part cannot be written
         bar = tqdm(
             total=schedule.prelearning + schedule.active,
             disable=not self.progress,
@@ -150,20 +156,26 @@ class Run:
                 if first is not None:  # None: every seed failed in pre-learning
                     self._in_phase("active", self._active, interactions, policy, first, bar)
                 self.recorder.check_replay_done()
+                self.recorder.close()  # the last rows written here: a disk that refuses them fails the run
             status = "complete" if interactions.batch.alive.any() else "failed"
         except RunInterrupted as interrupted:
             status, ending = "interrupted", {"signal": interrupted.signal_name}
             interrupted.run_dir = self.recorder.run_dir
             raise
         except Exception as error:
-            ending = {"error": f"{type(error).__name__}: {error}"}
+            problem = storage_problem(error)  # a full or read-only disk: the run fails, its rows so far kept
+            if problem is not None:
+                status, self.completed = "failed", min(self.completed, self.recorder.interactions_logged())
+                unwritable = True
+            ending = {"error": problem or f"{type(error).__name__}: {error}"}
             raise
         finally:
             bar.close()
             batch = interactions.batch if interactions is not None else None
             if interactions is not None:
                 interactions.close()
-            self.recorder.close()
+            if not unwritable:
+                self.recorder.close()
             wall = time.perf_counter() - started
             if self.recorder.replayed:
                 ending = {**ending, "resumed_after": self.recorder.replayed}
