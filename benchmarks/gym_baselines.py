@@ -14,7 +14,7 @@ sensor-noise streams (this script checks that the pre-learning windows agree). E
 agent is then scored three ways, per seed over the active phase:
 
 - ``J_E (AIF encoder)``: the paper's J_E, o_E from the reservoir clusters and percentiles
-  the AIF agent fitted for that seed (rebuilt from the seed, as ``cogmech report`` does);
+  the AIF agent fitted for that seed (fitted again from the seed's pre-learning windows);
 - ``level``: the env's reward, o_E with percentiles over all pre-learning windows;
 - ``E(U)``: the mean squared sensor amplitude, the paper's mechanical objective (m^2).
 
