@@ -47,12 +47,13 @@ def edited(path: Path, old: str, new: str) -> None:
 
 
 def test_output_into_a_closed_pipe_ends_quietly(pump_station_fmu):
-    # `cogmech inspect FMU | head -1`: the reader leaves after one line
+    # `cogmech inspect FMU | head -1`: the reader leaves early. It leaves before the first line
+    # here: after one line the whole listing may already sit in the pipe's buffer, and then
+    # nothing breaks (exit 0, as for `cat FILE | head -1`)
     inspect_ = subprocess.Popen(
         [*COGMECH, "inspect", str(pump_station_fmu)], stdout=subprocess.PIPE, stderr=subprocess.PIPE
     )
     assert inspect_.stdout is not None
-    inspect_.stdout.readline()
     inspect_.stdout.close()
     _, stderr = inspect_.communicate(timeout=120)
     assert inspect_.returncode == 141 and stderr == b""
