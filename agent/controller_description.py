@@ -19,6 +19,7 @@ field under its own name, and per factor or modality ``<field>_<name>`` (``A_con
 
 from __future__ import annotations
 
+import json
 import zipfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields
@@ -184,6 +185,12 @@ def check(description: ControllerDescription) -> None:
     """Every array of the right shape, finite and in range, and the encoder consistent with the agent;
     a ValueError names the file's field."""
     sizes, encoder = description.sizes, description.encoder
+    if json.loads(description.settings.experiment_settings)["agent"].get("novelty", {}).get("enabled"):
+        # its clusters grow as it runs (agent/reclustering.py): no fixed encoder to describe
+        raise ValueError(
+            "experiment_settings: the agent re-clusters online (agent.novelty.enabled), which the controller "
+            "FMU does not; export from a run without novelty detection"
+        )
     if sizes.n_sensors < 1 or sizes.samples_per_window < 1 or not sizes.action_levels:
         raise ValueError("n_sensors, samples_per_window, action_levels: the sizes must be at least 1")
     if min(sizes.action_levels) < 1:

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
 import sys
 import time
 from pathlib import Path
@@ -74,12 +73,7 @@ def controller_spec(run_dir: Path, seed: int | None, identifier: str, capacity: 
     from cosim.master.run_directory import resolved_experiment
 
     path = resolved_experiment(run_dir)
-    controller = load(controller_file(run_dir, seed))
-    if json.loads(controller.settings.experiment_settings)["agent"].get("novelty", {}).get("enabled"):
-        raise ValueError(
-            f"{run_dir}: the agent re-clusters online (agent.novelty.enabled), which the controller FMU does not; "
-            "export from a run without novelty detection"
-        )
+    controller = load(controller_file(run_dir, seed))  # refuses what the controller FMU cannot do
     n_l = controller.sizes.samples_per_window
     if capacity is not None and capacity < n_l:
         raise ValueError(f"--window-capacity {capacity}: below the run's window of {n_l} samples; give at least {n_l}")
