@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import duckdb
 import numpy as np
@@ -151,7 +152,9 @@ def test_a_bug_in_a_command_is_one_line_and_a_traceback_file(tmp_path, drain_tan
     assert main(["run", str(tank_experiment(tmp_path, drain_tank_fmu)), "--out", str(out), "--no-progress"]) == 70
     message = capsys.readouterr().err.strip()
     assert len(message.splitlines()) == 1 and "internal error (ZeroDivisionError: a bug)" in message
-    assert "Traceback" in (out / "traceback.txt").read_text() and str(out / "traceback.txt") in message
+    # the run never marked the directory as its own: the traceback goes to a temporary file
+    where = Path(message.split("the traceback is in ", 1)[1].split(";", 1)[0])
+    assert "Traceback" in where.read_text() and list(out.iterdir()) == []
 
 
 @pytest.mark.slow
