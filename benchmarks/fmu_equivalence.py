@@ -1,9 +1,9 @@
-"""Two builds of the project's FMUs compute the same thing: outputs compared bit for bit.
+"""Two builds of the project's FMUs compute the same thing: outputs compared bit for bit, or to a tolerance.
 
 Run by hand after a change to fmu_build that must not change behaviour, with the FMUs of
 the old code in one directory and those of the new code in another:
 
-    .venv/bin/python -m benchmarks.fmu_equivalence OLD_DIR NEW_DIR [--new-start NAME=VALUE ...]
+    .venv/bin/python -m benchmarks.fmu_equivalence OLD_DIR NEW_DIR [--new-start NAME=VALUE ...] [--tolerance 1e-10]
 
 Both FMUs of each structure are driven through fmpy's FMU2Slave with the same input
 sequences and every output read is compared as raw bits:
@@ -17,7 +17,16 @@ sequences and every output read is compared as raw bits:
 - both: the serialized FMU state at a few points (header, values, kernel state).
 
 ``--new-start`` sets start values in the new FMU only (e.g. ``gravity=0`` to compare a
-beam with self-weight switched off against one without it). Exit status 1 on any difference.
+beam with self-weight switched off against one without it).
+
+``--tolerance REL`` (for a change that moves results by rounding, e.g. another algorithm
+for the same arithmetic) compares each output to REL of its range over the sequence
+(max - min of the old FMU's values), and each float64 of a serialized state (values and
+kernel state, after the byte-exact header) to REL of that element's largest magnitude over
+the sequence's states; it prints the largest of these ratios. For the frame it also
+restores the old FMU's last serialized state in the new FMU and continues both for 100
+steps: a state saved by one continues the same trajectory in the other (outputs to REL).
+Without it every value must be bit-identical. Exit status 1 on any difference.
 """
 
 from __future__ import annotations
@@ -115,20 +124,106 @@ def frame_sequence(fmu: Driven, parameters: dict[str, float]) -> tuple[list[list
     return rows, states
 
 
-def compare(label: str, old: tuple[list, list[bytes]], new: tuple[list, list[bytes]], same_guid: bool) -> bool:
+SERIAL_PREFIX = 8 + 40 + 8  # fmu_state.c: magic, GUID, size
+STATE_HEADER = 40  # cm_header, aligned: mode, time, start time, stop time defined, stop time
+
+
+def relative_to_range(old: np.ndarray, new: np.ndarray) -> float:
+    """Largest |new - old| over the range of each output (column); an exactly constant output must be equal."""
+    span = old.max(axis=0) - old.min(axis=0)
+    difference = np.abs(new - old)
+    if np.any(difference[:, span == 0] > 0):
+        return float("inf")
+    return float((difference[:, span > 0] / span[span > 0]).max(initial=0.0))
+
+
+def value_groups(n_reals: int, kernel: int) -> list[list[int]]:
+    """Float64 positions compared on one scale: each real value alone; the kernel state in thirds (u, v, a),
+    since a basis coordinate near zero carries the rounding of the others; else each alone."""
+    if kernel % 3:
+        return [[k] for k in range(n_reals + kernel)]
+    third = kernel // 3
+    thirds = [list(range(n_reals + g * third, n_reals + (g + 1) * third)) for g in range(3)]
+    return [[k] for k in range(n_reals)] + thirds
+
+
+def states_within(old: list[bytes], new: list[bytes], tolerance: float, counts: tuple[int, int]) -> tuple[bool, float]:
+    """Serialized states: header bytes and integers identical; the float64 values (reals, kernel state) within
+    ``tolerance`` of their group's largest magnitude over the states. ``counts``: Real and Integer variables."""
+    n_reals, n_integers = counts
+    start = SERIAL_PREFIX + STATE_HEADER
+    if not old or [len(x) for x in old] != [len(x) for x in new]:
+        return not old and not new, 0.0
+    kernel = (len(old[0]) - start - 8 * n_reals - 4 * n_integers) // 8  # fmi2_api.c: header|reals|kernel|integers
+    end = start + 8 * (n_reals + kernel)
+    if any(x[:start] != y[:start] or x[end:] != y[end:] for x, y in zip(old, new)):
+        return False, float("inf")
+    a = np.array([np.frombuffer(x[start:end], dtype=np.float64) for x in old])
+    b = np.array([np.frombuffer(x[start:end], dtype=np.float64) for x in new])
+    worst = 0.0
+    for columns in value_groups(n_reals, kernel):
+        scale, difference = np.abs(a[:, columns]).max(), np.abs(b[:, columns] - a[:, columns]).max()
+        if difference > 0:
+            worst = max(worst, difference / scale if scale > 0 else float("inf"))
+    return worst <= tolerance, worst
+
+
+def compare(
+    label: str,
+    old: tuple[list, list[bytes]],
+    new: tuple[list, list[bytes]],
+    same_guid: bool,
+    tolerance: float | None,
+    counts: tuple[int, int],
+) -> bool:
     old_rows, new_rows = np.array(old[0]), np.array(new[0])
     same_shape = old_rows.shape == new_rows.shape
-    same_outputs = same_shape and np.array_equal(old_rows.view(np.uint64), new_rows.view(np.uint64))
+    identical = same_shape and np.array_equal(old_rows.view(np.uint64), new_rows.view(np.uint64))
     worst = float(np.abs(old_rows - new_rows).max()) if same_shape else float("nan")
-    if same_guid:  # the serialized state holds the GUID: comparable only between FMUs of the same model data
-        states = f"{len(old[1])} serialized states {'identical' if old[1] == new[1] else 'DIFFER'}"
+    if tolerance is None or identical:
+        same_outputs = identical
+        verdict = "bit-identical" if identical else f"DIFFER (max abs difference {worst:.3g})"
     else:
-        states = "serialized states not compared (the GUIDs differ)"
+        ratio = relative_to_range(old_rows, new_rows) if same_shape else float("inf")
+        same_outputs = ratio <= tolerance
+        within = "within" if same_outputs else "NOT within"
+        verdict = f"{within} {tolerance:g} of each output's range (largest {ratio:.3g})"
+    if not same_guid:  # the serialized state holds the GUID: comparable only between FMUs of the same model data
+        states, same_states = "serialized states not compared (the GUIDs differ)", True
+    elif old[1] == new[1]:
+        states, same_states = f"{len(old[1])} serialized states identical", True
+    elif tolerance is None:
+        states, same_states = f"{len(old[1])} serialized states DIFFER", False
+    else:
+        same_states, ratio = states_within(old[1], new[1], tolerance, counts)
+        within = "within" if same_states else "NOT within"
+        states = f"{len(old[1])} serialized states {within} {tolerance:g} (largest {ratio:.3g})"
+    print(f"{label}: {old_rows.size} output values ({old_rows.shape[0]} reads) {verdict}; {states}")
+    return same_outputs and same_states
+
+
+def continued_from(fmu: Driven, state: bytes, t: float, steps: int = 100) -> list[list[float]]:
+    """Outputs of ``steps`` steps of 10 ms after restoring the serialized ``state`` (taken at time ``t``)."""
+    fmu.slave.setFMUstate(fmu.slave.deSerializeFMUstate(state))
+    fmu.t = t
+    fmu.set(k_c=1.1, k_b=0.8, q_L=981.0, q_D=0.0, q_R=2943.0)
+    rows = []
+    for _ in range(steps):
+        fmu.step(0.01)
+        rows.append(fmu.read())
+    return rows
+
+
+def cross_restore(old_fmu: Driven, new_fmu: Driven, tolerance: float) -> bool:
+    """The old FMU's last state continued in both FMUs: the same trajectory to ``tolerance`` of the outputs' range."""
+    state, t = old_fmu.serialized_state(), old_fmu.t
+    old_rows, new_rows = np.array(continued_from(old_fmu, state, t)), np.array(continued_from(new_fmu, state, t))
+    ratio = relative_to_range(old_rows, new_rows)
     print(
-        f"{label}: {old_rows.size} output values ({old_rows.shape[0]} reads) "
-        f"{'bit-identical' if same_outputs else f'DIFFER (max abs difference {worst:.3g})'}; {states}"
+        f"frame, the old FMU's state continued in the new one: {old_rows.size} output values "
+        f"{'within' if ratio <= tolerance else 'NOT within'} {tolerance:g} of each output's range (largest {ratio:.3g})"
     )
-    return same_outputs and (not same_guid or old[1] == new[1])
+    return ratio <= tolerance
 
 
 def main() -> int:
@@ -136,6 +231,9 @@ def main() -> int:
     parser.add_argument("old", type=Path, help="directory with the FMUs of the old code")
     parser.add_argument("new", type=Path, help="directory with the FMUs of the new code")
     parser.add_argument("--new-start", action="append", default=[], metavar="NAME=VALUE")
+    parser.add_argument(
+        "--tolerance", type=float, default=None, metavar="REL", help="relative to each output's range (default: bits)"
+    )
     args = parser.parse_args()
     new_start = {k: float(v) for k, v in (item.split("=", 1) for item in args.new_start)}
     frame_parameters = {"load_frequency": 7.5, "rayleigh_alpha": 5.0, "rayleigh_beta": 1e-4, "integration_step": 5e-4}
@@ -155,9 +253,15 @@ def main() -> int:
             old_path, new_path = args.old / f"{identifier}.fmu", args.new / f"{identifier}.fmu"
             old_md, new_md = read_model_description(old_path), read_model_description(new_path)
             extra = {k: v for k, v in new_start.items() if k in {v.name for v in new_md.modelVariables}}
-            old = sequence(Driven(old_path, f"{work}/old-{label}", start))
-            new = sequence(Driven(new_path, f"{work}/new-{label}", {**start, **extra}))
-            same &= compare(label, old, new, old_md.guid == new_md.guid)
+            old_fmu = Driven(old_path, f"{work}/old-{label}", start)
+            new_fmu = Driven(new_path, f"{work}/new-{label}", {**start, **extra})
+            old, new = sequence(old_fmu), sequence(new_fmu)
+            same_guid = old_md.guid == new_md.guid
+            n_reals = sum(v.type == "Real" for v in new_md.modelVariables)
+            counts = (n_reals, sum(v.type == "Integer" for v in new_md.modelVariables))
+            same &= compare(label, old, new, same_guid, args.tolerance, counts)
+            if args.tolerance is not None and label == "frame" and same_guid:
+                same &= cross_restore(old_fmu, new_fmu, args.tolerance)
     return 0 if same else 1
 
 
