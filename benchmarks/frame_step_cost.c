@@ -12,25 +12,9 @@
 #include <stdlib.h>
 #include <time.h>
 
-#include "fmi2FunctionTypes.h"
+#include "c_host.h"
 
 #define STEPS_PER_WINDOW 100
-
-static void logger(fmi2ComponentEnvironment e, fmi2String i, fmi2Status s, fmi2String c, fmi2String m, ...) {
-    (void)e, (void)s, (void)c;
-    fprintf(stderr, "%s: %s\n", i, m);
-}
-
-static double cpu_seconds(void) {
-    struct timespec t;
-    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
-    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
-}
-
-static int by_value(const void *a, const void *b) {
-    double x = *(const double *)a, y = *(const double *)b;
-    return (x > y) - (x < y);
-}
 
 int main(int argc, char **argv) {
     const fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
