@@ -14,7 +14,6 @@
 #include "c_host.h"
 
 int main(int argc, char **argv) {
-    const fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
     void *library;
     fmi2Component c;
     fmi2SetRealTYPE *set_real;
@@ -42,11 +41,8 @@ int main(int argc, char **argv) {
     }
     set_real = (fmi2SetRealTYPE *)dlsym(library, "fmi2SetReal");
     do_step = (fmi2DoStepTYPE *)dlsym(library, "fmi2DoStep");
-    c = ((fmi2InstantiateTYPE *)dlsym(library, "fmi2Instantiate"))("bench", fmi2CoSimulation, argv[2], "", &callbacks,
-                                                                    fmi2False, fmi2False);
+    c = instance_initializing(library, argv[2]);
     if (!c) return 3;
-    ((fmi2SetupExperimentTYPE *)dlsym(library, "fmi2SetupExperiment"))(c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
-    ((fmi2EnterInitializationModeTYPE *)dlsym(library, "fmi2EnterInitializationMode"))(c);
     if (((fmi2SetIntegerTYPE *)dlsym(library, "fmi2SetInteger"))(c, &window_length, 1, &length) != fmi2OK) return 3;
     ((fmi2ExitInitializationModeTYPE *)dlsym(library, "fmi2ExitInitializationMode"))(c);
     for (r = 0; r < repeats; r++) {

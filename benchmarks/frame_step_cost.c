@@ -17,7 +17,6 @@
 #define STEPS_PER_WINDOW 100
 
 int main(int argc, char **argv) {
-    const fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
     const double levels[5] = {0.8, 0.9, 1.0, 1.1, 1.2};
     fmi2ValueReference inputs[5], outputs[3];
     double values[5] = {1.0, 1.0, 981.0, 0.0, 0.0}, readings[3], times[101], t = 0.0, sink = 0.0;
@@ -42,11 +41,8 @@ int main(int argc, char **argv) {
     set_real = (fmi2SetRealTYPE *)dlsym(library, "fmi2SetReal");
     get_real = (fmi2GetRealTYPE *)dlsym(library, "fmi2GetReal");
     do_step = (fmi2DoStepTYPE *)dlsym(library, "fmi2DoStep");
-    c = ((fmi2InstantiateTYPE *)dlsym(library, "fmi2Instantiate"))("bench", fmi2CoSimulation, argv[2], "", &callbacks,
-                                                                    fmi2False, fmi2False);
+    c = instance_initializing(library, argv[2]);
     if (!c) return 3;
-    ((fmi2SetupExperimentTYPE *)dlsym(library, "fmi2SetupExperiment"))(c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
-    ((fmi2EnterInitializationModeTYPE *)dlsym(library, "fmi2EnterInitializationMode"))(c);
     ((fmi2ExitInitializationModeTYPE *)dlsym(library, "fmi2ExitInitializationMode"))(c);
     for (r = 0; r < repeats; r++) {
         double start = cpu_seconds();
