@@ -137,11 +137,37 @@ static fmi2Status refresh(cm_instance *instance) {
     return fmi2OK;
 }
 
-/* The window's feature s = mean_l h_l^2 (n_neurons) into `feature`. */
+/* drive[n] += (W_r h)_n for the rows [first, last), four rows interleaved: each row's sum
+ * still in the order of its nonzeros (the bits of one row at a time), four chains of
+ * additions in flight instead of one. */
+static void add_recurrent(const cm_controller *model, const double *h, int first, int last, double *drive) {
+    const int *start = model->recurrent_row_start, *column = model->recurrent_column;
+    const double *value = model->recurrent_value;
+    int n = first, k;
+    for (; n + 4 <= last; n += 4) {
+        double d0 = drive[n], d1 = drive[n + 1], d2 = drive[n + 2], d3 = drive[n + 3];
+        int k0 = start[n], k1 = start[n + 1], k2 = start[n + 2], k3 = start[n + 3];
+        const int e0 = start[n + 1], e1 = start[n + 2], e2 = start[n + 3], e3 = start[n + 4];
+        for (; k0 < e0 && k1 < e1 && k2 < e2 && k3 < e3; k0++, k1++, k2++, k3++) {
+            d0 += value[k0] * h[column[k0]], d1 += value[k1] * h[column[k1]];
+            d2 += value[k2] * h[column[k2]], d3 += value[k3] * h[column[k3]];
+        }
+        for (; k0 < e0; k0++) d0 += value[k0] * h[column[k0]];
+        for (; k1 < e1; k1++) d1 += value[k1] * h[column[k1]];
+        for (; k2 < e2; k2++) d2 += value[k2] * h[column[k2]];
+        for (; k3 < e3; k3++) d3 += value[k3] * h[column[k3]];
+        drive[n] = d0, drive[n + 1] = d1, drive[n + 2] = d2, drive[n + 3] = d3;
+    }
+    for (; n < last; n++)
+        for (k = start[n]; k < start[n + 1]; k++) drive[n] += value[k] * h[column[k]];
+}
+
+/* The window's feature s = mean_l h_l^2 (n_neurons) into `feature`. The first sample skips
+ * W_r h_0 (h_0 = 0: adding its zero products leaves every drive's bits as they are). */
 static void encode(const cm_controller *model, const double *window, int length, double *work, double *feature) {
     const int N = model->n_neurons, N_s = model->n_sensors;
     double *z = work, *h = z + N_s, *next = h + N, *swap;
-    int l, n, i, k;
+    int l, n, i;
     memset(h, 0, (size_t)N * sizeof(double));
     memset(feature, 0, (size_t)N * sizeof(double));
     for (l = 0; l < length; l++) {
@@ -149,10 +175,10 @@ static void encode(const cm_controller *model, const double *window, int length,
         for (n = 0; n < N; n++) {
             double drive = 0.0;
             for (i = 0; i < N_s; i++) drive += model->input_weights[n * N_s + i] * z[i];
-            for (k = model->recurrent_row_start[n]; k < model->recurrent_row_start[n + 1]; k++)
-                drive += model->recurrent_value[k] * h[model->recurrent_column[k]];
-            next[n] = tanh(drive);
+            next[n] = drive;
         }
+        if (l > 0) add_recurrent(model, h, 0, N, next);
+        for (n = 0; n < N; n++) next[n] = tanh(next[n]);
         swap = h, h = next, next = swap;
         for (n = 0; n < N; n++) feature[n] += h[n] * h[n];
     }
