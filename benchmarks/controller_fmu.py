@@ -18,11 +18,16 @@ pre-learned on synthetic windows at batch 1:
 - ``act``: CPU microseconds of ``policy.act(window, actions)`` at batch 1 (the jitted window
   pipeline, float32, and the host's float64 part), median over ``--windows`` calls after
   the compiling one.
+
+``--before-encoder FILE`` (e.g. main's fmu_build/runtime/cognitive_controller.c) also
+times the same FMU with its sources rebuilt around FILE, the previous code's kernel, each
+``fmu`` measurement alternating with this build's: a ``before`` row under each case.
 """
 
 from __future__ import annotations
 
 import argparse
+import shutil
 import subprocess
 import tempfile
 import time
@@ -35,7 +40,7 @@ from threadpoolctl import threadpool_limits
 from benchmarks.agent_step import CASES, SENSORS, prelearned_policy
 from fmu_build.controller_codegen import ControllerSpec
 from fmu_build.controller_fmu import build_controller_fmu
-from fmu_build.package import fmi2_headers_dir
+from fmu_build.package import compile_binary, fmi2_headers_dir
 
 HERE = Path(__file__).resolve().parent
 
@@ -63,15 +68,27 @@ def export(case: str, policy, folder: Path) -> tuple[Path, float, dict]:
     return fmu, time.perf_counter() - start, controller
 
 
-def fmu_cost(program: Path, fmu: Path, controller, samples: int, windows: int, repeats: int, folder: Path) -> float:
+def fmu_library(fmu: Path, folder: Path, kernel_source: Path | None = None) -> Path:
+    """The FMU's shared library unpacked into ``folder``; with ``kernel_source``, rebuilt from the FMU's
+    sources with that file as cognitive_controller.c (the previous code's, for a before/after)."""
+    from fmpy import read_model_description
+
+    identifier = read_model_description(str(fmu)).coSimulation.modelIdentifier
+    with zipfile.ZipFile(fmu) as archive:
+        archive.extractall(folder)
+    library = folder / "binaries" / "linux64" / f"{identifier}.so"
+    if kernel_source is not None:
+        sources = folder / "sources"
+        shutil.copyfile(kernel_source, sources / "cognitive_controller.c")
+        compile_binary(sources, tuple(sorted(p.name for p in sources.glob("*.c"))), library)
+    return library
+
+
+def fmu_cost(program: Path, fmu: Path, library: Path, controller, samples: int, windows: int, repeats: int) -> float:
     from fmpy import read_model_description
 
     description = read_model_description(str(fmu))
-    identifier = description.coSimulation.modelIdentifier
     window_length = next(v.valueReference for v in description.modelVariables if v.name == "window_length")
-    with zipfile.ZipFile(fmu) as archive:
-        archive.extract(f"binaries/linux64/{identifier}.so", folder)
-    library = folder / "binaries" / "linux64" / f"{identifier}.so"
     encoder = controller.encoder
     channels = [str(x) for pair in zip(encoder.standardizer_mean, encoder.standardizer_scale) for x in pair]
     args = [str(program), str(library), description.guid, str(samples), str(window_length), str(windows), str(repeats)]
@@ -98,6 +115,7 @@ def main() -> None:
     parser.add_argument("--windows", type=int, default=200)
     parser.add_argument("--repeats", type=int, default=15)
     parser.add_argument("--prelearning", type=int, default=200)
+    parser.add_argument("--before-encoder", type=Path, default=None, metavar="FILE", help="time it alongside")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="controller-bench-") as work:
         folder = Path(work)
@@ -108,13 +126,19 @@ def main() -> None:
         for case in ("beam", "frame"):
             policy = prelearned_policy(case, 1, args.prelearning)
             fmu, build_seconds, controller = export(case, policy, folder)
+            builds = {"": fmu_library(fmu, folder / case)}
+            if args.before_encoder:
+                builds["before"] = fmu_library(fmu, folder / f"{case}-before", args.before_encoder)
             n_l = CASES[case]["samples"]
-            fmu_us = fmu_cost(program, fmu, controller, n_l, args.windows, args.repeats, folder)
-            half_us = fmu_cost(program, fmu, controller, n_l // 2, args.windows, args.repeats, folder)
-            per_sample = (fmu_us - half_us) / (n_l - n_l // 2)
+            costs = {key: [] for key in builds}
+            for samples in (n_l, n_l // 2):
+                for key, library in builds.items():  # alternating: this build, then the previous code's
+                    costs[key].append(fmu_cost(program, fmu, library, controller, samples, args.windows, args.repeats))
             act_us = act_cost(policy, case, args.windows)
-            row = f"{fmu_us:14.1f} {per_sample:10.1f} {fmu_us - n_l * per_sample:9.1f} {act_us:14.1f}"
-            print(f"{case:6} {build_seconds:8.1f} {row}")
+            for key, (fmu_us, half_us) in costs.items():
+                per_sample = (fmu_us - half_us) / (n_l - n_l // 2)
+                row = f"{fmu_us:14.1f} {per_sample:10.1f} {fmu_us - n_l * per_sample:9.1f} {act_us:14.1f}"
+                print(f"{case + (' ' + key if key else ''):6} {build_seconds:8.1f} {row}")
 
 
 if __name__ == "__main__":
