@@ -2,23 +2,27 @@
 //
 // For every seed b and window w: h_0 = 0, h_l = tanh(W_r h_{l-1} + W_i u_l), and the
 // feature s = mean_l h_l^2 (paper, Methods). W_r is 10 % dense: its nonzeros are stored
-// in slices of 16 rows by groups of 32 columns. Slot k of block (slice, group) holds, for
-// each of the slice's 16 rows, one nonzero of that row in the group (value and column
-// within the group, 0..31; rows with fewer nonzeros pad with 0). One slot is then one
-// two-register table lookup of h (the group's 32 entries) and one fused multiply-add for
-// 16 rows at once: a quarter of the bytes a dense row-major W_r streams per sample.
-// Many windows of a seed (pre-learning's) go 16 at a time, one window per lane: each
-// slot's value then meets 16 windows' h in one multiply-add, with every row's sums in the
-// order of the one-window path, so that both give the same features bit for bit.
+// in slices of 16 rows by groups of 32 columns (AVX-512) or 8 (other builds). Slot k of
+// block (slice, group) holds, for each of the slice's 16 rows, one nonzero of that row in
+// the group (value and column within the group; rows with fewer nonzeros pad with 0). One
+// slot is then one table lookup of h (the group's entries, in registers) and one fused
+// multiply-add for 16 rows at once: a quarter of the bytes a dense row-major W_r streams.
+// Many windows of a seed (pre-learning's) go 16 (AVX-512) or 8 (AVX2) at a time, one window
+// per lane: each weight then meets as many windows' h in one multiply-add, with every row's
+// sums in the order of the one-window path, so that both give the same features bit for bit.
 //
 // Buffers (row-major, batch first):
 //   windows          f32 (B, W, N_l, N_s)  standardised samples
 //   input_weights_t  f32 (B, N_s, N_p)     W_i transposed, rows padded to N_p = 16 ceil(N / 16)
 //   values           f32 (B, T, 16)        slot values
-//   lanes            u8  (B, T, 16)        slot columns within their group
+//   lanes            u8  (B, T, L)         slot columns within their group: L = 16, a byte per
+//                                          row (groups of 32); L = 8, 3 bits per row (groups of 8):
+//                                          rows 0-7 then 8-15 in two little-endian 32-bit words,
+//                                          row r at bits 3 (r % 8) to 3 (r % 8) + 2, and the slot's
+//                                          group in the words' top bytes (low byte first)
 //   offsets          s32 (B, S G + 1)      first slot of block (slice s, group g) at s G + g
 //   features         f32 (B, W, N)         the result
-// with S = N_p / 16 slices, G = ceil(N / 32) groups, T slots per seed (padded to the largest).
+// with S = N_p / 16 slices, G = ceil(N / group) groups, T slots per seed (padded to the largest).
 
 #include <algorithm>
 #include <cmath>
@@ -61,6 +65,30 @@ constexpr int64_t kGroup = 8;
 struct Shapes {
   int64_t batch, windows, samples, sensors, neurons, padded, slots, groups;
 };
+
+#if defined(COGMECH_AVX512)
+constexpr int64_t kLaneBytes = 16;  // a byte per row
+#else
+// 3 bits per row: the AVX2 slot reads each half's 8 columns with one broadcast load and one
+// variable shift (vpermps reads an index's low 3 bits), not two byte-to-int widenings
+constexpr int64_t kLaneBytes = 8;
+
+// slot k's 3-bit columns of rows 8 half .. 8 half + 7
+inline uint32_t LaneWord(const uint8_t* lanes, int64_t k, int64_t half) {
+  const uint8_t* at = lanes + kLaneBytes * k + 4 * half;
+  return at[0] | (uint32_t{at[1]} << 8) | (uint32_t{at[2]} << 16) | (uint32_t{at[3]} << 24);
+}
+
+// row r's column (0..7) within slot k's group
+inline int64_t Lane(const uint8_t* lanes, int64_t k, int64_t r) { return (LaneWord(lanes, k, r / 8) >> (3 * (r % 8))) & 7; }
+
+// the first column of slot k's group (the lane words' top bytes), clamped to the last group
+// so that no lanes array reads outside h
+inline int64_t SlotColumn(const Shapes& n, const uint8_t* lanes, int64_t k) {
+  const uint8_t* words = lanes + kLaneBytes * k;
+  return kGroup * std::min<int64_t>(words[3] | (int64_t{words[7]} << 8), n.groups - 1);
+}
+#endif
 
 // column groups of W_r h worth summing at sample l: none at the first, where h_0 = 0 and
 // every product is zero (skipping them changes no feature's bits)
@@ -117,23 +145,31 @@ inline __m256 MulAdd(__m256 a, __m256 b, __m256 sum) { return _mm256_fmadd_ps(a,
 
 // slot k's term for the 16 rows of its slice, in two halves of 8
 // (h[8 g + lane] for 8 rows: one permute of the group's register)
-inline void Slot(const float* values, const uint8_t* lanes, int64_t k, __m256 group, __m256& upper, __m256& lower) {
-  const __m128i bytes = _mm_loadu_si128(reinterpret_cast<const __m128i*>(lanes + kSlice * k));
-  const __m256 first = _mm256_permutevar8x32_ps(group, _mm256_cvtepu8_epi32(bytes));
-  const __m256 second = _mm256_permutevar8x32_ps(group, _mm256_cvtepu8_epi32(_mm_srli_si128(bytes, 8)));
+inline void Slot(const Shapes& n, const float* values, const uint8_t* lanes, int64_t k, const float* h, __m256& upper,
+                 __m256& lower) {
+  const __m256i shifts = _mm256_setr_epi32(0, 3, 6, 9, 12, 15, 18, 21);  // row r's 3 bits to the bottom
+  const uint8_t* words = lanes + kLaneBytes * k;
+  const __m256 group = _mm256_loadu_ps(h + SlotColumn(n, lanes, k));
+  // each word broadcast straight from memory (a load, no shuffle), then row r's bits shifted down
+  const __m256i low = _mm256_srlv_epi32(_mm256_broadcastd_epi32(_mm_loadu_si32(words)), shifts);
+  const __m256i high = _mm256_srlv_epi32(_mm256_broadcastd_epi32(_mm_loadu_si32(words + 4)), shifts);
+  const __m256 first = _mm256_permutevar8x32_ps(group, low);
+  const __m256 second = _mm256_permutevar8x32_ps(group, high);
   upper = MulAdd(_mm256_loadu_ps(values + kSlice * k), first, upper);
   lower = MulAdd(_mm256_loadu_ps(values + kSlice * k + 8), second, lower);
 }
 
-// h_next for the 16 rows of slice s, each row's terms in slot order as in the portable loops
-void SliceStep(const Shapes& n, int64_t s, const float* values, const uint8_t* lanes, const int32_t* offsets,
-               const float* input_t, const float* sample, const float* h, float* h_next, int64_t groups) {
+// h_next for the 16 rows of slice s, each row's terms in slot order as in the portable loops.
+// The slice's slots run as one flat loop, each slot's group named in its lane words: a loop
+// per block (0-5 slots, at random) would cost a mispredicted branch per block
+// (not inlined: inside its caller the loop ran out of registers and reloaded its pointers)
+__attribute__((noinline)) void SliceStep(const Shapes& n, int64_t s, const float* values, const uint8_t* lanes,
+                                         const int32_t* offsets, const float* input_t, const float* sample,
+                                         const float* h, float* h_next, int64_t groups) {
   __m256 upper = _mm256_setzero_ps(), lower = upper;
-  for (int64_t g = 0; g < groups; ++g) {
-    const __m256 group = _mm256_loadu_ps(h + kGroup * g);
-    for (int64_t k = offsets[s * n.groups + g]; k < offsets[s * n.groups + g + 1]; ++k) {
-      Slot(values, lanes, k, group, upper, lower);
-    }
+  const int64_t end = offsets[s * n.groups + groups];
+  for (int64_t k = offsets[s * n.groups]; k < end; ++k) {
+    Slot(n, values, lanes, k, h, upper, lower);
   }
   for (int64_t q = 0; q < n.sensors; ++q) {
     const __m256 value = _mm256_set1_ps(sample[q]);
@@ -147,12 +183,10 @@ void SliceStep(const Shapes& n, int64_t s, const float* values, const uint8_t* l
 void SliceStep(const Shapes& n, int64_t s, const float* values, const uint8_t* lanes, const int32_t* offsets,
                const float* input_t, const float* sample, const float* h, float* h_next, int64_t groups) {
   float drive[kSlice] = {0.0f};
-  for (int64_t g = 0; g < groups; ++g) {
-    for (int64_t k = offsets[s * n.groups + g]; k < offsets[s * n.groups + g + 1]; ++k) {
-      for (int64_t r = 0; r < kSlice; ++r) {
-        drive[r] += values[kSlice * k + r] * h[kGroup * g + lanes[kSlice * k + r]];
-      }
-    }
+  const int64_t end = offsets[s * n.groups + groups];
+  for (int64_t k = offsets[s * n.groups]; k < end; ++k) {
+    const int64_t column = SlotColumn(n, lanes, k);
+    for (int64_t r = 0; r < kSlice; ++r) drive[r] += values[kSlice * k + r] * h[column + Lane(lanes, k, r)];
   }
   for (int64_t r = 0; r < kSlice; ++r) {
     for (int64_t q = 0; q < n.sensors; ++q) drive[r] += input_t[q * n.padded + kSlice * s + r] * sample[q];
@@ -233,28 +267,67 @@ void RowsStep(const Shapes& n, int64_t s, int64_t r0, const float* values, const
 #elif defined(COGMECH_AVX2)
 constexpr int64_t kLanes = 8, kRowsPerStep = 8;  // windows per block (one per lane), rows per RowsStep
 
-// Rows r0..r0+7 of slice s for 8 windows at once (one window per lane), each row's terms in
-// slot order as in SliceStep: the same sums, rounding for rounding, as one window at a time;
-// eight rows keep eight chains of fused multiply-adds in flight
-void RowsStep(const Shapes& n, int64_t s, int64_t r0, const float* values, const uint8_t* lanes,
-              const int32_t* offsets, const float* input_t, const float* samples, const float* h, float* h_next,
-              int64_t groups) {
-  __m256 a[kRowsPerStep];
-  for (auto& chain : a) chain = _mm256_setzero_ps();
-  for (int64_t g = 0; g < groups; ++g) {
-    const float* group_h = h + kLanes * kGroup * g;  // the group's entries, 8 windows each
-    for (int64_t k = offsets[s * n.groups + g]; k < offsets[s * n.groups + g + 1]; ++k) {
-      const int64_t at = kSlice * k + r0;
-#pragma GCC unroll 8
+// W_r for pre-learning's blocks, by rows: each row's nonzeros in slot order (the order in which
+// SliceStep sums them), the blocks' padding dropped, 8 rows side by side padded to the longest
+// of the 8 (about 80 % of the terms are nonzeros, against about 30 % of a slice's slots). A
+// padding term adds 0 to its row's sum: the features are SliceStep's bit for bit
+struct RowLists {
+  std::vector<int64_t> start;    // row group q's terms k = start[q] .. start[q + 1] - 1
+  std::vector<float> values;     // row 8 q + r's term k at 8 k + r
+  std::vector<int32_t> columns;  // its column of h, times kLanes (h is (neuron, window))
+};
+
+RowLists ListRows(const Shapes& n, const float* values, const uint8_t* lanes, const int32_t* offsets) {
+  RowLists rows;
+  rows.start.push_back(0);
+  std::vector<float> row_values[kRowsPerStep];
+  std::vector<int32_t> row_columns[kRowsPerStep];
+  for (int64_t q = 0; q < n.padded / kRowsPerStep; ++q) {
+    const int64_t s = q / 2, half = q % 2;  // two row groups per slice
+    size_t longest = 0;
+    for (int64_t r = 0; r < kRowsPerStep; ++r) {
+      row_values[r].clear(), row_columns[r].clear();
+      for (int64_t k = offsets[s * n.groups]; k < offsets[(s + 1) * n.groups]; ++k) {
+        const float value = values[kSlice * k + kRowsPerStep * half + r];
+        if (value == 0.0f) continue;
+        row_values[r].push_back(value);
+        const int64_t column = SlotColumn(n, lanes, k);
+        row_columns[r].push_back(static_cast<int32_t>(kLanes * (column + Lane(lanes, k, kRowsPerStep * half + r))));
+      }
+      longest = std::max(longest, row_values[r].size());
+    }
+    for (size_t k = 0; k < longest; ++k) {
       for (int64_t r = 0; r < kRowsPerStep; ++r) {
-        a[r] = _mm256_fmadd_ps(_mm256_set1_ps(values[at + r]), _mm256_loadu_ps(group_h + kLanes * lanes[at + r]), a[r]);
+        rows.values.push_back(k < row_values[r].size() ? row_values[r][k] : 0.0f);
+        rows.columns.push_back(k < row_columns[r].size() ? row_columns[r][k] : 0);
       }
     }
+    rows.start.push_back(rows.start.back() + static_cast<int64_t>(longest));
   }
-  const int64_t i = kSlice * s + r0;
+  return rows;
+}
+
+// Rows 8 q .. 8 q + 7 for 8 windows at once (one window per lane), each row's terms in slot
+// order as in SliceStep: the same sums, rounding for rounding, as one window at a time;
+// eight rows keep eight chains of fused multiply-adds in flight
+__attribute__((noinline)) void RowsStep(const Shapes& n, int64_t q, const RowLists& rows, const float* input_t,
+                                        const float* samples, const float* h, float* h_next, bool recurrent) {
+  __m256 a[kRowsPerStep];
+  for (auto& chain : a) chain = _mm256_setzero_ps();
+  const float* values = rows.values.data();
+  const int32_t* columns = rows.columns.data();
+  const int64_t end = recurrent ? rows.start[q + 1] : rows.start[q];
+  for (int64_t k = rows.start[q]; k < end; ++k) {
+#pragma GCC unroll 8
+    for (int64_t r = 0; r < kRowsPerStep; ++r) {
+      const int64_t at = kRowsPerStep * k + r;
+      a[r] = _mm256_fmadd_ps(_mm256_set1_ps(values[at]), _mm256_loadu_ps(h + columns[at]), a[r]);
+    }
+  }
+  const int64_t i = kRowsPerStep * q;
   for (int64_t r = 0; r < kRowsPerStep; ++r) {
-    for (int64_t q = 0; q < n.sensors; ++q) {
-      a[r] = _mm256_fmadd_ps(_mm256_set1_ps(input_t[q * n.padded + i + r]), _mm256_loadu_ps(samples + kLanes * q), a[r]);
+    for (int64_t p = 0; p < n.sensors; ++p) {
+      a[r] = _mm256_fmadd_ps(_mm256_set1_ps(input_t[p * n.padded + i + r]), _mm256_loadu_ps(samples + kLanes * p), a[r]);
     }
     _mm256_storeu_ps(h_next + kLanes * (i + r), Tanh(a[r]));
   }
@@ -263,10 +336,11 @@ void RowsStep(const Shapes& n, int64_t s, int64_t r0, const float* values, const
 
 #if defined(COGMECH_AVX512) || defined(COGMECH_AVX2)
 // Features of windows w0..w0+kLanes-1 (the pre-learning's many windows): h is (neuron, window),
-// so each slot's value meets kLanes windows' states in one fused multiply-add
-void BlockFeatures(const Shapes& n, int64_t w0, const float* windows, const float* input_t, const float* values,
-                   const uint8_t* lanes, const int32_t* offsets, float* features) {
-  const int64_t rows = std::max(kGroup * n.groups, n.padded), slices = n.padded / kSlice;
+// so each weight meets kLanes windows' states in one fused multiply-add; step(l, samples, h,
+// h_next) is one sample's h_next for every row
+template <typename Step>
+void BlockFeatures(const Shapes& n, int64_t w0, const float* windows, const Step& step, float* features) {
+  const int64_t rows = std::max(kGroup * n.groups, n.padded);
   std::vector<float> h(rows * kLanes, 0.0f), h_next(rows * kLanes, 0.0f), total(n.padded * kLanes, 0.0f);
   std::vector<float> samples(n.sensors * kLanes);
   for (int64_t l = 0; l < n.samples; ++l) {
@@ -275,12 +349,7 @@ void BlockFeatures(const Shapes& n, int64_t w0, const float* windows, const floa
         samples[kLanes * q + j] = windows[((w0 + j) * n.samples + l) * n.sensors + q];
       }
     }
-    for (int64_t s = 0; s < slices; ++s) {
-      for (int64_t r0 = 0; r0 < kSlice; r0 += kRowsPerStep) {
-        RowsStep(n, s, r0, values, lanes, offsets, input_t, samples.data(), h.data(), h_next.data(),
-                 RecurrentGroups(n, l));
-      }
-    }
+    step(l, samples.data(), h.data(), h_next.data());
     for (int64_t i = 0; i < n.padded; ++i) {
       for (int64_t j = 0; j < kLanes; ++j) {
         const float next = h_next[kLanes * i + j];
@@ -300,14 +369,29 @@ void BlockFeatures(const Shapes& n, int64_t w0, const float* windows, const floa
 // one seed's features (W, N) from its windows (W, N_l, N_s)
 void SeedFeatures(const Shapes& n, const float* windows, const float* input_t, const float* values,
                   const uint8_t* lanes, const int32_t* offsets, float* features) {
+  const int64_t slices = n.padded / kSlice;
   int64_t w = 0;
-#if defined(COGMECH_AVX512) || defined(COGMECH_AVX2)
-  for (; w + kLanes <= n.windows; w += kLanes) BlockFeatures(n, w, windows, input_t, values, lanes, offsets, features);
+#if defined(COGMECH_AVX512)
+  const auto step = [&](int64_t l, const float* samples, const float* h, float* h_next) {
+    for (int64_t s = 0; s < slices; ++s) {
+      for (int64_t r0 = 0; r0 < kSlice; r0 += kRowsPerStep) {
+        RowsStep(n, s, r0, values, lanes, offsets, input_t, samples, h, h_next, RecurrentGroups(n, l));
+      }
+    }
+  };
+  for (; w + kLanes <= n.windows; w += kLanes) BlockFeatures(n, w, windows, step, features);
+#elif defined(COGMECH_AVX2)
+  if (n.windows >= kLanes) {
+    const RowLists rows = ListRows(n, values, lanes, offsets);
+    const auto step = [&](int64_t l, const float* samples, const float* h, float* h_next) {
+      for (int64_t q = 0; q < n.padded / kRowsPerStep; ++q) RowsStep(n, q, rows, input_t, samples, h, h_next, l > 0);
+    };
+    for (; w + kLanes <= n.windows; w += kLanes) BlockFeatures(n, w, windows, step, features);
+  }
 #endif
   // h is padded to whole groups; the padding rows have no weights, so they stay tanh(0) = 0
   const int64_t rows = std::max(kGroup * n.groups, n.padded);  // h read by whole groups, written by slices
   std::vector<float> h(rows), h_next(rows, 0.0f), total(n.padded);
-  const int64_t slices = n.padded / kSlice;
   for (; w < n.windows; ++w) {
     std::fill(h.begin(), h.end(), 0.0f);
     std::fill(total.begin(), total.end(), 0.0f);
@@ -338,14 +422,15 @@ ffi::Error EsnFeaturesImpl(ffi::Buffer<ffi::F32> windows, ffi::Buffer<ffi::F32> 
   const auto c = lanes.dimensions(), o = offsets.dimensions(), f = features->dimensions();
   if (u.size() != 4 || wi.size() != 3 || v.size() != 3 || c.size() != 3 || o.size() != 2 || f.size() != 3) {
     return ffi::Error::InvalidArgument("cogmech_esn_features: expected windows (B, W, N_l, N_s), input weights "
-                                       "(B, N_s, N_p), values and lanes (B, T, 16), offsets (B, S G + 1), "
+                                       "(B, N_s, N_p), values (B, T, 16), lanes (B, T, " + std::to_string(kLaneBytes) +
+                                       "), offsets (B, S G + 1), "
                                        "features (B, W, N)");
   }
   Shapes n{u[0], u[1], u[2], u[3], f[2], wi[2], v[1], (f[2] + kGroup - 1) / kGroup};
   const int64_t slices = n.padded / kSlice;
   const bool consistent = wi[0] == n.batch && wi[1] == n.sensors && n.padded % kSlice == 0 &&
                           n.padded >= n.neurons && n.padded < n.neurons + kSlice && v[0] == n.batch &&
-                          v[2] == kSlice && c[0] == n.batch && c[1] == n.slots && c[2] == kSlice &&
+                          v[2] == kSlice && c[0] == n.batch && c[1] == n.slots && c[2] == kLaneBytes &&
                           o[0] == n.batch && o[1] == slices * n.groups + 1 && f[0] == n.batch && f[1] == n.windows;
   if (!consistent) {
     return ffi::Error::InvalidArgument("cogmech_esn_features: inconsistent shapes: windows " + Dims(u) +
@@ -362,7 +447,7 @@ ffi::Error EsnFeaturesImpl(ffi::Buffer<ffi::F32> windows, ffi::Buffer<ffi::F32> 
     }
     SeedFeatures(n, windows.typed_data() + b * n.windows * n.samples * n.sensors,
                  input_weights_t.typed_data() + b * n.sensors * n.padded, values.typed_data() + b * n.slots * kSlice,
-                 lanes.typed_data() + b * n.slots * kSlice, seed_offsets,
+                 lanes.typed_data() + b * n.slots * kLaneBytes, seed_offsets,
                  features->typed_data() + b * n.windows * n.neurons);
   }
   return ffi::Error::Success();

@@ -3,11 +3,11 @@
 One active window is a chain of N_l matrix-vector products per seed, each seed with its
 own W_r: memory traffic, not arithmetic, bounds it (a dense 400 x 400 W_r is 0.64 MB per
 product). W_r is 10 % dense, so ``esn_kernel.cc`` keeps only its nonzeros, packed by
-``pack`` in slices of 16 rows by groups of 32 columns (the layout is described there),
+``pack`` in slices of 16 rows by groups of 32 or 8 columns (the layout is described there),
 and runs the recurrence of every seed inside the jitted pipeline as an XLA FFI call. The
 sums are W_r h over the same nonzeros as XLA's dense product, in another order: features
 agree to float32 rounding (``tests/agent/test_reservoir.py``). Pre-learning's many windows
-per seed go 16 at a time (the same features, bit for bit, as one at a time), so that the
+per seed go 16 or 8 at a time (the same features, bit for bit, as one at a time), so that the
 centroids are fitted on the features ``act()`` computes (on the beam at 0.6 of the cost of
 XLA's dense recurrence over all of a seed's windows at once, docs/performance.md).
 
@@ -73,7 +73,8 @@ _state: dict[str, object] = {}  # what this process found: "available" (bool), "
 class PackedReservoir:
     """Every seed's W_i and W_r in the kernel's layout (arrays lead with the batch axis).
 
-    ``input_weights_t`` (B, N_s, N_p) f32, ``values`` (B, T, 16) f32, ``lanes`` (B, T, 16) u8,
+    ``input_weights_t`` (B, N_s, N_p) f32, ``values`` (B, T, 16) f32, ``lanes`` (B, T, 16) u8 (a
+    byte per row, groups of 32) or (B, T, 8) u8 (3 bits per row, groups of 8: esn_kernel.cc),
     ``offsets`` (B, S G + 1) int32; ``neurons`` N is static.
     """
 
@@ -119,6 +120,17 @@ def pack(input_weights: np.ndarray, recurrent_weights: np.ndarray, group: int | 
     lanes = np.zeros(values.shape, np.uint8)
     values[b, slot, r] = blocks[b, s, r, g, c]
     lanes[b, slot, r] = c
+    if group == 8:  # 3 bits per row in two little-endian 32-bit words, the group in their top bytes (esn_kernel.cc)
+        if groups > 1 << 16:
+            raise ValueError(f"esn_kernel.pack: {neurons} neurons make {groups} groups, more than 65536")
+        shifts = np.uint32(3) * (np.arange(SLICE, dtype=np.uint32) % np.uint32(8))
+        words = (lanes.astype(np.uint32) << shifts).reshape(batch, -1, 2, 8).sum(axis=-1, dtype=np.uint32)
+        slot_group = np.zeros(words.shape[:2], np.uint32)
+        for seed in range(batch):  # block (s, g) holds slots offsets[s G + g] .. offsets[s G + g + 1] - 1
+            slot_group[seed, : offsets[seed, -1]] = np.repeat(np.arange(slices * groups) % groups, widths[seed].ravel())
+        words[..., 0] |= (slot_group & np.uint32(0xFF)) << np.uint32(24)
+        words[..., 1] |= (slot_group >> np.uint32(8)) << np.uint32(24)
+        lanes = words.astype("<u4").view(np.uint8).reshape(batch, -1, 8)
     input_t = np.zeros((batch, sensors, padded), np.float32)
     input_t[:, :, :neurons] = np.swapaxes(input_weights, 1, 2)
     return PackedReservoir(input_t, values, lanes, offsets, neurons)

@@ -204,7 +204,7 @@ class ActiveInferencePolicy:
     ) -> np.ndarray:
         """Features ``(B, T, N)`` of the pre-learning's windows, by the arithmetic ``act()`` uses.
 
-        The native kernel where it runs (16 windows at a time, the same bits as one by one),
+        The native kernel where it runs (8 or 16 windows at a time, the same bits as one by one),
         so that the centroids are fitted on the very features they are later compared with.
         """
         return np.asarray(prelearning_features(reservoir, np.asarray(standardized, np.float32)))

@@ -103,9 +103,9 @@ CM_AVX2 __m256 cm_tanhf8(__m256 x) {
     const __m256i large = tf_at_least(magnitude, TF_ONE);
     const __m256 doubled = tf_mul(two, ax);
     const __m256 t = tf_expm1f(tf_select(large, doubled, _mm256_xor_ps(doubled, tf_bits(INT32_MIN))));
-    const __m256 t_plus_two = _mm256_add_ps(t, two);
-    __m256 z = tf_select(large, _mm256_sub_ps(one, _mm256_div_ps(two, t_plus_two)),
-                         _mm256_div_ps(_mm256_xor_ps(t, tf_bits(INT32_MIN)), t_plus_two));
+    /* one division for both branches: each lane divides its own branch's numerator */
+    const __m256 quotient = _mm256_div_ps(tf_select(large, two, _mm256_xor_ps(t, tf_bits(INT32_MIN))), _mm256_add_ps(t, two));
+    __m256 z = tf_select(large, _mm256_sub_ps(one, quotient), quotient);
     __m256 result;
     z = tf_select(tf_at_least(magnitude, TF_TWENTY_TWO), one, z); /* |x| >= 22 and +-inf: +-1 */
     result = _mm256_or_ps(z, sign);

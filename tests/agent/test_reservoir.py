@@ -1,5 +1,7 @@
 """The echo state network: its construction (paper, Methods) and the properties it relies on."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -112,6 +114,17 @@ def test_packing_keeps_every_weight_of_w_r_in_its_slice_and_group(group):
     reservoir = EchoStateReservoir(n_neurons=70, random_state=[1, 2]).fit(np.zeros((2, 1, 4, 3)))
     packed = pack(reservoir.input_weights_, reservoir.recurrent_weights_, group=group)
     groups = -(-70 // group)  # 70 columns padded to whole groups
+    if group == 32:  # a byte per row
+        columns = packed.lanes
+    else:  # 3 bits per row in two little-endian 32-bit words, the slot's group in their top bytes
+        words = np.ascontiguousarray(packed.lanes).view("<u4").astype(np.int64)  # (B, T, 2)
+        columns = (words[..., :, None] >> (3 * np.arange(8))) & 7  # (B, T, 2, 8)
+        columns = columns.reshape(*words.shape[:2], SLICE)
+        slot_group = (words[..., 0] >> 24) | ((words[..., 1] >> 24) << 8)
+        for b in range(2):
+            blocks = np.arange(5 * groups)
+            expected = np.repeat(blocks % groups, np.diff(packed.offsets[b]))
+            np.testing.assert_array_equal(slot_group[b, : packed.offsets[b, -1]], expected)
     for b in range(2):
         rebuilt = np.zeros((80, group * groups), np.float32)  # 70 rows padded to 5 slices
         for s in range(5):
@@ -119,7 +132,7 @@ def test_packing_keeps_every_weight_of_w_r_in_its_slice_and_group(group):
                 start, end = packed.offsets[b, groups * s + g], packed.offsets[b, groups * s + g + 1]
                 for k in range(start, end):
                     rows = SLICE * s + np.arange(SLICE)
-                    np.add.at(rebuilt, (rows, group * g + packed.lanes[b, k]), packed.values[b, k])
+                    np.add.at(rebuilt, (rows, group * g + columns[b, k]), packed.values[b, k])
         np.testing.assert_array_equal(rebuilt[:70, :70], reservoir.recurrent_weights_[b])
         assert not rebuilt[70:].any() and not rebuilt[:, 70:].any()
         np.testing.assert_array_equal(packed.input_weights_t[b, :, :70], reservoir.input_weights_[b].T)
@@ -208,3 +221,24 @@ def test_the_kernel_refuses_offsets_outside_its_slots():
     packed.offsets[0, -1] = packed.values.shape[1] + 5
     with pytest.raises(Exception, match="offsets of seed 0 are not slot ranges"):
         jax.block_until_ready(esn_kernel.features(jnp.zeros((1, 1, 2, 3), jnp.float32), esn_kernel.on_device(packed)))
+
+
+def test_a_slot_naming_a_group_past_the_last_reads_the_last_one():
+    import jax.numpy as jnp
+
+    from agent import esn_kernel
+
+    if not esn_kernel.available():
+        pytest.skip(f"native reservoir kernel unavailable: {esn_kernel._state.get('reason')}")
+    if esn_kernel.group_columns() != 8:
+        pytest.skip("the lane words (and the group they name) are the 8-column layout's")
+    reservoir = EchoStateReservoir(n_neurons=20, random_state=[1]).fit(np.zeros((1, 1, 2, 3)))
+    packed = esn_kernel.pack(reservoir.input_weights_, reservoir.recurrent_weights_)  # 3 groups of 8 columns
+    windows = jnp.asarray(np.random.default_rng(0).standard_normal((1, 9, 6, 3)), jnp.float32)  # a block of 8, and 1
+    hostile, last = packed.lanes.copy(), packed.lanes.copy()
+    hostile[..., [3, 7]] = 0xFF  # group 65535 in every slot's words
+    last[..., 3], last[..., 7] = 2, 0  # group 2, the last
+    found = np.asarray(esn_kernel.features(windows, esn_kernel.on_device(replace(packed, lanes=hostile))))
+    expected = np.asarray(esn_kernel.features(windows, esn_kernel.on_device(replace(packed, lanes=last))))
+    assert np.isfinite(found).all()
+    np.testing.assert_array_equal(found, expected)
