@@ -181,8 +181,16 @@ def local_cluster(workers: int) -> LocalCluster:
 
     if workers < 1:
         raise ValueError(f"a local cluster needs at least one worker, got {workers}")
-    # not daemonic: a batch of foreign FMUs starts a worker process per seed
-    with dask.config.set({"distributed.worker.daemon": False}):
+    # not daemonic: a batch of foreign FMUs starts a worker process per seed. glibc's own
+    # trim threshold, not distributed's 64 kB: with it every large array a run frees went
+    # back to the kernel and the next one was faulted in afresh (a fifth of a beam sweep's CPU)
+    environment = {
+        name: value
+        for name, value in dask.config.get("distributed.nanny.pre-spawn-environ").items()
+        if name != "MALLOC_TRIM_THRESHOLD_"
+    }
+    settings = {"distributed.worker.daemon": False, "distributed.nanny.pre-spawn-environ": environment}
+    with dask.config.set(settings):
         return LocalCluster(
             n_workers=workers,
             threads_per_worker=1,

@@ -267,3 +267,19 @@ def test_a_policy_that_declares_no_report_still_gets_one_schema_in_every_part(tm
     assert {"mean_window", "count"} <= set(log.columns) and len(log) == 2 * 40
     active = log[log["phase"] == "active"]
     assert active["count"].notna().all() and log[log["phase"] == "prelearning"]["count"].isna().all()
+
+
+@pytest.mark.slow
+def test_the_local_clusters_workers_keep_glibcs_trim_threshold_and_one_thread_per_library():
+    """distributed's 64 kB MALLOC_TRIM_THRESHOLD_ made every large array a run frees go back
+    to the kernel and the next one fault in afresh (a fifth of a beam sweep's CPU)."""
+    import os
+
+    from distributed import Client
+
+    from cosim.study.sweep import local_cluster
+
+    with local_cluster(1) as cluster, Client(cluster) as client:
+        (environment,) = client.run(lambda: dict(os.environ)).values()
+    assert "MALLOC_TRIM_THRESHOLD_" not in environment
+    assert environment["OMP_NUM_THREADS"] == environment["OPENBLAS_NUM_THREADS"] == "1"
