@@ -68,6 +68,11 @@ def build_structure_rom(path: str | Path) -> tuple[StructureStaticROM, dict]:
         return _reduce(model, inputs, groups, ranges, min(count, max_modes))
 
     tolerance = structure.rom.tolerance
+    if structure.rom.modes is not None and structure.rom.modes > max_modes:  # as the Newmark build
+        raise StructureError(
+            f"{source}: rom.modes: {structure.rom.modes} modes, but the model has {max_modes + 1} free DOFs "
+            f"(under the support that fixes the most): at most {max_modes}"
+        )
     if structure.rom.modes is not None:
         rom = reduced(structure.rom.modes)
     else:

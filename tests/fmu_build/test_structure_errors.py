@@ -34,6 +34,12 @@ def test_an_unknown_key_is_named(tmp_path, capsys, deck):
     build_fails(tmp_path, capsys, MODEL + SUPPORT.replace("node_sets", "nodesets") + OUTPUT, "support[0].nodesets")
 
 
+def test_more_modes_than_the_model_has_are_refused_not_capped(tmp_path, capsys, deck):
+    # 4 x 1 x 1 hexahedra: 20 nodes, 60 DOFs, 12 of them clamped
+    text = MODEL + SUPPORT + OUTPUT + "[rom]\nmodes = 100000\n"
+    build_fails(tmp_path, capsys, text, "rom.modes", "100000", "48 free DOFs", "at most 47")
+
+
 def test_a_key_of_another_source_is_named(tmp_path, capsys, deck):
     build_fails(tmp_path, capsys, MODEL + "degree = 2\n" + SUPPORT + OUTPUT, "model", "degree")
 
