@@ -55,9 +55,11 @@ def _case(tmp_path, name: str, fmu, prelearning: int, active: int, policy: str |
     return path
 
 
-def _stop(command: list[str], run_dir, after_steps: int, at_checkpoint: bool) -> None:
+def _stop(command: list[str], run_dir, after_steps: int, at_checkpoint: bool, first_checkpoint: int = 1) -> None:
     """Kill -9 the run as soon as a checkpoint after ``after_steps`` interactions is written, or
-    SIGTERM it once its log holds that many (parts written after the last checkpoint)."""
+    SIGTERM it once its log holds that many (parts written after the last checkpoint) and a
+    checkpoint after ``first_checkpoint`` exists (how far the run gets between two checkpoints
+    depends on its speed)."""
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 300
     while True:
@@ -65,7 +67,8 @@ def _stop(command: list[str], run_dir, after_steps: int, at_checkpoint: bool) ->
         assert time.monotonic() < deadline, "the run did not get far enough"
         if at_checkpoint and _checkpoint_step(run_dir) >= after_steps:
             break
-        if not at_checkpoint and _checkpoint_step(run_dir) and _logged_steps(run_dir) >= after_steps:
+        logged_enough = _logged_steps(run_dir) >= after_steps
+        if not at_checkpoint and _checkpoint_step(run_dir) >= first_checkpoint and logged_enough:
             break
         time.sleep(0.01)
     process.send_signal(signal.SIGKILL if at_checkpoint else signal.SIGTERM)
@@ -92,9 +95,10 @@ def _read(path) -> tuple[dict, dict[str, np.ndarray]]:
     return json.loads(arrays.pop("header").tobytes()), arrays
 
 
-def resumed_from_checkpoint_equals_uninterrupted(tmp_path, path, seeds, after_steps, at_checkpoint):
+def resumed_from_checkpoint_equals_uninterrupted(tmp_path, path, seeds, after_steps, at_checkpoint, first_checkpoint=1):
     stopped = tmp_path / "stopped"
-    _stop(cogmech(str(path), "--seeds", seeds, "--out", str(stopped)), stopped, after_steps, at_checkpoint)
+    command = cogmech(str(path), "--seeds", seeds, "--out", str(stopped))
+    _stop(command, stopped, after_steps, at_checkpoint, first_checkpoint)
     checkpoint_step, logged = _checkpoint_step(stopped), _logged_steps(stopped)
     assert checkpoint_step >= (after_steps if at_checkpoint else 1) and logged >= checkpoint_step
     resumed = subprocess.run(cogmech("--resume", str(stopped)), capture_output=True, text=True, timeout=900)
@@ -114,7 +118,7 @@ def test_the_beam_with_the_aif_agent_resumes_from_its_checkpoint(tmp_path, beam_
     document = tomllib.loads(path.read_text())
     document["schedule"]["model_reduction"]["step"] = 20  # the agent reduced before the checkpoint
     path.write_text(tomli_w.dumps(document))
-    log, step = resumed_from_checkpoint_equals_uninterrupted(tmp_path, path, "0,1", 100, at_checkpoint)
+    log, step = resumed_from_checkpoint_equals_uninterrupted(tmp_path, path, "0,1", 100, at_checkpoint, 60 + 20 + 1)
     assert step > 60 + 20 and "belief_context" in log.columns  # active, after the reduction
 
 
